@@ -25,6 +25,7 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -63,6 +64,7 @@ class FlightResult:
     compute_p99_ms: float
     skipped_ticks: int
     watchdog_trips: int
+    drag_fit_per_s: float | None  # what the daemon fitted in cruise (improved tracker)
 
 
 async def fly(
@@ -75,6 +77,7 @@ async def fly(
     a_max: float,
     sensor_noise: bool = True,
     gnss: str = "rtk",
+    vehicle: dict[str, Any] | None = None,
 ) -> FlightResult:
     with tempfile.TemporaryDirectory(prefix="flight-bench-") as tmp:
         async with flying_chain(
@@ -84,6 +87,7 @@ async def fly(
             piece=piece,
             sensor_noise=sensor_noise,
             seed=seed,
+            **(vehicle or {}),
         ) as h:
             mission = piece.mission(
                 mission_id=f"bench-{condition}-{tracker}".replace("-", "").replace(".", ""),
@@ -110,6 +114,7 @@ async def fly(
                 distance_to_path_m((float(r["north_m"]), float(r["east_m"])), path) for r in rows
             ]
             trips = h.event_codes().count("watchdog.hold")
+            fit = h.daemon.loop.last_drag_fit
             if h.phase is not Phase.DONE:
                 raise RuntimeError(f"flight ended in phase {h.phase.value}: {h.event_codes()}")
     errors.sort()
@@ -127,6 +132,7 @@ async def fly(
         compute_p99_ms=timing.compute_p99_ms,
         skipped_ticks=timing.skipped,
         watchdog_trips=trips,
+        drag_fit_per_s=None if fit is None else fit.drag_per_s,
     )
 
 
@@ -185,12 +191,42 @@ async def baseline_lateness_ms(seconds: float = 5.0) -> tuple[float, float]:
     return late[len(late) // 2], late[int(0.99 * (len(late) - 1))]
 
 
+async def calibrate(piece: FieldPiece, args: argparse.Namespace) -> float | None:
+    """Fly the piece in calm air with no drag model; the daemon's drag fit, or None."""
+    print("calibration flight: Beaufort 0, improved tracker, vehicle_drag_per_s 0 ...", flush=True)
+    try:
+        result = await fly(
+            "0",
+            "improved",
+            piece,
+            seed=args.seed,
+            v_max=args.v_max,
+            a_max=args.a_max,
+            sensor_noise=not args.no_sensor_noise,
+            gnss=args.gnss,
+            vehicle={"vehicle_drag_per_s": 0.0, "vehicle_response_lag_s": args.lag_s},
+        )
+    except (RuntimeError, TimeoutError) as exc:
+        print(f"  failed: {exc}", flush=True)
+        return None
+    if result.drag_fit_per_s is None:
+        print("  the daemon reported no drag fit (too little settled cruise: longer lines?)")
+        return None
+    print(f"  fitted drag {result.drag_fit_per_s:.3f} /s; the flights below use it", flush=True)
+    return result.drag_fit_per_s
+
+
 async def main_async(args: argparse.Namespace) -> int:
     p50, p99 = await baseline_lateness_ms()
     print(
         f"machine baseline: a bare 50 Hz asyncio loop wakes late by p50 {p50:.2f} / p99 {p99:.2f} ms"
     )
     piece = field_piece(width_m=args.width_m, size_m=(args.length_m, args.depth_m))
+    if args.calibrate:
+        drag = await calibrate(piece, args)
+        if drag is None:
+            return 1
+        args.drag_per_s = drag
     results: list[FlightResult] = []
     for condition in args.conditions:
         for tracker in args.trackers:
@@ -205,6 +241,10 @@ async def main_async(args: argparse.Namespace) -> int:
                     a_max=args.a_max,
                     sensor_noise=not args.no_sensor_noise,
                     gnss=args.gnss,
+                    vehicle={
+                        "vehicle_drag_per_s": args.drag_per_s,
+                        "vehicle_response_lag_s": args.lag_s,
+                    },
                 )
             except (RuntimeError, TimeoutError) as exc:
                 print(f"  failed: {exc}", flush=True)
@@ -216,6 +256,7 @@ async def main_async(args: argparse.Namespace) -> int:
                 flush=True,
             )
     print_table(results, piece)
+    print(f"daemon's vehicle model: drag {args.drag_per_s:.3f} /s, response lag {args.lag_s} s")
     print(
         f"sensor noise: {'off' if args.no_sensor_noise else f'on, {args.gnss} GNSS (estimate = truth + noise + slow bias)'}"
     )
@@ -244,6 +285,23 @@ def main(argv: list[str] | None = None) -> int:
         choices=["rtk", "standard"],
         default="rtk",
         help="simulated position estimate: RTK fix (2 cm bias) or standard GNSS (0.3 m bias)",
+    )
+    parser.add_argument(
+        "--drag-per-s",
+        type=float,
+        default=0.0,
+        help="the daemon's vehicle_drag_per_s (default %(default)s)",
+    )
+    parser.add_argument(
+        "--calibrate",
+        action="store_true",
+        help="first fly a calm calibration flight and use the drag the daemon fits from it",
+    )
+    parser.add_argument(
+        "--lag-s",
+        type=float,
+        default=0.1,
+        help="the daemon's vehicle_response_lag_s (default %(default)s)",
     )
     parser.add_argument("-v", "--verbose", action="store_true")
     args = parser.parse_args(argv)

@@ -25,7 +25,7 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -44,9 +44,13 @@ from onboard_daemon.core.executor import (
 )
 from onboard_daemon.core.safety import clamp_acceleration
 from onboard_daemon.core.tracker import (
+    DragCalibration,
+    DragFit,
     Measurement,
     Reference,
     Tracker,
+    TrackerError,
+    TrackerGains,
     TrackerKind,
     TrackerLimits,
     make_tracker,
@@ -64,6 +68,8 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
+#: A drag fit from fewer settled cruise ticks (5 s at 50 Hz) is not worth reporting.
+MIN_DRAG_FIT_SAMPLES = 250
 Vec3 = tuple[float, float, float]
 EventSink = Callable[[str, str, str], None]  # (level, code, text)
 
@@ -198,6 +204,7 @@ class ControlLoopConfig:
     max_vertical_m_s2: float = 3.0
     thrust_weight: float = 1.61
     default_tracker: TrackerKind = TrackerKind.IMPROVED
+    tracker_gains: TrackerGains = field(default_factory=TrackerGains)
     offboard_setpoint_wait_s: float = 1.0
     max_extrapolation_s: float = 0.05
 
@@ -324,10 +331,13 @@ class ControlLoop:
         self._link_up = link_up
         self._wall = wall_clock
         self._tracker_limits = TrackerLimits.from_thrust_weight(config.thrust_weight)
-        self.tracker: Tracker = make_tracker(config.default_tracker, limits=self._tracker_limits)
+        self.tracker: Tracker = make_tracker(
+            config.default_tracker, config.tracker_gains, self._tracker_limits
+        )
         self.stats = LoopTimingStats(config.period_s)
         self.last_output: ExecutorOutput | None = None
         self.last_setpoint_ned_m_s2: Vec3 | None = None
+        self.last_drag_fit: DragFit | None = None  # from the last completed mission
         self.setpoints_sent = 0
         self._last_tick_s: float | None = None
         self._reset_pending = True
@@ -413,6 +423,34 @@ class ControlLoop:
             self.watchdog.disengage()
         self._queue_requests(out.requests)
         self._on_output(out)
+        if any(event.code == "mission.completed" for event in out.events):
+            self._report_drag_fit()
+
+    def _report_drag_fit(self) -> None:
+        """After a mission, say what drag the improved tracker's observer saw in cruise.
+
+        The figure is for the operator to configure (``vehicle_drag_per_s``), never applied by
+        itself: wind gusts or a payload change make one flight's fit a measurement, not a fact.
+        """
+        tracker = self.tracker
+        calibration, tracker.calibration = tracker.calibration, DragCalibration()
+        if tracker.kind is not TrackerKind.IMPROVED or calibration.samples < MIN_DRAG_FIT_SAMPLES:
+            return
+        configured = tracker.gains.drag_per_s
+        try:
+            fit = calibration.fit(model_drag_per_s=configured)
+        except TrackerError as exc:
+            log.info("no drag fit from this flight: %s", exc)
+            return
+        self.last_drag_fit = fit
+        wind_n, wind_e = fit.wind_ne_m_s
+        self._emit(
+            "info",
+            "tracker.drag_fit",
+            f"linear drag fitted in cruise: {fit.drag_per_s:.3f} /s (configured {configured:.3f}"
+            f" /s, vehicle_drag_per_s); steady wind {wind_n:+.1f} m/s north {wind_e:+.1f} m/s"
+            f" east; {fit.samples} samples",
+        )
 
     async def _command(
         self, out: ExecutorOutput, tel: VehicleTelemetry, now_s: float, dt_s: float | None
@@ -442,7 +480,7 @@ class ControlLoop:
     def _select_tracker(self, out: ExecutorOutput) -> None:
         wanted = TrackerKind(out.tracker.value) if out.tracker is not None else None
         if wanted is not None and wanted is not self.tracker.kind:
-            self.tracker = make_tracker(wanted, limits=self._tracker_limits)
+            self.tracker = make_tracker(wanted, self.config.tracker_gains, self._tracker_limits)
             self._reset_pending = True
 
     def _on_trip(self, trip: WatchdogTrip) -> None:

@@ -38,7 +38,7 @@ from onboard_daemon.core.executor import (
 )
 from onboard_daemon.core.persist import PersistedMission, PersistError
 from onboard_daemon.core.safety import LinkLossAction
-from onboard_daemon.core.tracker import TrackerKind
+from onboard_daemon.core.tracker import TrackerGains, TrackerKind
 from onboard_daemon.settings import DaemonSettings, SettingsError, load_settings
 from onboard_daemon.state_store import StateStore, StateStoreError, StoredState
 from onboard_daemon.watchdog import SafetyWatchdog, WatchdogLimits
@@ -132,6 +132,10 @@ class Daemon:
                 max_vertical_m_s2=settings.max_vertical_acceleration_m_s2,
                 thrust_weight=settings.thrust_weight,
                 default_tracker=TrackerKind(settings.tracker),
+                tracker_gains=TrackerGains(
+                    drag_per_s=settings.vehicle_drag_per_s,
+                    response_lag_s=settings.vehicle_response_lag_s,
+                ),
             ),
             on_output=self._on_output,
             emit_event=self._emit,

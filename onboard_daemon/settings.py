@@ -77,6 +77,20 @@ class DaemonSettings(BaseSettings):
         6.0, gt=0, le=30, description="hard clamp on the commanded horizontal acceleration"
     )
     max_vertical_acceleration_m_s2: float = Field(3.0, gt=0, le=20)
+    # The vehicle as the improved tracker models it (deploy/raspberry-pi.md: calibration).
+    vehicle_drag_per_s: float = Field(
+        0.0,
+        ge=0,
+        le=5,
+        description="linear drag per unit mass (1/s) for the drag feed-forward; 0 leaves all"
+        " drag to the disturbance observer",
+    )
+    vehicle_response_lag_s: float = Field(
+        0.1,
+        ge=0,
+        le=1,
+        description="first-order lag (s) of the vehicle's acceleration response to a setpoint",
+    )
 
     # Safety
     setpoint_timeout_s: float = Field(0.2, gt=0, le=5)

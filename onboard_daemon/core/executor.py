@@ -974,7 +974,10 @@ class MissionExecutor:
                 )
                 return None
             return Reference(
-                state.position_ned_m, state.velocity_ned_m_s, state.acceleration_ned_m_s2
+                state.position_ned_m,
+                state.velocity_ned_m_s,
+                state.acceleration_ned_m_s2,
+                state.jerk_ned_m_s3,
             )
         if self._phase is Phase.WAITING_FOR_PILOT and vehicle.flying:
             # Keep a setpoint stream alive so PX4 accepts the pilot's switch to offboard; it only

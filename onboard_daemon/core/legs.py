@@ -40,11 +40,12 @@ class LegKind(StrEnum):
 
 @dataclass(frozen=True, slots=True)
 class LegState:
-    """A commanded state in NED: position, velocity, acceleration."""
+    """A commanded state in NED: position, velocity, acceleration, jerk (the tracker's lag lead)."""
 
     position_ned_m: Vec3
     velocity_ned_m_s: Vec3
     acceleration_ned_m_s2: Vec3
+    jerk_ned_m_s3: Vec3 = (0.0, 0.0, 0.0)
 
     @property
     def xy_m(self) -> Vec2:
@@ -150,6 +151,8 @@ class Leg:
             (s.position_xy_m[0], s.position_xy_m[1], down),
             (s.velocity_xy_m_s[0], s.velocity_xy_m_s[1], v_down),
             (s.acceleration_xy_m_s2[0], s.acceleration_xy_m_s2[1], a_down),
+            # The vertical jerk stays 0: the lead is horizontal (see the tracker).
+            (s.jerk_xy_m_s3[0], s.jerk_xy_m_s3[1], 0.0),
         )
 
     def path_xy_m(self, step_s: float = 0.1) -> list[Vec2]:

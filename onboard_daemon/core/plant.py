@@ -32,6 +32,8 @@ class ReferenceSample(Protocol):
     def velocity_xy_m_s(self) -> tuple[float, float]: ...
     @property
     def acceleration_xy_m_s2(self) -> tuple[float, float]: ...
+    @property
+    def jerk_xy_m_s3(self) -> tuple[float, float]: ...
 
 
 class SupportsSample(Protocol):
@@ -240,13 +242,14 @@ def fly(
     for k in range(ticks):
         t = k * dt_s
         ref = trajectory.sample(t)
-        (rn, re), (vn, ve), (an, ae) = (
+        (rn, re), (vn, ve), (an, ae), (jn, je) = (
             ref.position_xy_m,
             ref.velocity_xy_m_s,
             ref.acceleration_xy_m_s2,
+            ref.jerk_xy_m_s3,
         )
         out = tracker.update(
-            Reference((rn, re, down_m), (vn, ve, 0.0), (an, ae, 0.0)),
+            Reference((rn, re, down_m), (vn, ve, 0.0), (an, ae, 0.0), (jn, je, 0.0)),
             plant.measure(),
             dt_s,
         )

@@ -14,6 +14,11 @@ It has no integral action: a steady disturbance ``d`` (drag, wind) leaves a stea
 
 * a drag feed-forward ``drag_per_s * v_ref``: the acceleration that cancels linear drag at the
   reference speed in still air;
+* a lag lead ``response_lag_s * j_ref``: the vehicle reaches a commanded acceleration with a
+  first-order lag ``tau``, so it flies ``a_cmd`` delayed by about ``tau``; commanding
+  ``a_ref + tau j_ref`` (the reference acceleration ``tau`` ahead, to first order) puts it back on
+  time. Without it the vehicle falls behind wherever the acceleration changes and overshoots the
+  end of every line by the braking it started late;
 * a disturbance observer. The model is ``dv/dt = a_applied - drag_per_s v + d`` with
   ``a_applied`` the previous setpoint passed through the vehicle's first-order response lag and
   ``d`` what the model misses (wind pushing through the drag, model error); the observer
@@ -55,6 +60,7 @@ from enum import StrEnum
 __all__ = [
     "GRAVITY_M_S2",
     "MAX_STEP_S",
+    "DragCalibration",
     "DragFit",
     "Measurement",
     "Reference",
@@ -72,6 +78,11 @@ GRAVITY_M_S2 = 9.80665
 #: A tick later than this after the previous one (a stalled loop) does not update the estimates:
 #: a prediction over such a gap means nothing. The setpoint is still computed.
 MAX_STEP_S = 0.5
+#: Cruise (constant reference velocity of at least this speed) must have lasted this long before a
+#: tick feeds the drag calibration: the observer (poles at -2 rad/s) has settled by then.
+CALIBRATION_SETTLE_S = 1.5
+CALIBRATION_MIN_SPEED_M_S = 1.0
+_STEADY = 1e-6  # reference acceleration / jerk norms below this are cruise
 Vec3 = tuple[float, float, float]
 _ZERO3: Vec3 = (0.0, 0.0, 0.0)
 
@@ -186,11 +197,12 @@ class TrackerLimits:
 
 @dataclass(frozen=True, slots=True)
 class Reference:
-    """The trajectory state to track, NED (down is positive)."""
+    """The trajectory state to track, NED (down is positive); jerk feeds the lag lead only."""
 
     position_ned_m: Vec3
     velocity_ned_m_s: Vec3
     acceleration_ned_m_s2: Vec3
+    jerk_ned_m_s3: Vec3 = _ZERO3
 
 
 @dataclass(frozen=True, slots=True)
@@ -245,6 +257,8 @@ class Tracker:
         self._v_hat: tuple[float, float] | None = None  # observer's velocity prediction
         self._a_applied = (0.0, 0.0)  # lagged setpoint: what the vehicle actually flies
         self._last_cmd = (0.0, 0.0)  # last horizontal setpoint sent
+        self._cruise_s = 0.0  # how long the reference has been in steady cruise
+        self.calibration = DragCalibration()
 
     @property
     def disturbance_ned_m_s2(self) -> Vec3:
@@ -266,8 +280,9 @@ class Tracker:
             reference.velocity_ned_m_s,
             reference.acceleration_ned_m_s2,
         )
+        j_ref = reference.jerk_ned_m_s3
         p, v = measurement.position_ned_m, measurement.velocity_ned_m_s
-        if not _finite(p_ref, v_ref, a_ref, p, v):
+        if not _finite(p_ref, v_ref, a_ref, j_ref, p, v):
             return _FAULT
         g = self.gains
         improved = self.kind is TrackerKind.IMPROVED
@@ -279,13 +294,16 @@ class Tracker:
         ae = g.ka * a_ref[1] + g.kp_per_s2 * ee + g.kv_per_s * (v_ref[1] - v[1])
         az = g.ka * a_ref[2] + g.kp_z_per_s2 * ez + g.kv_z_per_s * (v_ref[2] - v[2])
         if improved:
-            an += g.drag_per_s * v_ref[0] - self._dist_n + self._int_n
-            ae += g.drag_per_s * v_ref[1] - self._dist_e + self._int_e
+            lead = g.response_lag_s
+            an += lead * j_ref[0] + g.drag_per_s * v_ref[0] - self._dist_n + self._int_n
+            ae += lead * j_ref[1] + g.drag_per_s * v_ref[1] - self._dist_e + self._int_e
         (an, ae, az), saturated = self._clamp(an, ae, az)
         if not math.isfinite(an + ae + az):  # overflow of huge but finite inputs
             return _FAULT
         if improved and step and g.ki_per_s3 > 0.0 and not saturated:
             self._integrate(en, ee, dt_s)
+        if improved and step:
+            self._calibrate(reference, v, dt_s, saturated=saturated)
         self._last_cmd = (an, ae)
         return TrackerOutput((an, ae, az), saturated)
 
@@ -341,6 +359,23 @@ class Tracker:
             return
         self._dist_n, self._dist_e = dn, de
 
+    def _calibrate(self, reference: Reference, v: Vec3, dt_s: float, *, saturated: bool) -> None:
+        """Feed the drag calibration with settled cruise ticks (see :class:`DragCalibration`)."""
+        v_ref, a_ref, j_ref = (
+            reference.velocity_ned_m_s,
+            reference.acceleration_ned_m_s2,
+            reference.jerk_ned_m_s3,
+        )
+        cruising = (
+            not saturated
+            and math.hypot(v_ref[0], v_ref[1]) >= CALIBRATION_MIN_SPEED_M_S
+            and math.hypot(a_ref[0], a_ref[1]) < _STEADY
+            and math.hypot(j_ref[0], j_ref[1]) < _STEADY
+        )
+        self._cruise_s = self._cruise_s + dt_s if cruising else 0.0
+        if self._cruise_s >= CALIBRATION_SETTLE_S:
+            self.calibration.add((v[0], v[1]), (self._dist_n, self._dist_e))
+
     def _integrate(self, en: float, ee: float, dt_s: float) -> None:
         g = self.gains
         n = self._int_n + g.ki_per_s3 * en * dt_s
@@ -389,6 +424,71 @@ class DragFit:
     samples: int
 
 
+class DragCalibration:
+    """Running least-squares fit of the drag from (velocity, disturbance estimate) pairs.
+
+    Keeps sums only (constant memory, however long the flight). The observer estimates what its
+    model misses: ``d = -(k - k_model) v + k w`` with ``k`` the true linear drag and ``w`` a
+    steady wind; one slope shared by both axes and an offset per axis give ``k`` and ``w``. Needs
+    pairs at different velocities: lines flown both ways.
+
+    Examples
+    --------
+    >>> cal = DragCalibration()
+    >>> for vn, ve in [(5.0, 0.0), (-5.0, 0.0), (0.0, 5.0), (0.0, -5.0)]:
+    ...     cal.add((vn, ve), (-0.3 * (vn - 1.0), -0.3 * ve))  # k 0.3, wind 1 m/s north
+    >>> fit = cal.fit()
+    >>> round(fit.drag_per_s, 6), tuple(round(w, 6) for w in fit.wind_ne_m_s), fit.samples
+    (0.3, (1.0, 0.0), 4)
+    """
+
+    __slots__ = ("_n", "_sum_d", "_sum_v", "_sum_vd", "_sum_vv")
+
+    def __init__(self) -> None:
+        self._n = 0
+        self._sum_v = [0.0, 0.0]
+        self._sum_d = [0.0, 0.0]
+        self._sum_vv = 0.0  # sum of |v|^2
+        self._sum_vd = 0.0  # sum of v . d
+
+    @property
+    def samples(self) -> int:
+        return self._n
+
+    def add(
+        self, velocity_ne_m_s: tuple[float, float], disturbance_ne_m_s2: tuple[float, float]
+    ) -> None:
+        """Add one pair; non-finite pairs are ignored."""
+        (vn, ve), (dn, de) = velocity_ne_m_s, disturbance_ne_m_s2
+        if not math.isfinite(vn + ve + dn + de):
+            return
+        self._n += 1
+        self._sum_v[0] += vn
+        self._sum_v[1] += ve
+        self._sum_d[0] += dn
+        self._sum_d[1] += de
+        self._sum_vv += vn * vn + ve * ve
+        self._sum_vd += vn * dn + ve * de
+
+    def fit(self, *, model_drag_per_s: float = 0.0) -> DragFit:
+        """The drag and wind; raises :class:`TrackerError` without enough velocity spread."""
+        n = self._n
+        mean_v = [c / max(n, 1) for c in self._sum_v]
+        spread = self._sum_vv - n * (mean_v[0] ** 2 + mean_v[1] ** 2)
+        if n < 2 or spread < 1e-6 * max(n, 1):
+            raise TrackerError(
+                f"fitting drag needs finite samples at different velocities, got {n} samples "
+                f"with a velocity spread of {max(spread, 0.0):.3g} (m/s)^2"
+            )
+        mean_d = [c / n for c in self._sum_d]
+        cov = self._sum_vd - n * (mean_v[0] * mean_d[0] + mean_v[1] * mean_d[1])
+        slope = -cov / spread
+        k = slope + model_drag_per_s
+        offset = [mean_d[i] + slope * mean_v[i] for i in range(2)]  # c = k w
+        wind = (offset[0] / k, offset[1] / k) if k > 1e-9 else (0.0, 0.0)
+        return DragFit(k, wind, n)
+
+
 def fit_drag(
     velocities_ne_m_s: Sequence[tuple[float, float]],
     disturbances_ne_m_s2: Sequence[tuple[float, float]],
@@ -397,9 +497,7 @@ def fit_drag(
 ) -> DragFit:
     """Fit ``drag_per_s`` (and the wind) from pairs of velocity and the improved tracker's estimate.
 
-    The observer estimates what its model misses: ``d = -(k - k_model) v + k w`` with ``k`` the
-    true drag and ``w`` a steady wind. A least-squares fit over pairs logged while flying
-    different velocities (lines in both directions) gives ``k`` and ``w``; feed ``k`` back as
+    The batch form of :class:`DragCalibration` (see there); feed ``k`` back as
     ``TrackerGains.drag_per_s``.
 
     Examples
@@ -415,24 +513,7 @@ def fit_drag(
             f"need one disturbance per velocity, got {len(velocities_ne_m_s)} velocities and "
             f"{len(disturbances_ne_m_s2)} disturbances"
         )
-    pairs = [
-        (v, d)
-        for v, d in zip(velocities_ne_m_s, disturbances_ne_m_s2, strict=True)
-        if all(math.isfinite(c) for c in (*v, *d))
-    ]
-    n = len(pairs)
-    mean_v = [sum(v[i] for v, _ in pairs) / max(n, 1) for i in range(2)]
-    spread = sum((v[0] - mean_v[0]) ** 2 + (v[1] - mean_v[1]) ** 2 for v, _ in pairs)
-    if n < 2 or spread < 1e-6 * max(n, 1):
-        raise TrackerError(
-            f"fitting drag needs finite samples at different velocities, got {n} samples with a "
-            f"velocity spread of {spread:.3g} (m/s)^2"
-        )
-    # d = -s v + c per axis, the same slope s on both axes: centre, then one slope.
-    mean_d = [sum(d[i] for _, d in pairs) / n for i in range(2)]
-    cov = sum((v[i] - mean_v[i]) * (d[i] - mean_d[i]) for v, d in pairs for i in range(2))
-    slope = -cov / spread
-    k = slope + model_drag_per_s
-    offset = [mean_d[i] + slope * mean_v[i] for i in range(2)]  # c = k w
-    wind = (offset[0] / k, offset[1] / k) if k > 1e-9 else (0.0, 0.0)
-    return DragFit(k, wind, n)
+    calibration = DragCalibration()
+    for v, d in zip(velocities_ne_m_s, disturbances_ne_m_s2, strict=True):
+        calibration.add(v, d)
+    return calibration.fit(model_drag_per_s=model_drag_per_s)

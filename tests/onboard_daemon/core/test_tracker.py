@@ -20,7 +20,7 @@ from onboard_daemon.core.tracker import (
     fit_drag,
     make_tracker,
 )
-from shared.trajectory import Limits, LineSegment, MissionTrajectory
+from shared.trajectory import Limits, LineSegment, MissionTrajectory, TrajectorySample
 
 DT = 0.02
 HOVER = Reference((0.0, 0.0, -10.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
@@ -41,6 +41,51 @@ def test_paper_form_with_exact_gains() -> None:
         (0.5 + 2.0 * 0.5 + 3.0 * 0.5, 1.0 + 0.0 - 3.0 * 0.25, -1.0 - 1.5 * 0.2)
     )
     assert not out.saturated and not out.input_fault
+
+
+def test_improved_form_with_drag_and_lag_lead() -> None:
+    gains = TrackerGains(drag_per_s=0.2, response_lag_s=0.15)
+    tracker = make_tracker(TrackerKind.IMPROVED, gains)
+    ref = Reference((1.0, 0.0, -10.0), (2.0, 0.0, 0.0), (0.5, 0.0, 0.0), (4.0, -2.0, 7.0))
+    out = tracker.update(ref, Measurement((0.5, 0.0, -10.0), (2.0, 0.0, 0.0)), DT)
+    # First tick: no disturbance estimate yet. a = a_ref + kp e + kv e_v + drag v_ref + lag j_ref;
+    # the vertical axis takes no lead.
+    n, e, d = out.acceleration_ned_m_s2
+    assert n == pytest.approx(0.5 + 1.5 * 0.5 + 0.2 * 2.0 + 0.15 * 4.0)
+    assert e == pytest.approx(0.15 * -2.0)
+    assert d == 0.0
+    paper = make_tracker(TrackerKind.PAPER, gains).update(
+        ref, Measurement((0.5, 0.0, -10.0), (2.0, 0.0, 0.0)), DT
+    )
+    assert paper.acceleration_ned_m_s2 == pytest.approx((0.5 + 1.5 * 0.5, 0.0, 0.0))
+
+
+class _NoJerk:
+    """A trajectory whose samples carry no jerk: the improved tracker without its lag lead."""
+
+    def __init__(self, mission: MissionTrajectory) -> None:
+        self._mission = mission
+        self.duration_s = mission.duration_s
+
+    def sample(self, t_s: float) -> TrajectorySample:
+        s = self._mission.sample(t_s)
+        return TrajectorySample(
+            s.position_xy_m, s.velocity_xy_m_s, s.acceleration_xy_m_s2, (0.0, 0.0)
+        )
+
+
+def test_lag_lead_removes_most_of_the_response_lag_error() -> None:
+    # A vehicle that reaches the commanded acceleration with a 0.15 s lag falls behind wherever
+    # the reference acceleration changes; commanding a_ref + lag j_ref puts it back on time.
+    params = PlantParams(drag_per_s=0.3, response_lag_s=0.15)
+    gains = TrackerGains(drag_per_s=0.3, response_lag_s=0.15)
+    lead = fly(_lawn(), make_tracker("improved", gains), Plant(params), dt_s=DT, extra_s=10.0)
+    lagging = fly(
+        _NoJerk(_lawn()), make_tracker("improved", gains), Plant(params), dt_s=DT, extra_s=10.0
+    )
+    assert lead.max_error_m < lagging.max_error_m / 2
+    assert lead.rms_error_m < lagging.rms_error_m / 2
+    assert lead.error_m[-1] < 1e-3
 
 
 @pytest.mark.parametrize("kind", ["paper", "improved"])
@@ -229,20 +274,20 @@ Vec3 = tuple[float, float, float]
 @settings(max_examples=300, deadline=None, derandomize=True)
 @given(
     st.sampled_from(["paper", "improved"]),
-    st.lists(st.tuples(vec3, vec3, vec3, vec3, vec3, anything), min_size=1, max_size=6),
+    st.lists(st.tuples(vec3, vec3, vec3, vec3, vec3, vec3, anything), min_size=1, max_size=6),
 )
 def test_output_finite_and_clamped_for_any_input(
-    kind: str, steps: list[tuple[Vec3, Vec3, Vec3, Vec3, Vec3, float]]
+    kind: str, steps: list[tuple[Vec3, Vec3, Vec3, Vec3, Vec3, Vec3, float]]
 ) -> None:
     lim = TrackerLimits.from_thrust_weight(1.61)
     tracker = make_tracker(kind, TrackerGains(drag_per_s=0.5, ki_per_s3=0.2), lim)
-    for p_ref, v_ref, a_ref, p, v, dt in steps:
-        out = tracker.update(Reference(p_ref, v_ref, a_ref), Measurement(p, v), dt)
+    for p_ref, v_ref, a_ref, j_ref, p, v, dt in steps:
+        out = tracker.update(Reference(p_ref, v_ref, a_ref, j_ref), Measurement(p, v), dt)
         n, e, d = out.acceleration_ned_m_s2
         assert all(math.isfinite(c) for c in (n, e, d))
         assert math.hypot(n, e) <= lim.horizontal_m_s2 * (1 + 1e-12)
         assert -lim.up_m_s2 * (1 + 1e-12) <= d <= lim.down_m_s2 * (1 + 1e-12)
-        bad = not all(math.isfinite(c) for vec in (p_ref, v_ref, a_ref, p, v) for c in vec)
+        bad = not all(math.isfinite(c) for vec in (p_ref, v_ref, a_ref, j_ref, p, v) for c in vec)
         if bad:
             assert out.input_fault and out.acceleration_ned_m_s2 == (0.0, 0.0, 0.0)
         assert all(math.isfinite(c) for c in tracker.disturbance_ned_m_s2)
@@ -280,6 +325,26 @@ def test_fit_drag_recovers_drag_and_wind_from_a_flight(model_drag: float) -> Non
     assert fit.samples > 100
     assert fit.drag_per_s == pytest.approx(0.6, rel=0.05)
     assert fit.wind_ne_m_s == pytest.approx((2.0, -1.0), abs=0.2)
+
+
+@pytest.mark.parametrize("model_drag", [0.0, 0.2])
+def test_tracker_calibrates_the_drag_in_settled_cruise(model_drag: float) -> None:
+    params = PlantParams(drag_per_s=0.6, wind_ned_m_s=(2.0, -1.0, 0.0), response_lag_s=0.15)
+    mission = MissionTrajectory.from_waypoints(
+        [(0, 0), (60, 0), (60, 5), (0, 5), (0, 65), (0, 0)], Limits(5.0, 3.0)
+    )
+    gains = TrackerGains(drag_per_s=model_drag, response_lag_s=0.15)
+    tracker = make_tracker("improved", gains)
+    fly(mission, tracker, Plant(params), dt_s=DT)
+    fit = tracker.calibration.fit(model_drag_per_s=model_drag)
+    # Every tick of cruise after the first 1.5 s of it, on each line.
+    settled_s = sum(max(seg.profile.cruise_s - 1.5, 0.0) for seg in mission.segments)  # type: ignore[attr-defined]
+    assert abs(fit.samples - settled_s / DT) <= 2 * len(mission.segments)
+    assert fit.drag_per_s == pytest.approx(0.6, rel=0.03)
+    assert fit.wind_ne_m_s == pytest.approx((2.0, -1.0), abs=0.1)
+    paper = make_tracker("paper", gains)
+    fly(mission, paper, Plant(params), dt_s=DT)
+    assert paper.calibration.samples == 0  # the paper's tracker has no estimate to log
 
 
 def test_fit_drag_rejects_unusable_samples() -> None:
