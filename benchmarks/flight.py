@@ -8,6 +8,10 @@ path while the daemon flies the coverage phase.
 
     .venv/bin/python benchmarks/flight.py                 # 6 flights, about 6 minutes
     .venv/bin/python benchmarks/flight.py --conditions 3 --trackers improved
+    .venv/bin/python benchmarks/flight.py --calibrate     # fit the drag on a calm flight first
+
+The daemon's vehicle model (``--drag-per-s``, ``--lag-s``) defaults to the simulated vehicle's
+calibration, as the demo flies it; ``--drag-per-s 0`` leaves all drag to the observer.
 
 Targets (improved tracker): mean < 0.10 m and max < 0.25 m at Beaufort 3, max < 0.40 m at
 Beaufort 5-6; loop period jitter p99 <= 2 ms. The paper's real flights: mean < 0.2 m, max ~0.4 m.
@@ -30,6 +34,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from ground_web.demo_stack import SIM_VEHICLE_DRAG_PER_S, SIM_VEHICLE_RESPONSE_LAG_S  # noqa: E402
 from onboard_daemon.core.phases import Phase  # noqa: E402
 from shared.messages import AckResult  # noqa: E402
 from tests.onboard_daemon.adapters.daemon_harness import (  # noqa: E402
@@ -289,8 +294,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--drag-per-s",
         type=float,
-        default=0.0,
-        help="the daemon's vehicle_drag_per_s (default %(default)s)",
+        default=SIM_VEHICLE_DRAG_PER_S,
+        help="the daemon's vehicle_drag_per_s (default %(default)s: the simulated vehicle's"
+        " calibration, as the demo flies it)",
     )
     parser.add_argument(
         "--calibrate",
@@ -300,8 +306,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--lag-s",
         type=float,
-        default=0.1,
-        help="the daemon's vehicle_response_lag_s (default %(default)s)",
+        default=SIM_VEHICLE_RESPONSE_LAG_S,
+        help="the daemon's vehicle_response_lag_s (default %(default)s: the simulator's lag)",
     )
     parser.add_argument("-v", "--verbose", action="store_true")
     args = parser.parse_args(argv)

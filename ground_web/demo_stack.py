@@ -130,6 +130,14 @@ class ManagedProcess:
         return "\n".join(text.splitlines()[-lines:])
 
 
+#: The simulated vehicle as the daemon's improved tracker models it, as a real vehicle is
+#: calibrated: the response lag is the simulator's own (``--tau-s``); the linear drag is what
+#: ``benchmarks/flight.py --calibrate`` fitted on a calm flight at 5 m/s (the simulator's drag
+#: there is 0.08 + 0.015 x 5 = 0.155 /s).
+SIM_VEHICLE_DRAG_PER_S = 0.153
+SIM_VEHICLE_RESPONSE_LAG_S = 0.15
+
+
 @dataclass(frozen=True)
 class StackConfig:
     """What to run and where. Secrets are kept in ``data_dir`` so a restart keeps them."""
@@ -236,6 +244,8 @@ class Stack:
             # the simulated vehicle mid-mission; the demo allows half a second.
             "FIELD_DAEMON_SETPOINT_TIMEOUT_S": "0.5",
             "FIELD_DAEMON_TELEMETRY_TIMEOUT_S": "0.6",
+            "FIELD_DAEMON_VEHICLE_DRAG_PER_S": str(SIM_VEHICLE_DRAG_PER_S),
+            "FIELD_DAEMON_VEHICLE_RESPONSE_LAG_S": str(SIM_VEHICLE_RESPONSE_LAG_S),
             **self.config.extra_daemon_env,
         }
         self._spawn("daemon", ["-m", "onboard_daemon", "run"], env, realtime=True)

@@ -422,9 +422,10 @@ class ControlLoop:
             # Not ours to command any more (pilot, PX4 mode, mission over): stop guarding.
             self.watchdog.disengage()
         self._queue_requests(out.requests)
-        self._on_output(out)
         if any(event.code == "mission.completed" for event in out.events):
+            # Before the completion goes out: the ground station closes the flight on it.
             self._report_drag_fit()
+        self._on_output(out)
 
     def _report_drag_fit(self) -> None:
         """After a mission, say what drag the improved tracker's observer saw in cruise.

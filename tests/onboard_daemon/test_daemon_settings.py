@@ -27,6 +27,8 @@ def test_defaults_match_the_documented_ones() -> None:
     assert s.telemetry_timeout_s == 0.3
     assert s.link_loss_action is LinkLossAction.CONTINUE
     assert s.loop_period_s == pytest.approx(0.02)
+    assert s.vehicle_drag_per_s == 0.0
+    assert s.vehicle_response_lag_s == 0.1
 
 
 def test_environment_overrides_the_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -54,6 +56,8 @@ def test_token_is_secret_in_repr(monkeypatch: pytest.MonkeyPatch) -> None:
     ("content", "fragment"),
     [
         ("loop_rate_hz = 5\n", "loop_rate_hz"),
+        ("vehicle_drag_per_s = -0.1\n", "vehicle_drag_per_s"),
+        ("vehicle_response_lag_s = 3\n", "vehicle_response_lag_s"),
         ('ground_url = "http://x"\n', "ground_url"),
         ('vehicle_url = "com1"\n', "vehicle_url"),
         ("no_such_setting = 1\n", "no_such_setting"),

@@ -34,11 +34,8 @@ FIELDS = Path(__file__).resolve().parents[1] / "data" / "fields"
 # A 0.36 ha real field (ISOXML export of a farm terminal, Austria): small enough to fly in CI.
 FIELD_FILE, FIELD_NAME = FIELDS / "isoxml_py.geojson", "isoxml_blt"
 WIDTH_M, NEW_WIDTH_M, ALTITUDE_M = 8.0, 7.0, 12.0
-# Path deviation on ground truth in Beaufort 3. The daemon's target is mean < 0.10 m and
-# max < 0.25 m; the mean is met with margin (0.02-0.04 m measured), the max is not yet: the vehicle
-# comes to rest 0.26-0.30 m off a few turning points (along-track lag of the braking under the
-# response lag). The test holds the mean target and the Beaufort 5-6 bound for the max.
-MEAN_DEVIATION_M, MAX_DEVIATION_M = 0.10, 0.40
+# Path deviation on ground truth in Beaufort 3: the daemon's targets for that wind.
+MEAN_DEVIATION_M, MAX_DEVIATION_M = 0.10, 0.25
 
 
 def _one_field(tmp_path: Path) -> tuple[Path, Fence]:
@@ -156,6 +153,7 @@ def test_real_field_with_a_mid_flight_change(tmp_path: Path) -> None:
     codes = [e.get("code") for e in flight["events"]]
     assert "mission.completed" in codes, codes
     assert "watchdog.hold" not in codes
+    assert "tracker.drag_fit" in codes, codes  # the calibration figure reaches the operator
     versions = flight["versions"]
     assert [v["version"] for v in versions] == [1, 2]
     assert all(v.get("ack_result") == "accepted" for v in versions), versions
