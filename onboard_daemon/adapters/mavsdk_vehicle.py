@@ -10,7 +10,7 @@ Commands use the synchronous plugins under the asyncio wrappers, for two reasons
   the control loop calls it inline (microseconds). The asyncio wrapper would hop through the
   event loop's shared default thread pool, where a blocking call (an arm or takeoff waiting for
   its ack, a to_thread file write) can hold it up by hundreds of milliseconds.
-* Blocking commands (offboard start, arm, takeoff, hold...) run on this adapter's own two worker
+* Blocking commands (offboard start, arm, takeoff, hold...) run on this adapter's own three worker
   threads, and the watchdog calls ``Action.hold`` directly from its thread: ctypes releases the
   GIL during the C call, so it works while the event loop is stuck.
 
@@ -26,7 +26,6 @@ import logging
 import math
 import time
 from collections.abc import AsyncIterator, Awaitable, Callable
-from concurrent.futures import ThreadPoolExecutor
 from typing import Any, TypeVar
 
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk, MavsdkError, System
@@ -36,6 +35,7 @@ from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 from mavsdk.plugins.action import Action
 from mavsdk.plugins.offboard import Offboard
 
+from onboard_daemon.adapters.daemon_pool import DaemonThreadPool
 from onboard_daemon.adapters.vehicle_port import (
     FlightMode,
     TelemetryStore,
@@ -47,6 +47,8 @@ __all__ = ["MavsdkVehicle", "flight_mode_from_mavsdk"]
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
+#: Longest wait for a blocking command (arm, takeoff, offboard start, hold...) to return.
+COMMAND_TIMEOUT_S = 15.0
 
 _MODES = {
     MavFlightMode.READY: FlightMode.READY,
@@ -111,7 +113,7 @@ class MavsdkVehicle:
         self._telemetry_plugin: TelemetryAsync | None = None
         self._offboard: Offboard | None = None
         self._action: Action | None = None
-        self._commands = ThreadPoolExecutor(max_workers=2, thread_name_prefix="mavsdk-command")
+        self._commands = DaemonThreadPool(3, "mavsdk-command")
         self._streams: asyncio.Task[None] | None = None
         self._setpoint_set = False
 
@@ -274,12 +276,18 @@ class MavsdkVehicle:
         return plugin
 
     async def _call(self, operation: str, call: Callable[[], Any]) -> None:
-        """Run a blocking MAVSDK call on the command threads."""
+        """Run a blocking MAVSDK call on the command threads, waiting at most COMMAND_TIMEOUT_S."""
         loop = asyncio.get_running_loop()
         try:
-            await loop.run_in_executor(self._commands, call)
+            async with asyncio.timeout(COMMAND_TIMEOUT_S):
+                await loop.run_in_executor(self._commands, call)
         except MavsdkError as exc:
             raise VehicleError(operation, str(exc)) from exc
+        except TimeoutError:
+            # MAVSDK retries and times out a command by itself within a few seconds; a call that
+            # outlives that is stuck in the library (the link went away mid-call). Its thread
+            # stays behind; the others serve the next requests.
+            raise VehicleError(operation, f"no answer within {COMMAND_TIMEOUT_S:.0f} s") from None
 
     async def set_acceleration_ned(
         self, north_m_s2: float, east_m_s2: float, down_m_s2: float
