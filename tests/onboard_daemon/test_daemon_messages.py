@@ -8,6 +8,7 @@ import contextlib
 import json
 from collections.abc import AsyncIterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -52,7 +53,10 @@ def _mission(version: int = 1, *, far: bool = False, mission_id: str = "m1") -> 
 
 
 @contextlib.asynccontextmanager
-async def daemon_with_fake(tmp_path: Path) -> AsyncIterator[tuple[Daemon, TestGround, FakeVehicle]]:
+async def running_with_fake(
+    tmp_path: Path, **overrides: Any
+) -> AsyncIterator[tuple[Daemon, TestGround, FakeVehicle, asyncio.Task[None]]]:
+    """A daemon on the fake vehicle, linked to a test ground; the task is cancelled on exit."""
     async with TestGround(token="tok") as ground:
         settings = load_settings(
             ground_url=ground.url,
@@ -63,17 +67,24 @@ async def daemon_with_fake(tmp_path: Path) -> AsyncIterator[tuple[Daemon, TestGr
             reconnect_max_s=0.2,
             setpoint_timeout_s=0.5,
             telemetry_timeout_s=0.6,
+            **overrides,
         )
         vehicle = FakeVehicle(FakeVehicleConfig(origin=ORIGIN))
         daemon = Daemon(settings, vehicle)
         task = asyncio.create_task(daemon.run())
         try:
             await ground.wait_for(lambda: daemon.link.connected and daemon.restored.is_set(), 20)
-            yield daemon, ground, vehicle
+            yield daemon, ground, vehicle, task
         finally:
             task.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await task
+
+
+@contextlib.asynccontextmanager
+async def daemon_with_fake(tmp_path: Path) -> AsyncIterator[tuple[Daemon, TestGround, FakeVehicle]]:
+    async with running_with_fake(tmp_path) as (daemon, ground, vehicle, _):
+        yield daemon, ground, vehicle
 
 
 async def _ack(ground: TestGround, body: Mission | Command):  # type: ignore[no-untyped-def]

@@ -10,14 +10,13 @@ from typing import Any
 
 import pytest
 
-from onboard_daemon.adapters.fake_vehicle import FakeVehicle, FakeVehicleConfig
+from onboard_daemon.adapters.fake_vehicle import FakeVehicle
 from onboard_daemon.adapters.vehicle_port import FlightMode
 from onboard_daemon.core.phases import Phase
 from onboard_daemon.daemon import Daemon
-from onboard_daemon.settings import load_settings
 from shared.messages import AckResult, Event
 from tests.onboard_daemon.adapters.ground_server import TestGround
-from tests.onboard_daemon.test_daemon_messages import ORIGIN, _ack, _mission
+from tests.onboard_daemon.test_daemon_messages import _ack, _mission, running_with_fake
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -26,30 +25,10 @@ pytestmark = pytest.mark.timeout(120)
 async def flying(
     tmp_path: Path, **overrides: Any
 ) -> AsyncIterator[tuple[Daemon, TestGround, FakeVehicle, asyncio.Task[None]]]:
-    async with TestGround(token="tok") as ground:
-        settings = load_settings(
-            ground_url=ground.url,
-            vehicle_token="tok",
-            vehicle_id="uav-fake",
-            state_dir=tmp_path / "state",
-            reconnect_initial_s=0.05,
-            reconnect_max_s=0.2,
-            setpoint_timeout_s=0.5,
-            telemetry_timeout_s=0.6,
-            **overrides,
-        )
-        vehicle = FakeVehicle(FakeVehicleConfig(origin=ORIGIN))
-        daemon = Daemon(settings, vehicle)
-        task = asyncio.create_task(daemon.run())
-        try:
-            await ground.wait_for(lambda: daemon.link.connected and daemon.restored.is_set(), 20)
-            assert (await _ack(ground, _mission())).result is AckResult.ACCEPTED
-            await ground.wait_for(lambda: daemon.executor.phase is Phase.COVERAGE, 30)
-            yield daemon, ground, vehicle, task
-        finally:
-            task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await task
+    async with running_with_fake(tmp_path, **overrides) as (daemon, ground, vehicle, task):
+        assert (await _ack(ground, _mission())).result is AckResult.ACCEPTED
+        await ground.wait_for(lambda: daemon.executor.phase is Phase.COVERAGE, 30)
+        yield daemon, ground, vehicle, task
 
 
 async def test_link_loss_with_the_hold_policy_holds_after_the_timeout(tmp_path: Path) -> None:
