@@ -196,9 +196,19 @@ async def baseline_lateness_ms(seconds: float = 5.0) -> tuple[float, float]:
     return late[len(late) // 2], late[int(0.99 * (len(late) - 1))]
 
 
-async def calibrate(piece: FieldPiece, args: argparse.Namespace) -> float | None:
-    """Fly the piece in calm air with no drag model; the daemon's drag fit, or None."""
-    print("calibration flight: Beaufort 0, improved tracker, vehicle_drag_per_s 0 ...", flush=True)
+#: The calibration flight's piece: lines long enough for several seconds of settled cruise each.
+CALIBRATION_SIZE_M = (60.0, 20.0)
+
+
+async def calibrate(args: argparse.Namespace) -> float | None:
+    """Fly a long-lined piece in calm air with no drag model; the daemon's drag fit, or None."""
+    length_m, depth_m = CALIBRATION_SIZE_M
+    print(
+        f"calibration flight: {length_m:.0f} x {depth_m:.0f} m piece, Beaufort 0, improved"
+        f" tracker, v_max {args.v_max} m/s, vehicle_drag_per_s 0 ...",
+        flush=True,
+    )
+    piece = field_piece(width_m=args.width_m, size_m=CALIBRATION_SIZE_M)
     try:
         result = await fly(
             "0",
@@ -215,7 +225,7 @@ async def calibrate(piece: FieldPiece, args: argparse.Namespace) -> float | None
         print(f"  failed: {exc}", flush=True)
         return None
     if result.drag_fit_per_s is None:
-        print("  the daemon reported no drag fit (too little settled cruise: longer lines?)")
+        print("  the daemon reported no drag fit (too little settled cruise)")
         return None
     print(f"  fitted drag {result.drag_fit_per_s:.3f} /s; the flights below use it", flush=True)
     return result.drag_fit_per_s
@@ -228,7 +238,7 @@ async def main_async(args: argparse.Namespace) -> int:
     )
     piece = field_piece(width_m=args.width_m, size_m=(args.length_m, args.depth_m))
     if args.calibrate:
-        drag = await calibrate(piece, args)
+        drag = await calibrate(args)
         if drag is None:
             return 1
         args.drag_per_s = drag

@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import shutil
 import sys
 import time
 from dataclasses import dataclass
@@ -200,6 +201,8 @@ def main(argv: list[str] | None = None) -> int:
     origin = GeoPoint(52.0337, 5.8756)
     fence = paper_field(args.out / "paper_24x55.geojson", origin)
     home = fence.frame().point_from_enu(-10.0, -10.0)
+    # A fresh stack each run: a mission the daemon stored in an earlier run would be restored.
+    shutil.rmtree(args.out / "stack", ignore_errors=True)
     stack = Stack(
         StackConfig(
             data_dir=args.out / "stack", http_port=free_port(), beaufort=args.beaufort,

@@ -211,10 +211,12 @@ class MissionExecutor:
             return self._finish(vehicle)
         self._plan = plan
         self._limits_override = limits
-        self._restored_waiting = True
         self._remember_mission(plan.mission)
         self._resume = stored.resume
         self._resumable = not stored.finished and stored.resume.segment_index < plan.segment_count
+        # Only unfinished work waits for the operator; after a finished one a new mission flies
+        # as it would have before the restart.
+        self._restored_waiting = self._resumable
         state = "waiting for resume" if self._resumable else "finished"
         self._event(
             EventLevel.WARNING if self._resumable else EventLevel.INFO,

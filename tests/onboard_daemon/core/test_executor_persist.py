@@ -117,6 +117,17 @@ def test_a_finished_mission_is_restored_but_not_resumable() -> None:
     assert out.acks[0].result is AckResult.REFUSED
 
 
+def test_a_new_mission_after_a_restored_finished_one_starts() -> None:
+    executor = MissionExecutor(ExecutorConfig(vehicle_id="uav-1"))
+    vehicle = PerfectVehicle()
+    saved = PersistedMission(_m(), ResumePoint(5, 0.0), "done", finished=True)
+    executor.restore(_through_json(saved), 0.0, vehicle.snapshot(0.0))
+    out = executor.handle_mission(_m(mission_id="m-next"), 1.0, vehicle.snapshot(1.0))
+    assert out.acks[0].result is AckResult.ACCEPTED
+    assert "mission.loaded" not in [e.code for e in out.events]
+    assert out.phase is Phase.ARMING and out.requests
+
+
 def test_restored_limits_override_the_body() -> None:
     limits = MissionLimits(v_max_m_s=2.0, a_max_m_s2=1.0)
     saved = PersistedMission(_m(), ResumePoint(0, 0.0), "coverage", limits=limits)
