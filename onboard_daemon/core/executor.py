@@ -942,13 +942,19 @@ class MissionExecutor:
     def _finish(self, vehicle: VehicleSnapshot) -> ExecutorOutput:
         reference = self._reference(vehicle)
         pending = self._pending
+        leg = self._leg if self._phase in AIRBORNE_COMMANDING else None
+        at_measurement = None
+        if reference is not None and leg is not None:
+            # The leg's reference when the position was measured (never later than now).
+            at_measurement = leg.sample(min(vehicle.t_s, self._now_s)).position_ned_m
         progress = measure_progress(
             self._plan,
-            self._leg if self._phase in AIRBORNE_COMMANDING else None,
+            leg,
             self._resume,
             self._now_s,
             None if reference is None else reference.position_ned_m,
             vehicle.position_ned_m,
+            reference_at_measurement_ned_m=at_measurement,
         )
         persist = self.persisted() if pending.persist else None
         self._pending = _Pending()

@@ -63,8 +63,15 @@ def measure_progress(  # noqa: PLR0917 (all are needed, in their natural order)
     now_s: float,
     reference_ned_m: Vec3 | None,
     measured_ned_m: Vec3,
+    *,
+    reference_at_measurement_ned_m: Vec3 | None = None,
 ) -> Progress:
     """Progress of ``plan`` given the leg being flown (or the stored resume point).
+
+    The tracking error compares the measurement with ``reference_at_measurement_ned_m``, the
+    reference at the time the position was measured, when given: the estimate arrives some tens
+    of milliseconds after it was taken, which at 8 m/s would add decimetres of error that is
+    only delay.
 
     Examples
     --------
@@ -75,10 +82,13 @@ def measure_progress(  # noqa: PLR0917 (all are needed, in their natural order)
     (0.5, 1, True)
     """
     error = None
-    if reference_ned_m is not None:
-        error = math.hypot(
-            measured_ned_m[0] - reference_ned_m[0], measured_ned_m[1] - reference_ned_m[1]
-        )
+    compare = (
+        reference_ned_m
+        if reference_at_measurement_ned_m is None
+        else (reference_at_measurement_ned_m)
+    )
+    if reference_ned_m is not None and compare is not None:
+        error = math.hypot(measured_ned_m[0] - compare[0], measured_ned_m[1] - compare[1])
     if plan is None:
         return Progress(tracking_error_m=error, reference_ned_m=reference_ned_m)
     n = plan.segment_count

@@ -125,6 +125,27 @@ def test_progress_is_monotonic_and_eta_counts_down() -> None:
     assert final.progress_fraction == 1.0 and final.segment_index == final.segment_count
 
 
+def test_tracking_error_compares_with_the_reference_when_the_position_was_measured() -> None:
+    flight = _flight()
+    fly_to_coverage(flight, mission_from_ned(ZIGZAG, start_behaviour="arm_and_takeoff"))
+    flight.run_for(4.0)  # into the cruise of the first line
+    executor, vehicle = flight.executor, flight.vehicle
+    t_meas = flight.t_s
+    measured = executor.tick(t_meas, vehicle.snapshot(t_meas)).reference
+    assert measured is not None
+    # The same measurement arriving 60 ms later: no error is delay alone.
+    vehicle.position_ned_m = measured.position_ned_m
+    late = vehicle.snapshot(t_meas)
+    out = executor.tick(t_meas + 0.06, late)
+    assert out.reference is not None and math.hypot(*out.reference.velocity_ned_m_s[:2]) > 4.0
+    assert out.progress.tracking_error_m == pytest.approx(0.0, abs=1e-9)
+    # A vehicle 0.3 m behind at that time is 0.3 m off.
+    n, e, d = measured.position_ned_m
+    vehicle.position_ned_m = (n - 0.3, e, d)
+    out = executor.tick(t_meas + 0.08, vehicle.snapshot(t_meas))
+    assert out.progress.tracking_error_m == pytest.approx(0.3, abs=1e-9)
+
+
 def test_wait_for_pilot_as_in_the_paper() -> None:
     flight = _flight()
     out = flight.mission(mission_from_ned(ZIGZAG))  # default: wait_for_pilot
