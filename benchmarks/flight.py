@@ -196,6 +196,32 @@ async def baseline_lateness_ms(seconds: float = 5.0) -> tuple[float, float]:
     return late[len(late) // 2], late[int(0.99 * (len(late) - 1))]
 
 
+async def fly_or_report(
+    condition: str,
+    tracker: str,
+    piece: FieldPiece,
+    args: argparse.Namespace,
+    *,
+    drag_per_s: float,
+) -> FlightResult | None:
+    """One flight with the command line's settings; None (said on stdout) if it failed."""
+    try:
+        return await fly(
+            condition,
+            tracker,
+            piece,
+            seed=args.seed,
+            v_max=args.v_max,
+            a_max=args.a_max,
+            sensor_noise=not args.no_sensor_noise,
+            gnss=args.gnss,
+            vehicle={"vehicle_drag_per_s": drag_per_s, "vehicle_response_lag_s": args.lag_s},
+        )
+    except (RuntimeError, TimeoutError) as exc:
+        print(f"  failed: {exc}", flush=True)
+        return None
+
+
 #: The calibration flight's piece: lines long enough for several seconds of settled cruise each.
 CALIBRATION_SIZE_M = (60.0, 20.0)
 
@@ -209,20 +235,8 @@ async def calibrate(args: argparse.Namespace) -> float | None:
         flush=True,
     )
     piece = field_piece(width_m=args.width_m, size_m=CALIBRATION_SIZE_M)
-    try:
-        result = await fly(
-            "0",
-            "improved",
-            piece,
-            seed=args.seed,
-            v_max=args.v_max,
-            a_max=args.a_max,
-            sensor_noise=not args.no_sensor_noise,
-            gnss=args.gnss,
-            vehicle={"vehicle_drag_per_s": 0.0, "vehicle_response_lag_s": args.lag_s},
-        )
-    except (RuntimeError, TimeoutError) as exc:
-        print(f"  failed: {exc}", flush=True)
+    result = await fly_or_report("0", "improved", piece, args, drag_per_s=0.0)
+    if result is None:
         return None
     if result.drag_fit_per_s is None:
         print("  the daemon reported no drag fit (too little settled cruise)")
@@ -246,23 +260,10 @@ async def main_async(args: argparse.Namespace) -> int:
     for condition in args.conditions:
         for tracker in args.trackers:
             print(f"flying Beaufort {condition} with the {tracker} tracker ...", flush=True)
-            try:
-                result = await fly(
-                    condition,
-                    tracker,
-                    piece,
-                    seed=args.seed,
-                    v_max=args.v_max,
-                    a_max=args.a_max,
-                    sensor_noise=not args.no_sensor_noise,
-                    gnss=args.gnss,
-                    vehicle={
-                        "vehicle_drag_per_s": args.drag_per_s,
-                        "vehicle_response_lag_s": args.lag_s,
-                    },
-                )
-            except (RuntimeError, TimeoutError) as exc:
-                print(f"  failed: {exc}", flush=True)
+            result = await fly_or_report(
+                condition, tracker, piece, args, drag_per_s=args.drag_per_s
+            )
+            if result is None:
                 continue
             results.append(result)
             print(
