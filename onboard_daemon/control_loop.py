@@ -44,7 +44,6 @@ from onboard_daemon.core.executor import (
 )
 from onboard_daemon.core.safety import clamp_acceleration
 from onboard_daemon.core.tracker import (
-    DragCalibration,
     DragFit,
     Measurement,
     Reference,
@@ -434,7 +433,7 @@ class ControlLoop:
         itself: wind gusts or a payload change make one flight's fit a measurement, not a fact.
         """
         tracker = self.tracker
-        calibration, tracker.calibration = tracker.calibration, DragCalibration()
+        calibration = tracker.take_drag_calibration()
         if tracker.kind is not TrackerKind.IMPROVED or calibration.samples < MIN_DRAG_FIT_SAMPLES:
             return
         configured = tracker.gains.drag_per_s

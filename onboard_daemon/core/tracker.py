@@ -269,9 +269,15 @@ class Tracker:
         """Restart the observer from the next measurement; see the module notes for when."""
         self._v_hat = None
         self._a_applied = self._last_cmd if keep_disturbance else (0.0, 0.0)
+        self._cruise_s = 0.0  # the estimate must settle again before it calibrates anything
         if not keep_disturbance:
             self._dist_n = self._dist_e = self._int_n = self._int_e = 0.0
             self._last_cmd = (0.0, 0.0)
+
+    def take_drag_calibration(self) -> DragCalibration:
+        """What the drag calibration has gathered so far; it starts afresh from here."""
+        calibration, self.calibration = self.calibration, DragCalibration()
+        return calibration
 
     def update(self, reference: Reference, measurement: Measurement, dt_s: float) -> TrackerOutput:
         """One control tick: the setpoint for now, then the state update for the next tick."""

@@ -347,6 +347,21 @@ def test_tracker_calibrates_the_drag_in_settled_cruise(model_drag: float) -> Non
     assert paper.calibration.samples == 0  # the paper's tracker has no estimate to log
 
 
+def test_calibration_waits_for_the_estimate_to_settle_again_after_a_reset() -> None:
+    tracker = make_tracker("improved")
+    cruise = Reference((0.0, 0.0, -10.0), (5.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    moving = Measurement((0.0, 0.0, -10.0), (5.0, 0.0, 0.0))
+    for _ in range(100):  # 2 s of cruise: the last 0.5 s feeds the calibration
+        tracker.update(cruise, moving, DT)
+    assert tracker.calibration.samples == 26
+    tracker.reset(keep_disturbance=False)  # e.g. a pilot took over: the estimate is gone
+    for _ in range(70):  # 1.4 s: not settled yet
+        tracker.update(cruise, moving, DT)
+    taken = tracker.take_drag_calibration()
+    assert taken.samples == 26
+    assert tracker.calibration.samples == 0
+
+
 def test_fit_drag_rejects_unusable_samples() -> None:
     with pytest.raises(TrackerError, match="different velocities"):
         fit_drag([(5.0, 0.0)] * 10, [(-1.0, 0.0)] * 10)
