@@ -33,7 +33,13 @@ import shapely
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from ground_web.demo_stack import Stack, StackConfig, free_port, truth_now_s  # noqa: E402
+from ground_web.demo_stack import (  # noqa: E402
+    Stack,
+    StackConfig,
+    arrival_s,
+    free_port,
+    truth_now_s,
+)
 from ground_web.fences import Fence, load_fence  # noqa: E402
 from ground_web.track_coverage import TruthTrack, read_truth_log  # noqa: E402
 from onboard_daemon import cli_profile  # noqa: E402
@@ -116,19 +122,11 @@ def flown_coverage_s(
     fence: Fence, truth: TruthTrack, plan: dict[str, Any], t_range_s: tuple[float, float]
 ) -> float:
     """Ground-truth time from the first turning point to the last one (closest passes)."""
-    frame = fence.frame()
     first, last = plan["turning_points"][0], plan["turning_points"][-1]
-    t = np.array(truth.t_s)
-    east, north = frame.to_enu(np.array(truth.lat_deg), np.array(truth.lon_deg))
-
-    def closest_time(point: dict[str, float], lo: float, hi: float) -> float:
-        pe, pn = frame.to_enu([point["lat"]], [point["lon"]])
-        window = (t >= lo) & (t <= hi)
-        distance = np.hypot(east[window] - pe[0], north[window] - pn[0])
-        return float(t[window][int(np.argmin(distance))])
-
     t0, t1 = t_range_s
-    return closest_time(last, t1 - 5.0, t1 + 5.0) - closest_time(first, t0 - 3.0, t0 + 3.0)
+    return arrival_s(fence, truth, last, t1 - 5.0, t1 + 5.0) - arrival_s(
+        fence, truth, first, t0 - 3.0, t0 + 3.0
+    )
 
 
 def fly(

@@ -361,8 +361,14 @@ def path_deviation_m(
     return float(np.mean(distances)), float(np.max(distances))
 
 
-def arrival_s(fence: Fence, truth: TruthTrack, point: Mapping[str, float], after_s: float) -> float:
-    """Simulator time of the true track's closest pass of ``point`` after ``after_s``.
+def arrival_s(
+    fence: Fence,
+    truth: TruthTrack,
+    point: Mapping[str, float],
+    after_s: float,
+    before_s: float = math.inf,
+) -> float:
+    """Simulator time of the true track's closest pass of ``point`` in ``(after_s, before_s]``.
 
     For the last turning point of a plan this is the end of coverage: the vehicle comes to rest
     there, and what it does next (land, hold in the wind) is no longer tracking the path.
@@ -371,9 +377,9 @@ def arrival_s(fence: Fence, truth: TruthTrack, point: Mapping[str, float], after
     t_s = np.array(truth.t_s)
     east, north = frame.to_enu(np.array(truth.lat_deg), np.array(truth.lon_deg))
     p_east, p_north = frame.to_enu([point["lat"]], [point["lon"]])
-    later = t_s > after_s
+    later = (t_s > after_s) & (t_s <= before_s)
     if not later.any():
-        raise DemoError(f"no ground truth after t = {after_s:.1f} s")
+        raise DemoError(f"no ground truth in t = ({after_s:.1f}, {before_s:.1f}] s")
     distance = np.hypot(east[later] - p_east[0], north[later] - p_north[0])
     return float(t_s[later][int(np.argmin(distance))])
 

@@ -944,9 +944,9 @@ class MissionExecutor:
         pending = self._pending
         leg = self._leg if self._phase in AIRBORNE_COMMANDING else None
         at_measurement = None
-        if reference is not None and leg is not None:
-            # The leg's reference when the position was measured (never later than now).
-            at_measurement = leg.sample(min(vehicle.t_s, self._now_s)).position_ned_m
+        if reference is not None and leg is not None and vehicle.t_s < self._now_s:
+            # The leg's reference when the position was measured, which was before now.
+            at_measurement = leg.sample(vehicle.t_s).position_ned_m
         progress = measure_progress(
             self._plan,
             leg,

@@ -82,13 +82,9 @@ def measure_progress(  # noqa: PLR0917 (all are needed, in their natural order)
     (0.5, 1, True)
     """
     error = None
-    compare = (
-        reference_ned_m
-        if reference_at_measurement_ned_m is None
-        else (reference_at_measurement_ned_m)
-    )
-    if reference_ned_m is not None and compare is not None:
-        error = math.hypot(measured_ned_m[0] - compare[0], measured_ned_m[1] - compare[1])
+    if reference_ned_m is not None:
+        ref = reference_at_measurement_ned_m or reference_ned_m
+        error = math.hypot(measured_ned_m[0] - ref[0], measured_ned_m[1] - ref[1])
     if plan is None:
         return Progress(tracking_error_m=error, reference_ned_m=reference_ned_m)
     n = plan.segment_count
