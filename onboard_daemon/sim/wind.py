@@ -9,7 +9,14 @@ The longitudinal component (along the mean wind) is a first-order Gauss-Markov p
 ``H_u(s) = sigma_u sqrt(2 T_u) / (1 + T_u s)``; the lateral and vertical ones are second order,
 ``H(s) = sigma sqrt(T) (1 + sqrt(3) T s) / (1 + T s)^2``, with ``T = L / V`` and ``V`` the speed
 at which the frozen turbulence field passes the vehicle (its airspeed, at least the mean wind).
-Both filters are driven by unit white noise and have exactly the model's variance.
+
+The filters are discretised exactly (the state transition and the noise covariance of the
+continuous system over the step, whatever ``dt / T``), and their states are *normalised*: the
+second-order filter is the cascade ``p = sqrt(T)/(1 + T s) eta``, ``q = p / (1 + T s)``, output
+``sigma (sqrt(3) p + (1 - sqrt(3)) q)``, whose stationary state covariance does not depend on
+``T``. So when the airspeed or the altitude (hence ``T`` and ``sigma``) changes from one step to
+the next, the wind stays continuous; a state kept in the units of one ``T`` would be rescaled by
+``T^-1.5`` instead, which the vehicle's own airspeed could feed back into a blow-up.
 
 Discrete gusts are "1 - cos" pulses along the mean wind, arriving as a Poisson process.
 Pure: state, inputs, dt and a numpy Generator in, new state out.
@@ -27,11 +34,15 @@ from onboard_daemon.sim.physics import Vec3
 
 __all__ = [
     "BEAUFORT_M_S",
+    "OUT_P",
+    "OUT_Q",
+    "SECOND_ORDER_COVARIANCE",
     "Turbulence",
     "WindError",
     "WindParams",
     "WindState",
     "dryden_scales",
+    "second_order_transition",
     "step",
     "wind_from_beaufort",
 ]
@@ -164,7 +175,11 @@ def dryden_scales(
 
 @dataclass(frozen=True, slots=True)
 class WindState:
-    """Turbulence filter states (u: 1, v: 2, w: 2) and the active gust."""
+    """Normalised turbulence filter states (u: 1, v: 2, w: 2) and the active gust.
+
+    ``u`` has unit variance; ``v`` and ``w`` are ``(p, q)`` of the second-order cascade (see the
+    module docstring), stationary covariance :data:`SECOND_ORDER_COVARIANCE`.
+    """
 
     u: float = 0.0
     v: tuple[float, float] = (0.0, 0.0)
@@ -176,20 +191,50 @@ class WindState:
     wind_ned_m_s: Vec3 = (0.0, 0.0, 0.0)
 
 
+#: Stationary covariance of the second-order filter's normalised state ``(p, q)``.
+SECOND_ORDER_COVARIANCE = ((0.5, 0.25), (0.25, 0.25))
+#: Output weights: ``sigma * (OUT_P * p + OUT_Q * q)`` has variance ``sigma^2``.
+OUT_P, OUT_Q = math.sqrt(3.0), 1.0 - math.sqrt(3.0)
+
+
+def second_order_transition(
+    r: float,
+) -> tuple[tuple[tuple[float, float], tuple[float, float]], tuple[float, float, float]]:
+    """Exact discretisation of the normalised second-order filter over ``r = dt / T``.
+
+    Returns the transition matrix ``Phi`` and the lower Cholesky factor ``(l11, l21, l22)`` of
+    the noise covariance ``Q``, so that ``x' = Phi x + L eta`` with ``eta`` unit normal.
+    Continuous system: ``T p' = -p + sqrt(T) eta``, ``T q' = p - q``.
+
+    Examples
+    --------
+    >>> phi, (l11, l21, l22) = second_order_transition(50.0)
+    >>> round(l11 ** 2, 6), round(l11 * l21, 6), round(l21 ** 2 + l22 ** 2, 6)
+    (0.5, 0.25, 0.25)
+    """
+    e = math.exp(-r)
+    e2 = e * e
+    phi = ((e, 0.0), (r * e, e))
+    # Q = integral over u in [0, r] of exp(-2u) [[1, u], [u, u^2]] du, in closed form.
+    q11 = 0.5 * (1.0 - e2)
+    q12 = 0.25 * (1.0 - e2 * (1.0 + 2.0 * r))
+    q22 = 0.25 * (1.0 - e2 * (1.0 + 2.0 * r + 2.0 * r * r))
+    if q11 < 1e-300:
+        return phi, (0.0, 0.0, 0.0)
+    l11 = math.sqrt(q11)
+    l21 = q12 / l11
+    # Rounding can make the Schur complement a hair negative for tiny r (it is O(r^4)).
+    l22 = math.sqrt(max(q22 - l21 * l21, 0.0))
+    return phi, (l11, l21, l22)
+
+
 def _second_order(
-    x: tuple[float, float], sigma: float, t_c: float, dt_s: float, eta: float
-) -> tuple[tuple[float, float], float]:
-    """Euler-Maruyama step of sigma sqrt(T) (1 + sqrt(3) T s)/(1 + T s)^2, sub-stepped."""
-    n = max(1, math.ceil(20.0 * dt_s / t_c))
-    h = dt_s / n
-    a = 1.0 / t_c
-    x1, x2 = x
-    # One Brownian increment per step, spread over the sub-steps (one draw per step whatever dt).
-    dw = eta * math.sqrt(dt_s) / n
-    for _ in range(n):
-        x1, x2 = x1 + x2 * h, x2 + (-a * a * x1 - 2.0 * a * x2) * h + dw
-    gain = sigma * math.sqrt(t_c) / (t_c * t_c)
-    return (x1, x2), gain * (x1 + math.sqrt(3.0) * t_c * x2)
+    x: tuple[float, float], r: float, eta_p: float, eta_q: float
+) -> tuple[float, float]:
+    """One exact step of the normalised second-order filter (two unit normal draws)."""
+    ((a11, _), (a21, a22)), (l11, l21, l22) = second_order_transition(r)
+    p, q = x
+    return (a11 * p + l11 * eta_p, a21 * p + a22 * q + l21 * eta_p + l22 * eta_q)
 
 
 def step(
@@ -218,12 +263,14 @@ def step(
         su, sv, sw, lu, lv, lw = dryden_scales(altitude_m, params.w20_m_s)
         speed = max(airspeed_m_s, params.speed_m_s, 1.0)
         t_u, t_v, t_w = lu / speed, lv / speed, lw / speed
-        eta = rng.standard_normal(3)
+        eta = rng.standard_normal(5)
         phi = math.exp(-dt_s / t_u)
-        u = phi * u + su * math.sqrt(1.0 - phi * phi) * float(eta[0])
-        v, tv = _second_order(v, sv, t_v, dt_s, float(eta[1]))
-        w, tw = _second_order(w, sw, t_w, dt_s, float(eta[2]))
-        tu = u
+        u = phi * u + math.sqrt(1.0 - phi * phi) * float(eta[0])
+        v = _second_order(v, dt_s / t_v, float(eta[1]), float(eta[2]))
+        w = _second_order(w, dt_s / t_w, float(eta[3]), float(eta[4]))
+        tu = su * u
+        tv = sv * (OUT_P * v[0] + OUT_Q * v[1])
+        tw = sw * (OUT_P * w[0] + OUT_Q * w[1])
 
     gust_start, gust_dur, gust_amp = (
         state.gust_start_s,

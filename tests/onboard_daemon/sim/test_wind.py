@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from onboard_daemon.sim import wind
 from onboard_daemon.sim.wind import WindError, WindParams, WindState
@@ -108,3 +110,80 @@ def test_steady_wind_follows_the_power_law_profile() -> None:
     assert at_10 == pytest.approx(6.0)
     assert at_40 == pytest.approx(6.0 * 4.0 ** (1.0 / 7.0))
     assert 0.0 < params.steady_ned_m_s(0.0)[0] < params.steady_ned_m_s(2.0)[0] < at_10
+
+
+# --------------------------------------------------------------------------- exact discretisation
+ALTITUDES_M = st.floats(min_value=0.0, max_value=300.0, allow_nan=False)
+#: The simulator's supported step rates (``--rate-hz`` within [10, 2000]).
+RATES_HZ = st.floats(min_value=10.0, max_value=2000.0, allow_nan=False)
+AIRSPEEDS_M_S = st.floats(min_value=0.0, max_value=60.0, allow_nan=False)
+
+
+def _dt_over_t(altitude_m: float, rate_hz: float, airspeed_m_s: float) -> list[float]:
+    _, _, _, l_u, l_v, l_w = wind.dryden_scales(altitude_m, 5.0)
+    speed = max(airspeed_m_s, 1.0)
+    return [1.0 / rate_hz / (length / speed) for length in (l_u, l_v, l_w)]
+
+
+@settings(max_examples=200, deadline=None)
+@given(ALTITUDES_M, RATES_HZ, AIRSPEEDS_M_S)
+def test_each_step_keeps_the_stationary_covariance(
+    altitude_m: float, rate_hz: float, airspeed_m_s: float
+) -> None:
+    # Exact discretisation: the continuous filter's stationary covariance S is a fixed point of
+    # the discrete step (Phi S Phi^T + Q = S) for every dt / T, so the discrete wind has exactly
+    # the model's variance at any altitude and any step rate.
+    s = np.array(wind.SECOND_ORDER_COVARIANCE)
+    for r in _dt_over_t(altitude_m, rate_hz, airspeed_m_s):
+        (a11, a12), (a21, a22) = wind.second_order_transition(r)[0]
+        l11, l21, l22 = wind.second_order_transition(r)[1]
+        phi = np.array([[a11, a12], [a21, a22]])
+        chol = np.array([[l11, 0.0], [l21, l22]])
+        after = phi @ s @ phi.T + chol @ chol.T
+        np.testing.assert_allclose(after, s, atol=1e-12)
+    out = np.array([wind.OUT_P, wind.OUT_Q])
+    assert float(out @ s @ out) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_the_low_altitude_floor_holds_the_scales_at_10_ft() -> None:
+    assert wind.dryden_scales(0.0, 6.0) == wind.dryden_scales(10.0 * 0.3048, 6.0)
+    assert wind.dryden_scales(1.0, 6.0) == wind.dryden_scales(10.0 * 0.3048, 6.0)
+    assert wind.dryden_scales(5.0, 6.0) != wind.dryden_scales(10.0 * 0.3048, 6.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(ALTITUDES_M, RATES_HZ, st.integers(0, 2**32 - 1))
+def test_wind_stays_bounded_when_the_airspeed_feeds_back(
+    altitude_m: float, rate_hz: float, seed: int
+) -> None:
+    # The vehicle's airspeed sets T; a fast airspeed change used to rescale a state kept in the
+    # units of the old T (by T^-1.5) and a landing vehicle fed that back into 27,878 m/s of
+    # wind. Here the airspeed is made to grow with the turbulence itself, the worst case, and
+    # every component must stay within 7 sigma of the mean (about 1e-11 per sample).
+    params = WindParams(speed_m_s=2.8, from_deg=0.0, w20_m_s=4.0)
+    sigma_u, _, sigma_w, *_ = wind.dryden_scales(altitude_m, params.w20_m_s)
+    rng = np.random.default_rng(seed)
+    state = WindState()
+    dt_s = 1.0 / rate_hz
+    for _ in range(500):
+        gust = math.dist(params.steady_ned_m_s(altitude_m), state.wind_ned_m_s)
+        airspeed = 4.0 * gust * gust
+        state = wind.step(state, params, altitude_m, airspeed, dt_s=dt_s, rng=rng)
+        n, e, d = state.wind_ned_m_s
+        mean_n = params.steady_ned_m_s(altitude_m)[0]
+        assert abs(n - mean_n) < 7.0 * sigma_u
+        assert abs(e) < 7.0 * sigma_u
+        assert abs(d) < 7.0 * sigma_w
+
+
+def test_an_airspeed_jump_leaves_the_wind_continuous() -> None:
+    # Landing at 3.4 m: the airspeed jumps from 0 to 30 m/s in one tick. With normalised states
+    # only the fresh noise of that one step moves the wind.
+    params = WindParams(speed_m_s=2.8, from_deg=0.0, w20_m_s=4.0)
+    rng = np.random.default_rng(5)
+    state = WindState()
+    for _ in range(2000):
+        state = wind.step(state, params, 3.4, 0.0, dt_s=0.004, rng=rng)
+    before = state.wind_ned_m_s
+    after = wind.step(state, params, 3.4, 30.0, dt_s=0.004, rng=rng).wind_ned_m_s
+    assert math.dist(before, after) < 1.0
