@@ -10,7 +10,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from onboard_daemon.sim import wind
-from onboard_daemon.sim.physics import PhysicsError, VehicleParams
+from onboard_daemon.sim.airframes import AIRFRAMES, DEFAULT_AIRFRAME
+from onboard_daemon.sim.physics import PhysicsError
 from onboard_daemon.sim.sensors import SensorParams
 from onboard_daemon.sim.server import SimServer, parse_endpoint, parse_mavlink_url
 from onboard_daemon.sim.vehicle import SimConfig, SimVehicle
@@ -102,16 +103,24 @@ def build_parser() -> argparse.ArgumentParser:
         help="MAVLink system id, for several vehicles (default %(default)s)",
     )
     p.add_argument(
-        "--thrust-weight", type=float, default=1.61, help="thrust/weight (default %(default)s)"
+        "--airframe",
+        choices=sorted(AIRFRAMES),
+        default=DEFAULT_AIRFRAME,
+        help="vehicle preset: light (a light, little-drag quad) or px4-sih (PX4 SITL's SIH"
+        " quad, fitted to its recorded responses: 0.1 s latency, drag 1 /s)"
+        " (default %(default)s)",
     )
     p.add_argument(
-        "--tau-s", type=float, default=0.15, help="thrust response lag (default %(default)s)"
+        "--thrust-weight", type=float, default=None, help="thrust/weight (light 1.61, SIH 2.04)"
+    )
+    p.add_argument(
+        "--tau-s", type=float, default=None, help="thrust response lag (light 0.15, SIH 0.15)"
     )
     p.add_argument(
         "--hover-thrust-error",
         type=float,
-        default=0.01,
-        help="relative hover-thrust estimate error (default %(default)s)",
+        default=None,
+        help="relative hover-thrust estimate error (light 0.01)",
     )
     p.add_argument("--no-sensor-noise", action="store_true", help="estimate = ground truth")
     p.add_argument(
@@ -200,10 +209,13 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
         raise ValueError(f"--system-id {args.system_id} must be within [1, 254]")
     if not 0.05 <= args.speed <= 20.0:
         raise ValueError(f"--speed {args.speed} must be within [0.05, 20]")
-    vehicle = VehicleParams(
-        thrust_weight=args.thrust_weight,
-        tau_s=args.tau_s,
-        hover_thrust_error=args.hover_thrust_error,
+    overrides = {
+        "thrust_weight": args.thrust_weight,
+        "tau_s": args.tau_s,
+        "hover_thrust_error": args.hover_thrust_error,
+    }
+    vehicle = replace(
+        AIRFRAMES[args.airframe], **{k: v for k, v in overrides.items() if v is not None}
     )
     return SimConfig(
         home=args.home,

@@ -6,7 +6,10 @@ setpoint. The vehicle turns it into a specific-thrust vector using its hover-thr
 an estimate error ``hover_thrust_error`` makes the real thrust a little off, as on a real PX4
 whose hover-thrust estimator has not fully converged. The thrust vector is limited in tilt and
 magnitude (from the thrust/weight ratio), follows the command with a first-order lag (the
-attitude and motor response), and drag acts on the velocity relative to the air.
+attitude and motor response), and drag acts on the velocity relative to the air. The transport
+and estimation delay ``latency_s`` (setpoint to thrust, and the telemetry's own age) is the
+owner's to apply: :class:`SimVehicle` and :func:`onboard_daemon.sim.airframes.replay` hold the
+command back by it before it reaches :func:`step`.
 
 Everything here is pure: state, inputs and dt in, new state out.
 """
@@ -55,6 +58,7 @@ class VehicleParams:
     min_thrust_fraction: float = 0.1
     drag_linear_1_s: float = 0.08
     drag_quadratic_1_m: float = 0.015
+    latency_s: float = 0.0
 
     def __post_init__(self) -> None:
         checks = {
@@ -65,6 +69,7 @@ class VehicleParams:
             "min_thrust_fraction": 0.0 <= self.min_thrust_fraction < 1.0,
             "drag_linear_1_s": self.drag_linear_1_s >= 0.0,
             "drag_quadratic_1_m": self.drag_quadratic_1_m >= 0.0,
+            "latency_s": 0.0 <= self.latency_s <= 1.0,
         }
         for name, ok in checks.items():
             value = getattr(self, name)

@@ -9,6 +9,7 @@ Given the same seed and the same inputs at the same steps, the ground truth is t
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -109,6 +110,9 @@ class SimVehicle:
         self._intervals_s: dict[int, float] = {k: 1.0 / v for k, v in DEFAULT_RATES_HZ.items()}
         self._next_due_s: dict[int, float] = dict.fromkeys(self._intervals_s, 0.0)
         self._step_count = 0
+        # Thrust commands on their way through the airframe's latency: (due time, command).
+        self._pending: deque[tuple[float, Vec3]] = deque()
+        self._applied: Vec3 = (0.0, 0.0, 0.0)
         self._apply_params()
 
     # ------------------------------------------------------------------ parameters
@@ -242,7 +246,7 @@ class SimVehicle:
             thrust_cmd = physics.specific_thrust_command(acc, self.vehicle_params)
         self.state = physics.step(
             s,
-            thrust_cmd,
+            self._delayed(thrust_cmd),
             self.wind_state.wind_ned_m_s,
             self.vehicle_params,
             dt,
@@ -260,6 +264,16 @@ class SimVehicle:
         self.rates_rad_s = ((att[0] - prev[0]) / dt, (att[1] - prev[1]) / dt, dyaw / dt)
         self.attitude_rad = att
         return self._due_messages()
+
+    def _delayed(self, thrust_cmd: Vec3) -> Vec3:
+        """The command as the airframe's latency lets it through (the newest one that is due)."""
+        latency = self.vehicle_params.latency_s
+        if latency <= 0.0:
+            return thrust_cmd
+        self._pending.append((self.t_s + latency, thrust_cmd))
+        while self._pending and self._pending[0][0] <= self.t_s + 1e-9:
+            self._applied = self._pending.popleft()[1]
+        return self._applied
 
     def _update_yaw(self, dt: float) -> None:
         if self.yaw_setpoint_rad is None or self.modes.mode is not FlightMode.OFFBOARD:

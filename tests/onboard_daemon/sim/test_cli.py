@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from onboard_daemon.sim.__main__ import build_parser, config_from_args
+from onboard_daemon.sim.airframes import AIRFRAMES
 from onboard_daemon.sim.sensors import SensorParams
 from onboard_daemon.sim.vehicle import SimConfig
 from onboard_daemon.sim.wind import KNOT_M_S
@@ -62,3 +63,13 @@ def test_gnss_presets_and_overrides() -> None:
 def test_out_of_range_flags_name_the_flag_and_value(argv: list[str], message: str) -> None:
     with pytest.raises(ValueError, match=message):
         config(*argv)
+
+
+def test_airframe_presets_and_overrides() -> None:
+    assert config().vehicle == AIRFRAMES["light"]
+    c = config("--airframe", "px4-sih")
+    assert c.vehicle == AIRFRAMES["px4-sih"]
+    assert c.vehicle.drag_linear_1_s == pytest.approx(1.0, abs=0.05)
+    assert c.vehicle.latency_s > 0.05
+    c = config("--airframe", "px4-sih", "--tau-s", "0.3")
+    assert c.vehicle.tau_s == 0.3 and c.vehicle.latency_s == AIRFRAMES["px4-sih"].latency_s

@@ -9,7 +9,17 @@ import pytest
 from tests.test_purity import FORBIDDEN, _imported_roots
 
 SIM = Path(__file__).resolve().parents[3] / "onboard_daemon" / "sim"
-PURE = ["physics", "wind", "sensors", "battery", "control", "modes", "faults", "params"]
+PURE = [
+    "physics",
+    "airframes",
+    "wind",
+    "sensors",
+    "battery",
+    "control",
+    "modes",
+    "faults",
+    "params",
+]
 
 
 @pytest.mark.parametrize("name", PURE)

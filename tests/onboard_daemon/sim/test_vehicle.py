@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
 from onboard_daemon.sim import wind
+from onboard_daemon.sim.airframes import AIRFRAMES
 from onboard_daemon.sim.modes import FlightMode
 from onboard_daemon.sim.params import INT32, REAL32, encode_bytewise
 from onboard_daemon.sim.sensors import SensorParams
@@ -467,3 +468,21 @@ def test_failsafes_and_refusals_are_reported_as_warnings() -> None:
     command(v, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0.0)  # disarm in the air: denied
     texts = of_type(run(v, 0.1), "STATUSTEXT")
     assert texts[-1].severity == mavlink.MAV_SEVERITY_WARNING and "denied" in texts[-1].text
+
+
+def test_the_px4_sih_airframe_answers_an_acceleration_step_after_its_latency() -> None:
+    params = AIRFRAMES["px4-sih"]
+    v = airborne(vehicle=params)
+    setpoint(v, ACC_ONLY)
+    assert set_mode(v, FlightMode.OFFBOARD) == mavlink.MAV_RESULT_ACCEPTED
+    for _ in range(20):  # 1 s of zero setpoints, at 20 Hz like MAVSDK
+        setpoint(v, ACC_ONLY)
+        run(v, 0.05)
+    before = v.state.thrust_ned_m_s2[0]
+    setpoint(v, ACC_ONLY, acc=(2.0, 0.0, 0.0))
+    run(v, params.latency_s - 0.01)  # the command is still on its way
+    assert v.state.thrust_ned_m_s2[0] == pytest.approx(before, abs=0.01)
+    for _ in range(100):  # 5 s at 2 m/s^2 north against SIH's drag of 1 /s
+        setpoint(v, ACC_ONLY, acc=(2.0, 0.0, 0.0))
+        run(v, 0.05)
+    assert v.state.velocity_ned_m_s[0] == pytest.approx(2.0 / params.drag_linear_1_s, abs=0.05)
