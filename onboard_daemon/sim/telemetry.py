@@ -3,21 +3,28 @@
 Each builder reads the vehicle's state (the estimate, not the truth, where PX4 would report its
 estimate) and returns a pymavlink message, or ``None`` when PX4 would send nothing (no position
 messages without a valid estimate).
+
+This module owns the MAVLink constants the vehicle shares with it (stream rates, the type-mask
+bits of position targets) and reads the vehicle through :class:`VehicleView`, the part of
+:class:`onboard_daemon.sim.vehicle.SimVehicle` it needs; it does not import the vehicle.
 """
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from onboard_daemon.sim import modes
-from onboard_daemon.sim.modes import FlightMode
-from onboard_daemon.sim.physics import GRAVITY_M_S2, Vec3
-
-if TYPE_CHECKING:
-    from onboard_daemon.sim.vehicle import SimVehicle
+from onboard_daemon.sim.battery import BatteryParams, BatteryState
+from onboard_daemon.sim.control import Setpoint
+from onboard_daemon.sim.faults import Faults
+from onboard_daemon.sim.modes import FlightMode, ModeParams, ModeState
+from onboard_daemon.sim.physics import GRAVITY_M_S2, Vec3, VehicleState
+from onboard_daemon.sim.sensors import Estimate
+from onboard_daemon.sim.wind import WindState
+from shared.geo import GeoPoint, LocalFrame
 
 __all__ = [
     "ACC_BITS",
@@ -28,6 +35,7 @@ __all__ = [
     "VEL_BITS",
     "YAW_BIT",
     "YAW_RATE_BIT",
+    "VehicleView",
     "attitude_from_thrust",
     "build",
     "heartbeat",
@@ -112,11 +120,59 @@ def attitude_from_thrust(thrust_ned_m_s2: Vec3, yaw_rad: float) -> Vec3:
     return roll, pitch, yaw_rad
 
 
-def time_boot_ms(sim: SimVehicle) -> int:
+class ConfigView(Protocol):
+    """The parts of the vehicle's configuration the messages carry."""
+
+    @property
+    def home(self) -> GeoPoint: ...
+    @property
+    def battery(self) -> BatteryParams: ...
+    @property
+    def system_id(self) -> int: ...
+
+
+class VehicleView(Protocol):
+    """What the builders read from the vehicle (SimVehicle provides it)."""
+
+    @property
+    def mav(self) -> Any: ...
+    @property
+    def config(self) -> ConfigView: ...
+    @property
+    def frame(self) -> LocalFrame: ...
+    @property
+    def t_s(self) -> float: ...
+    @property
+    def state(self) -> VehicleState: ...
+    @property
+    def wind_state(self) -> WindState: ...
+    @property
+    def battery_state(self) -> BatteryState: ...
+    @property
+    def estimate(self) -> Estimate: ...
+    @property
+    def modes(self) -> ModeState: ...
+    @property
+    def mode_params(self) -> ModeParams: ...
+    @property
+    def faults(self) -> Faults: ...
+    @property
+    def last_guidance(self) -> Setpoint | None: ...
+    @property
+    def attitude_rad(self) -> Vec3: ...
+    @property
+    def rates_rad_s(self) -> Vec3: ...
+    @property
+    def yaw_rad(self) -> float: ...
+
+    def battery_fraction(self) -> float: ...
+
+
+def time_boot_ms(sim: VehicleView) -> int:
     return int(sim.t_s * 1000.0) & 0xFFFFFFFF
 
 
-def build(sim: SimVehicle, msg_id: int) -> Message | None:
+def build(sim: VehicleView, msg_id: int) -> Message | None:
     """The message ``msg_id`` as the vehicle would send it now (``None``: nothing to send)."""
     m = sim.mav
     est = sim.estimate
@@ -288,7 +344,7 @@ def build(sim: SimVehicle, msg_id: int) -> Message | None:
     return None
 
 
-def heartbeat(sim: SimVehicle) -> Message:
+def heartbeat(sim: VehicleView) -> Message:
     """HEARTBEAT as a PX4 quadrotor: custom mode word, armed flag, system state."""
     mode = sim.modes.mode
     base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED

@@ -32,3 +32,21 @@ def test_every_sim_module_is_either_pure_or_a_known_adapter() -> None:
     adapters = {"__init__", "__main__", "vehicle", "server", "telemetry"}
     modules = {p.stem for p in SIM.glob("*.py")}
     assert modules == set(PURE) | adapters
+
+
+def test_telemetry_reads_the_vehicle_through_its_view_without_importing_it() -> None:
+    # vehicle imports telemetry's constants; the reverse import would make the two a cycle.
+    assert "onboard_daemon.sim.vehicle" not in _imported_modules(SIM / "telemetry.py")
+
+
+def _imported_modules(path: Path) -> set[str]:
+    import ast
+
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    out: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            out.add(node.module)
+    return out
