@@ -12,7 +12,7 @@ are SIH's and PX4's own values.
 Beside it, as the baseline, the same replay with the ``light`` preset, and the tracker's own
 calibration (``onboard_daemon.core.calibration.fit_response``: first-order lag and drag).
 
-    .venv/bin/python benchmarks/px4_fit.py                 # tests/data/px4/*.csv, about a minute
+    .venv/bin/python benchmarks/px4_fit.py                 # tests/data/px4/*.csv, 1-2 minutes
     .venv/bin/python benchmarks/px4_fit.py --no-fit        # only the replay errors of the presets
 """
 

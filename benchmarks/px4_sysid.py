@@ -18,6 +18,11 @@ right after it; that setpoint holds until the next row. The recordings feed
         --session hover --out tests/data/px4/hover_wind.csv
     python benchmarks/px4_sysid.py --start-sitl ~/px4-sitl --instance 1 \
         --session cruise --out tests/data/px4/cruise_calm.csv
+    python benchmarks/px4_sysid.py --start-sitl ~/px4-sitl --instance 1 --wind-n 2 --wind-e -2 \
+        --session cruise --out tests/data/px4/cruise_wind.csv
+
+Each session takes about four minutes (PX4 runs in real time). Without ``--start-sitl`` the
+script flies whatever autopilot ``--url`` reaches; restart PX4 between sessions.
 """
 
 from __future__ import annotations
