@@ -9,6 +9,7 @@ from typing import Any
 
 from .model import FenceError, RawPolygon, RawRing
 from .parsed import Parsed, feature_name, to_float
+from .text import quoted
 
 __all__ = ["parse_geojson"]
 
@@ -111,7 +112,7 @@ def _feature(feature: object, index: int | None, out: Parsed) -> None:
     raw_props = feature.get("properties")
     properties: Mapping[str, Any] = raw_props if isinstance(raw_props, Mapping) else {}
     name = feature_name(properties, feature.get("id"))
-    where = f"{label} {name!r}" if name else label
+    where = f"{label} {quoted(name)}" if name else label
     _geometry(feature.get("geometry"), name, where, dict(properties), out)
 
 

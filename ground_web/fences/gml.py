@@ -15,6 +15,7 @@ from collections import Counter
 
 from .model import FenceError, RawPolygon, RawRing
 from .parsed import Parsed, to_float
+from .text import quoted
 from .xmlsafe import Element, children, local_name
 
 __all__ = ["looks_like_gml", "parse_gml"]
@@ -174,7 +175,7 @@ def parse_gml(root: Element) -> Parsed:
         if tag in ("Polygon", "PolygonPatch"):
             own = _name_of(element) or name
             count += 1
-            where = f"GML Polygon #{count - 1}" + (f" {own!r}" if own else "")
+            where = f"GML Polygon #{count - 1}" + (f" {quoted(own)}" if own else "")
             lat_first = _axis_order(srs, where, warnings)
             outer = _rings(element, ("exterior", "outerBoundaryIs"), lat_first, dim, where)
             inner = _rings(element, ("interior", "innerBoundaryIs"), lat_first, dim, where)

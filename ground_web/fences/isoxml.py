@@ -19,6 +19,7 @@ import shapely
 
 from .model import FenceError, RawPolygon, RawRing
 from .parsed import Parsed, to_float
+from .text import quoted
 from .xmlsafe import Element, children, local_name
 
 __all__ = ["parse_isoxml"]
@@ -53,7 +54,7 @@ def _contains(outer: RawRing, inner: RawRing) -> bool:
 
 def _partfield(pfd: Element, index: int, out: Parsed) -> None:
     name = pfd.get("C") or pfd.get("A")
-    label = f"ISOXML PFD #{index}" + (f" {name!r}" if name else "")
+    label = f"ISOXML PFD #{index}" + (f" {quoted(name)}" if name else "")
     exteriors: list[tuple[str, RawRing]] = []
     interiors: list[tuple[str, RawRing]] = []
     polygons = list(children(pfd, "PLN"))

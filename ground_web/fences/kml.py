@@ -11,6 +11,7 @@ from typing import Any
 
 from .model import FenceError, FenceLimits, RawPolygon, RawRing
 from .parsed import Parsed, to_float
+from .text import quoted
 from .xmlsafe import Element, children, local_name, text_of
 from .zipsafe import SafeZip
 
@@ -106,7 +107,7 @@ def parse_kml(root: Element) -> Parsed:
     placemarks = [e for e in root.iter() if local_name(e.tag) == "Placemark"]
     for index, placemark in enumerate(placemarks):
         name = text_of(placemark, "name")
-        label = f"KML Placemark #{index}" + (f" {name!r}" if name else "")
+        label = f"KML Placemark #{index}" + (f" {quoted(name)}" if name else "")
         geometries = _geometries(placemark)
         polygons = [g for g in geometries if local_name(g.tag) == "Polygon"]
         props = _extended_data(placemark)

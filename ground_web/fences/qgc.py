@@ -16,6 +16,7 @@ import shapely
 
 from .model import FenceError, RawPolygon, RawRing
 from .parsed import Parsed, to_float
+from .text import quoted
 
 __all__ = ["is_qgc_plan", "parse_qgc_plan"]
 
@@ -48,7 +49,7 @@ def _raw(name: str, ring: RawRing, props: dict[str, Any]) -> RawPolygon:
         name=name,
         exterior=ring,
         holes=[],
-        where=f"QGC plan {name}",
+        where=f"QGC plan {quoted(name)}",
         properties=props,
         closed_rings=False,
         axis_order="lat, lon",

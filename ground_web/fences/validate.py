@@ -19,6 +19,7 @@ from shared.geo import FloatArray, GeoPoint, LocalFrame
 
 from .model import Fence, FenceError, FenceLimits, RawPolygon, RawRing
 from .simplify import simplify_rings
+from .text import check_properties, clean_name
 
 __all__ = ["build_fence"]
 
@@ -258,7 +259,9 @@ def build_fence(
     for label, raw_ring in labelled:
         _check_coordinates(raw, label, raw_ring)
 
-    warnings = list(raw.warnings)
+    name, name_warnings = clean_name(raw.name, raw.where)
+    check_properties(raw.properties, raw.where)
+    warnings = [*raw.warnings, *name_warnings]
     rings = [_open_and_dedupe(raw, label, raw_ring, warnings) for label, raw_ring in labelled]
     exterior, holes = rings[0], rings[1:]
     frame = LocalFrame.centred_on(GeoPoint(lat, lon) for lat, lon in exterior.points)
@@ -298,7 +301,7 @@ def build_fence(
     fence = Fence(
         exterior=geo_rings[0],
         holes=tuple(geo_rings[1:]),
-        name=raw.name,
+        name=name,
         source_format=source_format,
         warnings=tuple(warnings),
         properties=raw.properties,

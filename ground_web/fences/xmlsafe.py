@@ -42,6 +42,10 @@ def parse_xml(data: bytes, label: str) -> Element:
         raise FenceError(f"{label}: not well-formed XML ({error})") from None
     except (LookupError, UnicodeError) as error:  # an unknown or lying encoding declaration
         raise FenceError(f"{label}: XML in an unreadable encoding ({error})") from None
+    except ValueError as error:  # expat refuses multi-byte encodings such as UTF-7 or UTF-16
+        raise FenceError(
+            f"{label}: XML in an encoding the parser cannot read ({error}); save it as UTF-8"
+        ) from None
     return root
 
 

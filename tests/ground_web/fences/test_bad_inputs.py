@@ -382,3 +382,69 @@ def test_gml_bad_srs_dimension() -> None:
         b"</gml:posList></gml:LinearRing></gml:exterior></gml:Polygon></f>"
     )
     assert "srsDimension must be 2, 3 or 4, got 'two'" in refused(gml, "f.gml")
+
+
+# -- text a parser cannot store or show ------------------------------------------------------
+
+
+def _kml(name: str, encoding: str = "UTF-8") -> bytes:
+    coords = " ".join(f"{lon},{lat}" for lon, lat in SQUARE)
+    return (
+        f'<?xml version="1.0" encoding="{encoding}"?>'
+        '<kml xmlns="http://www.opengis.net/kml/2.2"><Placemark>'
+        f"<name>{name}</name><Polygon><outerBoundaryIs><LinearRing><coordinates>{coords}"
+        "</coordinates></LinearRing></outerBoundaryIs></Polygon></Placemark></kml>"
+    ).encode("ascii")
+
+
+@pytest.mark.parametrize("encoding", ["utf-7", "UTF-32"])
+def test_xml_declaring_an_unreadable_encoding_is_refused(encoding: str) -> None:
+    message = refused(_kml("plot", encoding), "f.kml")
+    assert "encoding" in message and "UTF-8" in message
+
+
+def _geojson_text(properties_json: str) -> bytes:
+    geometry = json.dumps(polygon(SQUARE))
+    return (
+        '{"type": "FeatureCollection", "features": [{"type": "Feature", '
+        f'"properties": {properties_json}, "geometry": {geometry}}}]}}'
+    ).encode()
+
+
+@pytest.mark.parametrize("value", ["NaN", "Infinity", "-Infinity", '{"deep": [1, NaN]}'])
+def test_non_finite_property_is_refused_in_a_file_and_a_body(value: str) -> None:
+    data = _geojson_text(f'{{"name": "plot", "yield": {value}}}')
+    message = refused(data)
+    assert "property 'yield" in message and "JSON has no NaN or infinity" in message
+    with pytest.raises(FenceError, match="JSON has no NaN or infinity"):
+        fence_from_geojson(json.loads(data))
+
+
+@pytest.mark.parametrize(
+    ("properties", "where"),
+    [
+        ('{"name": "plot\\ud800"}', "the fence name"),
+        ('{"name": "plot", "note": "x\\udfff"}', "property 'note'"),
+        ('{"name": "plot", "\\ud800": 1}', "a property name"),
+    ],
+)
+def test_lone_surrogate_is_refused_with_a_printable_message(properties: str, where: str) -> None:
+    message = refused(_geojson_text(properties))
+    assert where in message and "lone UTF-16 surrogate" in message
+    message.encode("utf-8")  # the message itself must be sendable
+
+
+def test_long_fence_name_is_refused_and_the_message_stays_short() -> None:
+    message = refused(collection(feature(polygon(SQUARE), name="n" * 1_000_000)))
+    assert "the fence name is 1000000 characters long; at most 200 are allowed" in message
+    assert len(message) < 400
+
+
+def test_controls_and_bidi_overrides_are_removed_from_names() -> None:
+    name = "North\x00 field\u202e\u2066 \x85east\x1b[31m"
+    fence = load_fence(collection(feature(polygon(SQUARE), name=name)), "f.geojson")
+    assert fence.name == "North field east[31m"
+    assert any("removed 4 control or bidirectional characters" in w for w in fence.warnings)
+    assert fence.to_geojson()["properties"]["name"] == fence.name
+    kml = load_fence(_kml("North&#x202E;\n  field&#x9;&#x85;"), "f.kml")
+    assert kml.name == "North field"

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 import shapely
 
-from ground_web.fences import FenceError, list_features, load_fence
+from ground_web.fences import Fence, FenceError, list_features, load_fence
 
 from .conftest import REAL_FIELDS, RealField, to_csv, to_gml3, to_kml, to_kmz, to_qgc_plan
 
@@ -25,7 +25,7 @@ SAMPLE = [
 ]
 
 
-def _reference(field: RealField):  # the fence as loaded from the GeoJSON collection
+def _reference(field: RealField) -> Fence:  # the fence as loaded from the GeoJSON collection
     return load_fence(field.data(), field.file, feature=field.name)
 
 
