@@ -9,7 +9,6 @@ latitude is decided from their ranges and said in a warning.
 from __future__ import annotations
 
 import csv
-import io
 import re
 
 from .model import FenceError, RawPolygon, RawRing
@@ -76,8 +75,8 @@ def _read_rows(data: bytes) -> tuple[Rows, bool]:
     if delimiter is None:
         rows = [(n, line.split()) for n, line in lines]
     else:
-        reader = csv.reader(io.StringIO("\n".join(line for _, line in lines)), delimiter=delimiter)
-        rows = list(zip((n for n, _ in lines), reader, strict=True))
+        # One reader per line: an unclosed quote must not swallow the lines after it.
+        rows = [(n, next(csv.reader([line], delimiter=delimiter), [])) for n, line in lines]
     decimal_comma = delimiter != "," and any("," in cell for _, row in rows[1:3] for cell in row)
     return rows, decimal_comma
 

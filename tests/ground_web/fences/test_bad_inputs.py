@@ -448,3 +448,13 @@ def test_controls_and_bidi_overrides_are_removed_from_names() -> None:
     assert fence.to_geojson()["properties"]["name"] == fence.name
     kml = load_fence(_kml("North&#x202E;\n  field&#x9;&#x85;"), "f.kml")
     assert kml.name == "North field"
+
+
+def test_csv_with_an_unclosed_quote_is_read_line_by_line() -> None:
+    data = b'"\x00at;lon\n52.0;5.0\n52.0;5.001\n52.001;5.001\n52.001;5.0\n'
+    try:
+        fence = load_fence(data, "f.csv")
+    except FenceError as error:
+        assert str(error).startswith("f.csv: ")
+    else:
+        assert len(fence.exterior) == 4
