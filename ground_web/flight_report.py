@@ -11,6 +11,7 @@ real flight path in red; a second panel shows both errors over time.
 
 from __future__ import annotations
 
+import csv
 import io
 import itertools
 import math
@@ -27,6 +28,7 @@ __all__ = [
     "FlightStats",
     "Planned",
     "TrackPoint",
+    "csv_cell",
     "flight_stats",
     "path_deviations_m",
     "plot_png",
@@ -187,6 +189,8 @@ def track_geojson(track: Sequence[TrackPoint]) -> dict[str, Any]:
 def track_csv(rows: Sequence[Mapping[str, Any]]) -> str:
     """CSV text of telemetry rows (one per line, header first, fixed column order).
 
+    Cells come from the vehicle: text is quoted (RFC 4180) and formula-like text escaped.
+
     Examples
     --------
     >>> print(track_csv([{"t_s": 1.0, "lat": 52.0, "lon": 5.0}]).splitlines()[1][:12])
@@ -197,14 +201,35 @@ def track_csv(rows: Sequence[Mapping[str, Any]]) -> str:
         "distance_along_m", "tracking_error_m", "reference_lat", "reference_lon",
         "speed_m_s", "battery_fraction",
     )  # fmt: skip
-    lines = [",".join(columns)]
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\r\n")  # RFC 4180; a lone CR gets quoted too
+    writer.writerow(columns)
     for row in rows:
-        cells = []
-        for column in columns:
-            value = row.get(column)
-            cells.append("" if value is None else str(value).replace(",", ";"))
-        lines.append(",".join(cells))
-    return "\n".join(lines) + "\n"
+        writer.writerow([csv_cell(row.get(column)) for column in columns])
+    return out.getvalue()
+
+
+# A spreadsheet runs a cell that starts with one of these as a formula (OWASP "CSV injection").
+_FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
+
+
+def csv_cell(value: object) -> str:
+    """One CSV cell: numbers as they are, text that a spreadsheet would run as a formula
+    prefixed with a quote. The csv writer then quotes commas, quotes and line breaks.
+
+    Examples
+    --------
+    >>> csv_cell(-3.5), csv_cell(None), csv_cell("hold")
+    ('-3.5', '', 'hold')
+    >>> print(csv_cell("=HYPERLINK(1)"), csv_cell("@SUM(A1)"))
+    '=HYPERLINK(1) '@SUM(A1)
+    """
+    if value is None:
+        return ""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        text = str(value)
+        return "'" + text if text.startswith(_FORMULA_START) else text
+    return str(value)
 
 
 def plot_png(

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import csv
 import functools
+import io
 import json
 import math
 import xml.etree.ElementTree as ET
@@ -140,10 +142,30 @@ def test_deviation_of_an_offset_point_is_the_offset(
 
 def test_track_csv_escapes_and_keeps_columns() -> None:
     text = track_csv([{"t_s": 1.0, "phase": "a,b"}, {"lat": 2.0}])
-    header, first, second = text.splitlines()
-    assert header.split(",")[:3] == ["t_s", "lat", "lon"]
-    assert len(first.split(",")) == len(header.split(",")) == len(second.split(","))
-    assert "a;b" in first
+    header, first, second = csv.reader(io.StringIO(text, newline=""))
+    assert header[:3] == ["t_s", "lat", "lon"]
+    assert len(first) == len(header) == len(second)
+    assert first[header.index("phase")] == "a,b" and first[0] == "1.0"
+
+
+@pytest.mark.parametrize(
+    "text",
+    ['=HYPERLINK("http://evil.example","x")', "+1+2", "-2+3", "@SUM(A1)", "\tx", "\rx"],
+)
+def test_track_csv_cells_never_start_a_formula(text: str) -> None:
+    _, row = csv.reader(io.StringIO(track_csv([{"phase": text, "lat": -3.5}]), newline=""))
+    assert row[5] == "'" + text
+    assert row[1] == "-3.5"  # numbers stay numbers
+
+
+@settings(deadline=None, max_examples=200)
+@given(st.text())
+def test_track_csv_vehicle_text_stays_in_its_cell(text: str) -> None:
+    rows = list(csv.reader(io.StringIO(track_csv([{"phase": text, "t_s": 1.0}]), newline="")))
+    assert len(rows) == 2 and len(rows[1]) == len(rows[0])
+    cell = rows[1][5]
+    assert cell in (text, "'" + text)
+    assert not cell.startswith(("=", "+", "-", "@", "\t", "\r"))
 
 
 @settings(deadline=None, max_examples=60)
