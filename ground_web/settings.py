@@ -41,6 +41,9 @@ class GroundSettings(BaseSettings):
     # Vehicle id -> link token. Registered (hashed) at start-up; more can be added over REST.
     vehicle_tokens: Annotated[dict[str, str], NoDecode] = Field(default_factory=dict)
     tile_url: str | None = None
+    # Browser origins besides the station's own address that may open /ws/ui, for example
+    # '["https://field.example.org"]' when a reverse proxy serves the UI under another name.
+    ui_allowed_origins: Annotated[list[str], NoDecode] = Field(default_factory=list)
     max_upload_bytes: int = Field(default=5 * 2**20, gt=0)
     ack_timeout_s: float = Field(default=10.0, gt=0)
     resend_interval_s: float = Field(default=2.0, gt=0)
@@ -69,6 +72,17 @@ class GroundSettings(BaseSettings):
                 raise ValueError(f"expected id=token, got {item.strip()!r}")
             pairs[vehicle_id] = token
         return pairs
+
+    @field_validator("ui_allowed_origins", mode="before")
+    @classmethod
+    def _parse_origins(cls, value: object) -> object:
+        """Accept a JSON list or comma-separated origins (as from the environment)."""
+        if not isinstance(value, str):
+            return value
+        text = value.strip()
+        if text.startswith("["):
+            return json.loads(text)
+        return [item.strip() for item in text.split(",") if item.strip()]
 
     @field_validator("vehicle_tokens")
     @classmethod

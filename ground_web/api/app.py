@@ -22,6 +22,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from ground_web.api import routes_fences, routes_flights, routes_plans, routes_vehicles, ws
 from ground_web.api.deps import OPERATOR_TOKEN_KEY
 from ground_web.api.docs import install_offline_docs
+from ground_web.api.security import SecurityHeaders
 from ground_web.hub import Hub
 from ground_web.settings import GroundSettings
 from ground_web.store import Store, hash_token
@@ -199,6 +200,8 @@ def create_app(
 
     # Room for the multipart framing around the largest accepted file.
     app.add_middleware(BodyLimit, max_bytes=settings.max_upload_bytes + 64 * 1024)
+    # Added last, so it runs outermost: the 413 of BodyLimit gets the headers too.
+    app.add_middleware(SecurityHeaders, tile_url=settings.tile_url)
     for module in (routes_fences, routes_plans, routes_vehicles, routes_flights, ws):
         app.include_router(module.router)
     if STATIC_DIR.is_dir():

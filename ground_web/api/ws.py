@@ -10,6 +10,7 @@ import logging
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from ground_web.api.deps import operator_token_ok
+from ground_web.api.security import origin_allowed
 from ground_web.hub import Hub, UiSubscriber, VehicleSession, hello_from
 from shared.messages import ErrorMessage, MessageError, make_envelope
 
@@ -96,6 +97,14 @@ async def _drain(websocket: WebSocket, session: VehicleSession) -> None:
 async def ui_feed(websocket: WebSocket) -> None:
     hub: Hub = websocket.app.state.hub
     token = websocket.query_params.get("token")
+    origin = websocket.headers.get("origin")
+    allowed = websocket.app.state.settings.ui_allowed_origins
+    if not origin_allowed(origin, websocket.headers.get("host"), allowed):
+        # Refused before the handshake completes: the browser sees HTTP 403. Another site
+        # must not open the feed with the operator's browser (cross-site websocket hijacking).
+        log.warning("refused /ws/ui from origin %r (not this station nor allowed)", origin)
+        await websocket.close(1008)
+        return
     await websocket.accept()
     if not operator_token_ok(websocket.app.state.store, token):
         await websocket.close(AUTH_FAILED, "missing or wrong operator token (?token=...)")
