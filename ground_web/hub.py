@@ -275,6 +275,25 @@ class Hub:
             self._restore(vehicle_id)
         return token
 
+    def rotate_token(self, vehicle_id: str) -> str:
+        """A new generated link token for a registered vehicle; its open link is closed."""
+        self._vehicle(vehicle_id)
+        token = self.register_vehicle(vehicle_id)
+        self._close_link(vehicle_id, "the link token was rotated; reconnect with the new one")
+        return token
+
+    def revoke_token(self, vehicle_id: str) -> None:
+        """No token of this vehicle is accepted any more; its open link is closed."""
+        self._vehicle(vehicle_id)
+        self._store.revoke_vehicle_token(vehicle_id)
+        self._close_link(vehicle_id, "the link token was revoked")
+
+    def _close_link(self, vehicle_id: str, reason: str) -> None:
+        session = self._vehicles[vehicle_id].session
+        if session is not None:
+            log.warning("closing the link of vehicle %r: %s", vehicle_id, reason)
+            session.close(4401, reason)
+
     def authenticate(self, vehicle_id: str, token: str) -> bool:
         """Constant-time check of a vehicle's link token."""
         expected = self._store.vehicle_token_hash(vehicle_id)

@@ -285,6 +285,15 @@ class Store:
                 (vehicle_id, hash_token(token), now_s),
             )
 
+    def revoke_vehicle_token(self, vehicle_id: str) -> bool:
+        """Make the vehicle's link token invalid (the vehicle and its flights stay).
+
+        The empty hash never equals a SHA-256 digest; a new token can be set later.
+        """
+        with self._tx() as db:
+            cursor = db.execute("UPDATE vehicles SET token_hash = '' WHERE id = ?", (vehicle_id,))
+            return cursor.rowcount > 0
+
     def vehicle_token_hash(self, vehicle_id: str) -> str | None:
         rows = self._query("SELECT token_hash FROM vehicles WHERE id = ?", (vehicle_id,))
         return str(rows[0]["token_hash"]) if rows else None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import logging
 import secrets
 import sys
@@ -27,7 +28,13 @@ from ground_web.hub import Hub
 from ground_web.settings import GroundSettings
 from ground_web.store import Store, hash_token
 
-__all__ = ["BodyLimit", "create_app", "describe_validation_error", "ensure_operator_token"]
+__all__ = [
+    "BodyLimit",
+    "apply_environment_tokens",
+    "create_app",
+    "describe_validation_error",
+    "ensure_operator_token",
+]
 
 log = logging.getLogger(__name__)
 STATIC_DIR = Path(__file__).resolve().parents[1] / "static"
@@ -53,6 +60,41 @@ def ensure_operator_token(store: Store, configured: str | None) -> str | None:
     token = secrets.token_urlsafe(24)
     store.set_meta(OPERATOR_TOKEN_KEY, hash_token(token))
     return token
+
+
+ENV_TOKENS_KEY = "environment_vehicle_tokens_sha256"
+
+
+def apply_environment_tokens(store: Store, tokens: dict[str, str], now_s: float) -> list[str]:
+    """Reconcile the vehicle tokens of ``FIELD_GROUND_VEHICLE_TOKENS`` with the store.
+
+    A token from the environment is accepted while it stays there and has not been rotated or
+    revoked over the API since it was applied. So: a new or changed token in the environment
+    is applied; a token that left the environment is revoked (if the vehicle still has it);
+    an unchanged one that the API has since replaced stays replaced. Returns warnings.
+    """
+    previous: dict[str, str] = json.loads(store.get_meta(ENV_TOKENS_KEY) or "{}")
+    warnings = []
+    for vehicle_id, token in tokens.items():
+        digest = hash_token(token)
+        if previous.get(vehicle_id) == digest and store.vehicle_token_hash(vehicle_id) != digest:
+            warnings.append(
+                f"FIELD_GROUND_VEHICLE_TOKENS still holds the token of {vehicle_id!r} that was "
+                "rotated or revoked over the API; it stays refused (remove it from the "
+                "environment)"
+            )
+            continue
+        store.set_vehicle_token(vehicle_id, token, now_s)
+    for vehicle_id, digest in previous.items():
+        if vehicle_id not in tokens and store.vehicle_token_hash(vehicle_id) == digest:
+            store.revoke_vehicle_token(vehicle_id)
+            warnings.append(
+                f"the token of {vehicle_id!r} came from FIELD_GROUND_VEHICLE_TOKENS, which no "
+                "longer holds it: revoked (rotate a new one over the API to let it connect)"
+            )
+    applied = {vehicle_id: hash_token(token) for vehicle_id, token in tokens.items()}
+    store.set_meta(ENV_TOKENS_KEY, json.dumps(applied, sort_keys=True))
+    return warnings
 
 
 def describe_validation_error(exc: RequestValidationError) -> str:
@@ -162,9 +204,8 @@ def create_app(
             generated = ensure_operator_token(store, settings.operator_token)
             if generated is not None:
                 (announce_token or _print_token)(generated)
-            now_s = time.time()
-            for vehicle_id, token in settings.vehicle_tokens.items():
-                store.set_vehicle_token(vehicle_id, token, now_s)
+            for warning in apply_environment_tokens(store, settings.vehicle_tokens, time.time()):
+                log.warning("%s", warning)
             hub = Hub(store, settings)
             await hub.start()
             app.state.store, app.state.hub, app.state.settings = store, hub, settings

@@ -5,7 +5,7 @@ from __future__ import annotations
 import uuid
 from typing import Any
 
-from fastapi import APIRouter, HTTPException, Request
+from fastapi import APIRouter, HTTPException, Request, Response
 from starlette.concurrency import run_in_threadpool
 
 from ground_web.api.deps import Operator, hub_of, store_of
@@ -76,9 +76,42 @@ async def list_vehicles(request: Request) -> list[dict[str, Any]]:
 async def register_vehicle(body: VehicleCreate, request: Request) -> dict[str, Any]:
     hub = hub_of(request)
     if body.id in hub.vehicle_ids():
-        raise HTTPException(409, f"vehicle {body.id!r} is already registered")
+        raise HTTPException(
+            409,
+            f"vehicle {body.id!r} is already registered; give it a new token with "
+            f"POST /api/vehicles/{body.id}/token",
+        )
     token = hub.register_vehicle(body.id, body.token)
     return {"id": body.id, "token": token}
+
+
+@router.post(
+    "/{vehicle_id}/token",
+    status_code=201,
+    summary="Rotate a vehicle's link token: a new one is shown once, the old one stops working "
+    "and the open link is closed",
+    response_model=VehicleRegistered,
+)
+async def rotate_token(vehicle_id: str, request: Request) -> dict[str, Any]:
+    try:
+        token = hub_of(request).rotate_token(vehicle_id)
+    except UnknownVehicleError as exc:
+        raise HTTPException(404, str(exc)) from None
+    return {"id": vehicle_id, "token": token}
+
+
+@router.delete(
+    "/{vehicle_id}/token",
+    status_code=204,
+    summary="Revoke a vehicle's link token: no token works until a new one is rotated in; "
+    "the open link is closed",
+)
+async def revoke_token(vehicle_id: str, request: Request) -> Response:
+    try:
+        hub_of(request).revoke_token(vehicle_id)
+    except UnknownVehicleError as exc:
+        raise HTTPException(404, str(exc)) from None
+    return Response(status_code=204)
 
 
 @router.get("/{vehicle_id}", summary="One vehicle", response_model=VehicleOut)

@@ -10,6 +10,7 @@ import { LiveLink, VehicleStore } from "./live.js";
 import { MapView } from "./map.js";
 import { PlanPanel } from "./plan_panel.js";
 import { geojsonPoints } from "./projection.js";
+import { TokenPanel } from "./token_panel.js";
 import { $, toast } from "./ui.js";
 
 const map = new MapView($("map"), { readout: $("map-readout") });
@@ -57,6 +58,7 @@ const fencePanel = new FencePanel(map, {
 });
 
 const flyPanel = new FlyPanel(map, store, { getPlan: () => planPanel.plan });
+new TokenPanel($("fly-vehicle"));
 
 const flightsPanel = new FlightsPanel({
   onFlight: (flight) => {
