@@ -25,7 +25,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from onboard_daemon.adapters.ground_link import GroundLink
+from onboard_daemon.adapters.ground_link import GroundLink, tls_context
 from onboard_daemon.adapters.mavsdk_vehicle import MavsdkVehicle
 from onboard_daemon.adapters.systemd import SystemdNotifier, watchdog_interval_s
 from onboard_daemon.adapters.vehicle_port import VehicleError, VehiclePort
@@ -120,6 +120,7 @@ class Daemon:
             initial_backoff_s=settings.reconnect_initial_s,
             max_backoff_s=settings.reconnect_max_s,
             telemetry_queue_size=settings.telemetry_queue_size,
+            ssl_context=tls_context(settings.ground_url, settings.ground_ca_file),
         )
         self.loop = ControlLoop(
             self.vehicle,

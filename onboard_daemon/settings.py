@@ -58,6 +58,11 @@ class DaemonSettings(BaseSettings):
         description="MAVSDK connection URL, e.g. udpin://0.0.0.0:14540 or serial:///dev/serial0:921600",
     )
     ground_url: str = Field("ws://127.0.0.1:8000/ws/vehicle", description="ws:// or wss:// URL")
+    ground_ca_file: Path | None = Field(
+        None,
+        description="PEM CA (or self-signed certificate) the wss:// ground station must present; "
+        "only it is trusted. Unset: the system's CAs",
+    )
     vehicle_id: str = Field("uav-1", min_length=1, max_length=64)
     vehicle_token: SecretStr = Field(
         SecretStr(""), description="vehicle token the ground station checks"
@@ -111,6 +116,17 @@ class DaemonSettings(BaseSettings):
         if not value.startswith(("ws://", "wss://")):
             raise ValueError(f"ground_url must start with ws:// or wss://, got {value!r}")
         return value
+
+    @model_validator(mode="after")
+    def _ca_needs_wss(self) -> DaemonSettings:
+        if self.ground_ca_file is not None:
+            if not self.ground_url.startswith("wss://"):
+                raise ValueError(
+                    f"ground_ca_file is set but ground_url {self.ground_url!r} is not wss://"
+                )
+            if not self.ground_ca_file.is_file():
+                raise ValueError(f"ground_ca_file {str(self.ground_ca_file)!r} is not a file")
+        return self
 
     @field_validator("vehicle_url")
     @classmethod

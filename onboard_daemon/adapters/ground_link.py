@@ -9,6 +9,10 @@ Outgoing frames wait in two queues: acks, errors and events in one that never dr
 reconnects: acks carry their id and version, so a late one is still meaningful), telemetry in a
 bounded one that drops its oldest entry when full. The link runs in its own tasks and the handler
 it calls is synchronous and quick, so nothing here can delay the control loop's setpoints.
+
+Over ``wss://`` the ground station's certificate is verified (chain and host name) against a
+pinned CA file when one is given, else against the system's CAs; a station that fails the check
+gets no hello, so the daemon never takes missions or commands from a server it cannot trust.
 """
 
 from __future__ import annotations
@@ -18,10 +22,12 @@ import contextlib
 import json
 import logging
 import random
+import ssl
 import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 from websockets.asyncio.client import ClientConnection, connect
 from websockets.exceptions import ConnectionClosed, InvalidHandshake, InvalidURI
@@ -43,12 +49,42 @@ from shared.messages import (
     parse_envelope,
 )
 
-__all__ = ["AUTH_FAILED_CLOSE_CODE", "GroundLink", "LinkStats", "backoff_delay_s"]
+__all__ = [
+    "AUTH_FAILED_CLOSE_CODE",
+    "GroundLink",
+    "LinkStats",
+    "backoff_delay_s",
+    "tls_context",
+]
 
 log = logging.getLogger(__name__)
 
 AUTH_FAILED_CLOSE_CODE = 4401
 OutBody = Ack | ErrorMessage | Event | Telemetry | Hello
+
+
+def tls_context(url: str, ca_file: Path | None = None) -> ssl.SSLContext | None:
+    """The TLS context of the link to ``url``: None for ``ws://``.
+
+    For ``wss://`` the certificate chain and the host name are always checked; with ``ca_file``
+    only that CA (or that self-signed certificate) is trusted, not the system's CAs.
+
+    Examples
+    --------
+    >>> tls_context("ws://127.0.0.1:8000/ws/vehicle") is None
+    True
+    >>> context = tls_context("wss://ground.local/ws/vehicle")
+    >>> context.check_hostname, context.verify_mode == ssl.CERT_REQUIRED
+    (True, True)
+    """
+    if not url.startswith("wss://"):
+        if ca_file is not None:
+            raise ValueError(f"a ground CA file is set but {url!r} is not wss://: use wss://")
+        return None
+    # With a cafile, create_default_context loads only it, so the CA is pinned.
+    context = ssl.create_default_context(cafile=None if ca_file is None else str(ca_file))
+    context.minimum_version = ssl.TLSVersion.TLSv1_2
+    return context
 
 
 def backoff_delay_s(attempt: int, initial_s: float, max_s: float, jitter: float) -> float:
@@ -76,6 +112,7 @@ class LinkStats:
     connects: int = 0
     welcomes: int = 0
     auth_refusals: int = 0
+    tls_refusals: int = 0
     frames_in: int = 0
     frames_out: int = 0
     telemetry_dropped: int = 0
@@ -127,8 +164,11 @@ class GroundLink:
         monotonic_clock: Callable[[], float] = time.monotonic,
         rng: Callable[[], float] = random.random,
         on_state: Callable[[bool], None] | None = None,
+        ssl_context: ssl.SSLContext | None = None,
     ) -> None:
         self.url = url
+        # Made here unless given, so a wss:// link is never opened without verification.
+        self._ssl = ssl_context if ssl_context is not None else tls_context(url)
         self._hello = hello
         self._handle = handle
         self._initial_backoff_s = initial_backoff_s
@@ -195,6 +235,16 @@ class GroundLink:
             self._refused = False
             try:
                 welcomed = await self._session()
+            except ssl.SSLCertVerificationError as exc:
+                log.error(
+                    "refusing the ground station at %s: its TLS certificate failed verification "
+                    "(%s); check FIELD_DAEMON_GROUND_CA_FILE and the certificate's host names",
+                    self.url,
+                    exc.verify_message or exc,
+                )
+                self.stats.tls_refusals += 1
+                self.last_close_reason = f"TLS verification failed: {exc.verify_message or exc}"
+                self._refused = True  # a wrong certificate will not fix itself in a second
             except (OSError, TimeoutError, InvalidHandshake, InvalidURI, ConnectionClosed) as exc:
                 log.info("ground link to %s failed: %s", self.url, exc)
                 self.last_close_reason = str(exc)
@@ -240,6 +290,7 @@ class GroundLink:
             close_timeout=2.0,
             max_size=MAX_MESSAGE_BYTES,
             proxy=None,
+            ssl=self._ssl,  # None only for ws:// (tls_context makes one for every wss://)
         ) as ws:
             self.stats.connects += 1
             self._ws = ws

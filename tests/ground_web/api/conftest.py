@@ -7,6 +7,7 @@ import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import httpx
 import pytest
@@ -24,12 +25,18 @@ FIELDS = Path(__file__).resolve().parents[2] / "data" / "fields"
 class ServerThread:
     """uvicorn serving one app in a background thread; bounded start and stop."""
 
-    def __init__(self, settings: GroundSettings) -> None:
+    def __init__(self, settings: GroundSettings, **options: Any) -> None:
         self.settings = settings
         self.announced: list[str] = []
         self.app = app = create_app(settings, announce_token=self.announced.append)
         config = uvicorn.Config(
-            app, host="127.0.0.1", port=0, log_level="warning", lifespan="on", ws_max_size=2**23
+            app,
+            host="127.0.0.1",
+            port=0,
+            log_level="warning",
+            lifespan="on",
+            ws_max_size=2**23,
+            **options,
         )
         self.server = uvicorn.Server(config)
         self.thread = threading.Thread(target=self.server.run, daemon=True)
@@ -62,6 +69,8 @@ class Ground:
     settings: GroundSettings
     server: ServerThread | None = None
     port: int = 0
+    # Extra uvicorn.Config keywords (TLS, limits), as ground_web.serve.http_options gives them.
+    server_options: dict[str, Any] = field(default_factory=dict)
     clients: list[httpx.Client] = field(default_factory=list)
 
     @property
@@ -84,7 +93,7 @@ class Ground:
         return store
 
     def start(self) -> None:
-        self.server = ServerThread(self.settings)
+        self.server = ServerThread(self.settings, **self.server_options)
         self.port = self.server.start()
 
     def stop(self) -> None:
