@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import secrets
 import sys
 import time
@@ -11,7 +12,7 @@ from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -30,6 +31,7 @@ from ground_web.store import Store, hash_token
 
 __all__ = [
     "BodyLimit",
+    "announce_operator_token",
     "apply_environment_tokens",
     "create_app",
     "describe_validation_error",
@@ -193,8 +195,8 @@ def create_app(
 ) -> FastAPI:
     """The ground station app. The lifespan opens the store and runs the hub.
 
-    ``announce_token`` receives a freshly generated operator token (default: printed to stderr
-    once). Set ``settings.operator_token`` to use a fixed one.
+    ``announce_token`` receives a freshly generated operator token (default:
+    :func:`announce_operator_token`). Set ``settings.operator_token`` to use a fixed one.
     """
 
     @asynccontextmanager
@@ -203,7 +205,10 @@ def create_app(
         try:
             generated = ensure_operator_token(store, settings.operator_token)
             if generated is not None:
-                (announce_token or _print_token)(generated)
+                if announce_token is not None:
+                    announce_token(generated)
+                else:
+                    announce_operator_token(generated, settings.data_dir)
             for warning in apply_environment_tokens(store, settings.vehicle_tokens, time.time()):
                 log.warning("%s", warning)
             hub = Hub(store, settings)
@@ -250,9 +255,31 @@ def create_app(
     return app
 
 
-def _print_token(token: str) -> None:
-    print(
-        f"\nOperator token (shown only now; keep it, the UI asks for it once):\n    {token}\n",
-        file=sys.stderr,
-        flush=True,
+OPERATOR_TOKEN_FILE = "operator-token"
+
+
+def announce_operator_token(token: str, data_dir: Path, stream: TextIO | None = None) -> None:
+    """Show a freshly generated operator token to the person who started the station, only.
+
+    On an interactive terminal it is printed there. Otherwise stderr is a log (journald, docker
+    logs) that keeps it for ever and that others may read, so the token goes to a file that only
+    this user can read, and the log says where.
+    """
+    stream = sys.stderr if stream is None else stream
+    if stream.isatty():
+        print(
+            f"\nOperator token (shown only now; keep it, the UI asks for it once):\n    {token}\n",
+            file=stream,
+            flush=True,
+        )
+        return
+    path = data_dir / OPERATOR_TOKEN_FILE
+    path.unlink(missing_ok=True)  # a file left by someone else must not keep its mode or owner
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        f.write(token + "\n")
+    log.warning(
+        "generated an operator token and wrote it to %s (readable by this user only); "
+        "note it, then delete the file",
+        path,
     )
