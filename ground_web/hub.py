@@ -111,15 +111,41 @@ class AckTimeoutError(HubError):
     """The vehicle did not acknowledge in time."""
 
 
+# Frames waiting for one vehicle's socket. A vehicle that reads nothing while the station keeps
+# sending (acks, errors, resends) fills it; then the link is closed instead of growing memory.
+MAX_OUTBOX_FRAMES = 512
+
+
+def _bounded_outbox() -> asyncio.Queue[str | None]:
+    return asyncio.Queue(MAX_OUTBOX_FRAMES + 1)  # room for the closing None
+
+
 @dataclass
 class VehicleSession:
     """One open link of one vehicle; the endpoint drains ``outbox`` into its socket."""
 
     vehicle_id: str
-    outbox: asyncio.Queue[str | None] = field(default_factory=asyncio.Queue)
+    outbox: asyncio.Queue[str | None] = field(default_factory=_bounded_outbox)
     closed: bool = False
     close_code: int = 1000
     close_reason: str = ""
+    # Set with ``closed``: the endpoint stops reading even while a send is stuck.
+    closing: asyncio.Event = field(default_factory=asyncio.Event)
+
+    def offer(self, frame: str) -> bool:
+        """Queue a frame for the socket; a full outbox closes the link (the vehicle is not
+        reading). Returns whether the frame was queued."""
+        if self.closed:
+            return False
+        if self.outbox.qsize() >= MAX_OUTBOX_FRAMES:
+            log.warning(
+                "vehicle %r has %d frames unread: closing its link", self.vehicle_id,
+                MAX_OUTBOX_FRAMES,
+            )  # fmt: skip
+            self.close(1008, f"{MAX_OUTBOX_FRAMES} frames unread: the vehicle does not read")
+            return False
+        self.outbox.put_nowait(frame)
+        return True
 
     def close(self, code: int, reason: str) -> None:
         """Ask the endpoint to close the socket (a ``None`` in the outbox)."""
@@ -127,6 +153,7 @@ class VehicleSession:
             self.closed = True
             self.close_code, self.close_reason = code, reason
             self.outbox.put_nowait(None)
+            self.closing.set()
 
 
 @dataclass(eq=False)
@@ -318,7 +345,8 @@ class Hub:
             return -1
         vehicle.seq += 1
         envelope = make_envelope(body, seq=vehicle.seq, sent_at_s=self._clock(), ack_of=ack_of)
-        vehicle.session.outbox.put_nowait(envelope.to_json())
+        if not vehicle.session.offer(envelope.to_json()):
+            return -1
         return vehicle.seq
 
     def attach(self, hello: Hello, hello_seq: int) -> VehicleSession:

@@ -18,6 +18,7 @@ router = APIRouter()
 log = logging.getLogger(__name__)
 
 AUTH_FAILED = 4401
+CLOSE_GRACE_S = 2.0
 
 
 async def _first_frame(websocket: WebSocket, timeout_s: float) -> str | None:
@@ -62,25 +63,33 @@ async def vehicle_link(websocket: WebSocket) -> None:
         return
     session = hub.attach(hello, envelope.seq)
     log.info("vehicle %r connected", hello.vehicle_id)
+    reader = asyncio.create_task(_read(websocket, hub, session))
     writer = asyncio.create_task(_drain(websocket, session))
+    closing = asyncio.create_task(session.closing.wait())
     try:
+        await asyncio.wait({reader, closing}, return_when=asyncio.FIRST_COMPLETED)
+        if closing.done():
+            # Let the close frame out; a vehicle that does not read never takes it.
+            await asyncio.wait({writer}, timeout=CLOSE_GRACE_S)
+    finally:
+        hub.detach(session)
+        for task in (reader, writer, closing):
+            task.cancel()
+        await asyncio.gather(reader, writer, closing, return_exceptions=True)
+        log.info("vehicle %r disconnected", hello.vehicle_id)
+
+
+async def _read(websocket: WebSocket, hub: Hub, session: VehicleSession) -> None:
+    with contextlib.suppress(WebSocketDisconnect):
         while True:
             message = await websocket.receive()
             if message["type"] == "websocket.disconnect":
-                break
+                return
             data = message.get("text")
             if data is None:
                 data = message.get("bytes")
             if data is not None:
                 hub.receive(session, data)
-    except WebSocketDisconnect:
-        pass
-    finally:
-        hub.detach(session)
-        writer.cancel()
-        with contextlib.suppress(asyncio.CancelledError, Exception):
-            await writer
-        log.info("vehicle %r disconnected", hello.vehicle_id)
 
 
 async def _drain(websocket: WebSocket, session: VehicleSession) -> None:
