@@ -1,11 +1,14 @@
 # PX4 SITL (Gazebo, headless) + onboard daemon + ground station.
+#   export VEHICLE_TOKEN=$(openssl rand -hex 24)   # the vehicle's link token (required)
 #   docker compose -f docker/compose.yaml up --build
-# then open http://127.0.0.1:8000 (the operator token is printed in the ground station's log).
+# then open http://127.0.0.1:8000. The operator token is generated on the first start and
+# written to a file only the service user can read (not to the log):
+#   docker compose -f docker/compose.yaml exec ground cat /var/lib/field-ground/operator-token
 name: field-inspection
 
 x-vehicle: &vehicle
   FIELD_DAEMON_VEHICLE_ID: ${VEHICLE_ID:-sitl-1}
-  FIELD_DAEMON_VEHICLE_TOKEN: ${VEHICLE_TOKEN:-change-me-sitl-token}
+  FIELD_DAEMON_VEHICLE_TOKEN: ${VEHICLE_TOKEN:?set VEHICLE_TOKEN to a long random secret}
 
 services:
   px4-sitl:
@@ -27,7 +30,7 @@ services:
       context: ..
       dockerfile: docker/ground.Dockerfile
     environment:
-      FIELD_GROUND_VEHICLE_TOKENS: ${VEHICLE_ID:-sitl-1}=${VEHICLE_TOKEN:-change-me-sitl-token}
+      FIELD_GROUND_VEHICLE_TOKENS: ${VEHICLE_ID:-sitl-1}=${VEHICLE_TOKEN:?set VEHICLE_TOKEN to a long random secret}
     ports:
       - "127.0.0.1:8000:8000"
     volumes:

@@ -63,3 +63,18 @@ def test_dockerfiles_lint_clean() -> None:
         [hadolint, "--no-color", *files], capture_output=True, text=True, timeout=60, check=False
     )
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_compose_has_no_fixed_default_tokens() -> None:
+    """A token that ships in the file is known to everyone: the variable must be set."""
+    services = _compose()["services"]
+    daemon = services["daemon"]["environment"]["FIELD_DAEMON_VEHICLE_TOKEN"]
+    ground = services["ground"]["environment"]["FIELD_GROUND_VEHICLE_TOKENS"]
+    for value in (daemon, ground):
+        assert "${VEHICLE_TOKEN:?" in value, value
+    for name, service in services.items():
+        for key, value in (service.get("environment") or {}).items():
+            if "TOKEN" in key:
+                assert "${" in str(value) and ":-" not in str(value).split("TOKEN")[-1], (
+                    f"{name}: {key} falls back to a fixed value"
+                )
