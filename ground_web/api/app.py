@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import logging
+import os
 import secrets
 import sys
 import time
@@ -10,7 +12,7 @@ from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -22,11 +24,19 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from ground_web.api import routes_fences, routes_flights, routes_plans, routes_vehicles, ws
 from ground_web.api.deps import OPERATOR_TOKEN_KEY
 from ground_web.api.docs import install_offline_docs
+from ground_web.api.security import SecurityHeaders
 from ground_web.hub import Hub
 from ground_web.settings import GroundSettings
 from ground_web.store import Store, hash_token
 
-__all__ = ["BodyLimit", "create_app", "describe_validation_error", "ensure_operator_token"]
+__all__ = [
+    "BodyLimit",
+    "announce_operator_token",
+    "apply_environment_tokens",
+    "create_app",
+    "describe_validation_error",
+    "ensure_operator_token",
+]
 
 log = logging.getLogger(__name__)
 STATIC_DIR = Path(__file__).resolve().parents[1] / "static"
@@ -52,6 +62,41 @@ def ensure_operator_token(store: Store, configured: str | None) -> str | None:
     token = secrets.token_urlsafe(24)
     store.set_meta(OPERATOR_TOKEN_KEY, hash_token(token))
     return token
+
+
+ENV_TOKENS_KEY = "environment_vehicle_tokens_sha256"
+
+
+def apply_environment_tokens(store: Store, tokens: dict[str, str], now_s: float) -> list[str]:
+    """Reconcile the vehicle tokens of ``FIELD_GROUND_VEHICLE_TOKENS`` with the store.
+
+    A token from the environment is accepted while it stays there and has not been rotated or
+    revoked over the API since it was applied. So: a new or changed token in the environment
+    is applied; a token that left the environment is revoked (if the vehicle still has it);
+    an unchanged one that the API has since replaced stays replaced. Returns warnings.
+    """
+    previous: dict[str, str] = json.loads(store.get_meta(ENV_TOKENS_KEY) or "{}")
+    warnings = []
+    for vehicle_id, token in tokens.items():
+        digest = hash_token(token)
+        if previous.get(vehicle_id) == digest and store.vehicle_token_hash(vehicle_id) != digest:
+            warnings.append(
+                f"FIELD_GROUND_VEHICLE_TOKENS still holds the token of {vehicle_id!r} that was "
+                "rotated or revoked over the API; it stays refused (remove it from the "
+                "environment)"
+            )
+            continue
+        store.set_vehicle_token(vehicle_id, token, now_s)
+    for vehicle_id, digest in previous.items():
+        if vehicle_id not in tokens and store.vehicle_token_hash(vehicle_id) == digest:
+            store.revoke_vehicle_token(vehicle_id)
+            warnings.append(
+                f"the token of {vehicle_id!r} came from FIELD_GROUND_VEHICLE_TOKENS, which no "
+                "longer holds it: revoked (rotate a new one over the API to let it connect)"
+            )
+    applied = {vehicle_id: hash_token(token) for vehicle_id, token in tokens.items()}
+    store.set_meta(ENV_TOKENS_KEY, json.dumps(applied, sort_keys=True))
+    return warnings
 
 
 def describe_validation_error(exc: RequestValidationError) -> str:
@@ -150,8 +195,8 @@ def create_app(
 ) -> FastAPI:
     """The ground station app. The lifespan opens the store and runs the hub.
 
-    ``announce_token`` receives a freshly generated operator token (default: printed to stderr
-    once). Set ``settings.operator_token`` to use a fixed one.
+    ``announce_token`` receives a freshly generated operator token (default:
+    :func:`announce_operator_token`). Set ``settings.operator_token`` to use a fixed one.
     """
 
     @asynccontextmanager
@@ -160,10 +205,12 @@ def create_app(
         try:
             generated = ensure_operator_token(store, settings.operator_token)
             if generated is not None:
-                (announce_token or _print_token)(generated)
-            now_s = time.time()
-            for vehicle_id, token in settings.vehicle_tokens.items():
-                store.set_vehicle_token(vehicle_id, token, now_s)
+                if announce_token is not None:
+                    announce_token(generated)
+                else:
+                    announce_operator_token(generated, settings.data_dir)
+            for warning in apply_environment_tokens(store, settings.vehicle_tokens, time.time()):
+                log.warning("%s", warning)
             hub = Hub(store, settings)
             await hub.start()
             app.state.store, app.state.hub, app.state.settings = store, hub, settings
@@ -199,6 +246,8 @@ def create_app(
 
     # Room for the multipart framing around the largest accepted file.
     app.add_middleware(BodyLimit, max_bytes=settings.max_upload_bytes + 64 * 1024)
+    # Added last, so it runs outermost: the 413 of BodyLimit gets the headers too.
+    app.add_middleware(SecurityHeaders, tile_url=settings.tile_url)
     for module in (routes_fences, routes_plans, routes_vehicles, routes_flights, ws):
         app.include_router(module.router)
     if STATIC_DIR.is_dir():
@@ -206,9 +255,31 @@ def create_app(
     return app
 
 
-def _print_token(token: str) -> None:
-    print(
-        f"\nOperator token (shown only now; keep it, the UI asks for it once):\n    {token}\n",
-        file=sys.stderr,
-        flush=True,
+OPERATOR_TOKEN_FILE = "operator-token"
+
+
+def announce_operator_token(token: str, data_dir: Path, stream: TextIO | None = None) -> None:
+    """Show a freshly generated operator token to the person who started the station, only.
+
+    On an interactive terminal it is printed there. Otherwise stderr is a log (journald, docker
+    logs) that keeps it for ever and that others may read, so the token goes to a file that only
+    this user can read, and the log says where.
+    """
+    stream = sys.stderr if stream is None else stream
+    if stream.isatty():
+        print(
+            f"\nOperator token (shown only now; keep it, the UI asks for it once):\n    {token}\n",
+            file=stream,
+            flush=True,
+        )
+        return
+    path = data_dir / OPERATOR_TOKEN_FILE
+    path.unlink(missing_ok=True)  # a file left by someone else must not keep its mode or owner
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        f.write(token + "\n")
+    log.warning(
+        "generated an operator token and wrote it to %s (readable by this user only); "
+        "note it, then delete the file",
+        path,
     )

@@ -10,6 +10,7 @@ import logging
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from ground_web.api.deps import operator_token_ok
+from ground_web.api.security import origin_allowed
 from ground_web.hub import Hub, UiSubscriber, VehicleSession, hello_from
 from shared.messages import ErrorMessage, MessageError, make_envelope
 
@@ -17,6 +18,7 @@ router = APIRouter()
 log = logging.getLogger(__name__)
 
 AUTH_FAILED = 4401
+CLOSE_GRACE_S = 2.0
 
 
 async def _first_frame(websocket: WebSocket, timeout_s: float) -> str | None:
@@ -61,25 +63,33 @@ async def vehicle_link(websocket: WebSocket) -> None:
         return
     session = hub.attach(hello, envelope.seq)
     log.info("vehicle %r connected", hello.vehicle_id)
+    reader = asyncio.create_task(_read(websocket, hub, session))
     writer = asyncio.create_task(_drain(websocket, session))
+    closing = asyncio.create_task(session.closing.wait())
     try:
+        await asyncio.wait({reader, closing}, return_when=asyncio.FIRST_COMPLETED)
+        if closing.done():
+            # Let the close frame out; a vehicle that does not read never takes it.
+            await asyncio.wait({writer}, timeout=CLOSE_GRACE_S)
+    finally:
+        hub.detach(session)
+        for task in (reader, writer, closing):
+            task.cancel()
+        await asyncio.gather(reader, writer, closing, return_exceptions=True)
+        log.info("vehicle %r disconnected", hello.vehicle_id)
+
+
+async def _read(websocket: WebSocket, hub: Hub, session: VehicleSession) -> None:
+    with contextlib.suppress(WebSocketDisconnect):
         while True:
             message = await websocket.receive()
             if message["type"] == "websocket.disconnect":
-                break
+                return
             data = message.get("text")
             if data is None:
                 data = message.get("bytes")
             if data is not None:
                 hub.receive(session, data)
-    except WebSocketDisconnect:
-        pass
-    finally:
-        hub.detach(session)
-        writer.cancel()
-        with contextlib.suppress(asyncio.CancelledError, Exception):
-            await writer
-        log.info("vehicle %r disconnected", hello.vehicle_id)
 
 
 async def _drain(websocket: WebSocket, session: VehicleSession) -> None:
@@ -96,6 +106,14 @@ async def _drain(websocket: WebSocket, session: VehicleSession) -> None:
 async def ui_feed(websocket: WebSocket) -> None:
     hub: Hub = websocket.app.state.hub
     token = websocket.query_params.get("token")
+    origin = websocket.headers.get("origin")
+    allowed = websocket.app.state.settings.ui_allowed_origins
+    if not origin_allowed(origin, websocket.headers.get("host"), allowed):
+        # Refused before the handshake completes: the browser sees HTTP 403. Another site
+        # must not open the feed with the operator's browser (cross-site websocket hijacking).
+        log.warning("refused /ws/ui from origin %r (not this station nor allowed)", origin)
+        await websocket.close(1008)
+        return
     await websocket.accept()
     if not operator_token_ok(websocket.app.state.store, token):
         await websocket.close(AUTH_FAILED, "missing or wrong operator token (?token=...)")
