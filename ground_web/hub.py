@@ -7,14 +7,29 @@ browser cannot stall another.
 
 Delivery rules
 --------------
-* A mission version is stored, then sent, then re-sent every ``resend_interval_s`` while the
-  vehicle is connected and has not acknowledged it. Acks are matched by (mission_id, version),
-  so an ack of any of the copies counts.
-* On a hello the hub compares the vehicle's (mission_id, version) with the newest version it
-  should fly; if they differ and that flight is still open, the newest version is sent again.
+* Each vehicle has one queue of requests (mission versions and commands), in the order the
+  operator made them. Each request is stamped with a lifetime (``issued_at_s``,
+  ``expires_at_s``: ``mission_ttl_s`` / ``command_ttl_s``), sent, and re-sent every
+  ``resend_interval_s`` while the vehicle is connected, also after a reconnect, until it is
+  acknowledged or it ends: withdrawn when its lifetime is over, cancelled by the operator
+  (:meth:`Hub.cancel_mission`, :meth:`Hub.cancel_command`) or superseded. Acks are matched by
+  (mission_id, version) or command_id, so an ack of any of the copies counts.
+* Superseding: a newer mission version or mission supersedes an older queued one; a stop command
+  (:data:`~shared.messages.STOP_COMMANDS`: pause, abort, land, return) supersedes every older
+  queued mission and non-stop command. Nothing supersedes a queued stop command.
+* A refusal with ``retry_later`` (the vehicle's home is not known yet) keeps the request queued
+  as *waiting*; it is sent again until accepted or withdrawn.
+* On a hello the hub compares the vehicle's (mission_id, version) with the mission it should
+  fly: the vehicle holding the queued version counts as its ack. A mission that was
+  acknowledged and that the vehicle no longer holds is never sent again (the operator starts it
+  anew); a warning event says so.
+* After a restart of the ground station a stored mission version that was never acknowledged is
+  queued again only while its lifetime lasts; otherwise it is marked withdrawn in the store.
+  Commands are not stored: they are never re-sent across a restart.
 * Callers wait for the ack with :meth:`Hub.deliver_mission` / :meth:`Hub.send_command`, which
-  raise :class:`VehicleOfflineError`, :class:`RefusedError` or :class:`AckTimeoutError`. A
-  timed-out mission stays pending and keeps being re-sent; a timed-out command is dropped.
+  raise :class:`VehicleOfflineError`, :class:`RefusedError`, :class:`WithdrawnError` or
+  :class:`AckTimeoutError`; the timeout message says when the still-queued request will be
+  withdrawn and how to cancel it.
 * A flight starts with the first version of a mission and ends when the vehicle reports the
   mission finished or aborted (telemetry phase or event code), or when its first version is
   refused. Telemetry is buffered and written in batches.
@@ -30,13 +45,17 @@ import secrets
 import sqlite3
 import time
 import uuid
+from collections import OrderedDict, deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from enum import StrEnum
 from typing import Any
 
 from ground_web.settings import GroundSettings
 from ground_web.store import FlightRecord, MissionRecord, Store, TelemetryRow, hash_token
 from shared.messages import (
+    STOP_COMMANDS,
     Ack,
     AckOf,
     AckResult,
@@ -60,15 +79,23 @@ __all__ = [
     "Hub",
     "HubError",
     "RefusedError",
+    "RequestState",
     "UiSubscriber",
+    "UnknownRequestError",
     "UnknownVehicleError",
     "VehicleOfflineError",
     "VehicleSession",
+    "WithdrawnError",
+    "utc_text",
 ]
 
 log = logging.getLogger(__name__)
 MAX_BUFFERED_ROWS = 100_000
 """Telemetry rows kept in memory while the database cannot be written."""
+MAX_ENDED_SHOWN = 10
+"""Withdrawn, cancelled and superseded requests kept per vehicle for the views."""
+MAX_ENDED_COMMANDS = 256
+"""Command ids whose fate is remembered, so a late cancel gets a precise answer."""
 
 # How the daemon says a mission is over; matched case-insensitively.
 FINISHED_PHASES = frozenset({"done", "finished", "completed", "complete", "aborted"})
@@ -109,6 +136,35 @@ class RefusedError(HubError):
 
 class AckTimeoutError(HubError):
     """The vehicle did not acknowledge in time."""
+
+
+class UnknownRequestError(HubError):
+    """No request with that id was queued for the vehicle."""
+
+
+class WithdrawnError(AckTimeoutError):
+    """The request's lifetime ended before the vehicle acknowledged it."""
+
+
+class RequestState(StrEnum):
+    """Where a queued request stands; the last three end it without an ack."""
+
+    PENDING = "pending"
+    WAITING = "waiting"  # refused with retry_later: sent again while its lifetime lasts
+    WITHDRAWN = "withdrawn"
+    CANCELLED = "cancelled"
+    SUPERSEDED = "superseded"
+
+
+def utc_text(t_s: float) -> str:
+    """A unix time as a person reads it.
+
+    Examples
+    --------
+    >>> utc_text(1.0e9)
+    '2001-09-09 01:46:40 UTC'
+    """
+    return datetime.fromtimestamp(t_s, UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
 
 
 @dataclass
@@ -152,8 +208,42 @@ class _Pending:
     key: tuple[str, str, int | None]  # (of_type, ref_id, version)
     body: Mission | Command
     future: asyncio.Future[Ack]
-    expires_at: float | None  # loop time; None = until acked or superseded
     sent: int = 0
+    waiting: str | None = None  # the vehicle's retry_later reason
+
+    @property
+    def expires_s(self) -> float:
+        expires = self.body.expires_at_s
+        assert expires is not None, "queued requests are always stamped"
+        return expires
+
+    @property
+    def lifetime_s(self) -> float:
+        assert self.body.issued_at_s is not None
+        return self.expires_s - self.body.issued_at_s
+
+    def describe(self) -> str:
+        body = self.body
+        if isinstance(body, Mission):
+            return f"mission {body.mission_id!r} v{body.version}"
+        return f"{body.kind.value} command {body.command_id!r}"
+
+    def view(self) -> dict[str, Any]:
+        body = self.body
+        return {
+            **_identity(body),
+            "state": (RequestState.WAITING if self.waiting else RequestState.PENDING).value,
+            "issued_at_s": body.issued_at_s,
+            "expires_at_s": body.expires_at_s,
+            "copies_sent": self.sent,
+            "note": self.waiting,
+        }
+
+
+def _identity(body: Mission | Command) -> dict[str, Any]:
+    if isinstance(body, Mission):
+        return {"kind": "mission", "id": body.mission_id, "version": body.version, "command": None}
+    return {"kind": "command", "id": body.command_id, "version": None, "command": body.kind.value}
 
 
 @dataclass
@@ -174,7 +264,10 @@ class _Vehicle:
     hello: dict[str, Any] | None = None
     mission: _MissionState | None = None
     flight_id: str | None = None
+    # The queue, in the operator's order (dicts keep insertion order).
     pending: dict[tuple[str, str, int | None], _Pending] = field(default_factory=dict)
+    ended: deque[dict[str, Any]] = field(default_factory=lambda: deque(maxlen=MAX_ENDED_SHOWN))
+    command_fates: OrderedDict[str, str] = field(default_factory=OrderedDict)
     seq: int = 0
 
 
@@ -201,18 +294,55 @@ class Hub:
 
     def _restore(self, vehicle_id: str) -> _Vehicle:
         vehicle = _Vehicle(vehicle_id)
-        record = self._store.latest_mission(vehicle_id)
-        flight = self._store.open_flight(vehicle_id)
-        if record is not None:
+        self._vehicles[vehicle_id] = vehicle
+        now_s = self._clock()
+        while (record := self._store.latest_mission(vehicle_id)) is not None:
             acked = record.ack_result in (AckResult.ACCEPTED, AckResult.DUPLICATE)
+            expires = record.body.get("expires_at_s")
+            if acked or (isinstance(expires, int | float) and now_s < expires):
+                break
+            # Never acknowledged and its lifetime is over: it must not reach the vehicle now.
+            reason = (
+                f"its lifetime ended at {utc_text(expires)} while the ground station was down"
+                if isinstance(expires, int | float)
+                else "stored without a lifetime by an older ground station"
+            )
+            self._store.set_mission_withdrawn(record.mission_id, record.version, reason, now_s)
+            if record.version == 1:
+                self._store.end_flight(record.flight_id, now_s, RequestState.WITHDRAWN.value)
+            vehicle.ended.appendleft(
+                {
+                    "kind": "mission",
+                    "id": record.mission_id,
+                    "version": record.version,
+                    "command": None,
+                    "state": RequestState.WITHDRAWN.value,
+                    "reason": reason,
+                    "at_s": now_s,
+                }
+            )
+        if record is not None:
             vehicle.mission = _MissionState(record, acked)
             plan = self._store.get_plan(record.plan_id)
             vehicle.mission.plan = plan.result if plan else None
+        flight = self._store.open_flight(vehicle_id)
         vehicle.flight_id = flight.id if flight else None
-        self._vehicles[vehicle_id] = vehicle
         return vehicle
 
+    def _queue_restored(self, vehicle: _Vehicle) -> None:
+        """Queue a stored, unacknowledged mission version that is still within its lifetime."""
+        state = vehicle.mission
+        if state is None or state.acked or vehicle.flight_id != state.record.flight_id:
+            return
+        record = state.record
+        key = (AckOf.MISSION.value, record.mission_id, record.version)
+        if key not in vehicle.pending:
+            future: asyncio.Future[Ack] = asyncio.get_running_loop().create_future()
+            vehicle.pending[key] = _Pending(key, Mission.model_validate(record.body), future)
+
     async def start(self) -> None:
+        for vehicle in self._vehicles.values():
+            self._queue_restored(vehicle)
         self._tasks = [
             asyncio.create_task(self._resend_loop(), name="hub-resend"),
             asyncio.create_task(self._flush_loop(), name="hub-flush"),
@@ -229,20 +359,25 @@ class Hub:
             if vehicle.session is not None:
                 vehicle.session.close(1001, "ground station shutting down")
             for pending in vehicle.pending.values():
-                if not pending.future.done():
-                    pending.future.set_exception(
-                        VehicleOfflineError("ground station shutting down")
-                    )
-                    pending.future.exception()  # mark retrieved
+                _fail(pending, VehicleOfflineError("ground station shutting down"))
         try:
             self.flush_telemetry()
         except sqlite3.Error as exc:
             log.error("lost %d telemetry rows at shutdown: %s", len(self._telemetry_buffer), exc)
 
     async def _resend_loop(self) -> None:
+        next_resend_s = self._clock() + self._settings.resend_interval_s
         while True:
-            await asyncio.sleep(self._settings.resend_interval_s)
-            self.resend_due()
+            # Wake for the next resend or the next lifetime end, whichever is first, so that a
+            # request is withdrawn (and the views say so) when its lifetime ends.
+            ends = [p.expires_s for v in self._vehicles.values() for p in v.pending.values()]
+            wake_s = min([next_resend_s, *ends])
+            await asyncio.sleep(min(max(wake_s - self._clock(), 0.01), 60.0))
+            now_s = self._clock()
+            resend = now_s >= next_resend_s
+            if resend:
+                next_resend_s = now_s + self._settings.resend_interval_s
+            self.tick(now_s, resend=resend)
 
     async def _flush_loop(self) -> None:
         while True:
@@ -322,45 +457,40 @@ class Hub:
 
     def _reconcile(self, vehicle: _Vehicle, mission_id: str | None, version: int | None) -> None:
         state = vehicle.mission
-        if state is None or vehicle.flight_id != state.record.flight_id:
-            return  # nothing to fly, or that flight is over
-        record = state.record
-        if (mission_id, version) == (record.mission_id, record.version):
-            if not state.acked:
-                # The vehicle holds it already; the ack was lost with the old link.
-                ack = Ack(
-                    of_type=AckOf.MISSION,
-                    ref_id=record.mission_id,
-                    version=record.version,
-                    result=AckResult.DUPLICATE,
+        if state is not None and vehicle.flight_id == state.record.flight_id:
+            record = state.record
+            if (mission_id, version) == (record.mission_id, record.version):
+                if not state.acked:
+                    # The vehicle holds it already; the ack was lost with the old link.
+                    ack = Ack(
+                        of_type=AckOf.MISSION,
+                        ref_id=record.mission_id,
+                        version=record.version,
+                        result=AckResult.DUPLICATE,
+                    )
+                    self._on_ack(vehicle, ack)
+            elif state.acked:
+                # An acknowledged mission is never sent again: only a request fresh from the
+                # operator may make the vehicle fly.
+                holds = f"mission {mission_id!r} v{version}" if mission_id else "no mission"
+                self._warn(
+                    vehicle,
+                    "mission_not_resent",
+                    f"the vehicle reports {holds}, not the acknowledged mission "
+                    f"{record.mission_id!r} v{record.version}; it is not sent again: start it "
+                    "anew if it should fly",
                 )
-                self._on_ack(vehicle, ack)
-            return
-        key = (AckOf.MISSION.value, record.mission_id, record.version)
-        pending = vehicle.pending.get(key)
-        if pending is None:
-            body = Mission.model_validate(record.body)
-            future: asyncio.Future[Ack] = asyncio.get_running_loop().create_future()
-            pending = _Pending(key, body, future, None)
-            vehicle.pending[key] = pending
-        self._transmit(vehicle, pending)
+        # Everything still queued, in order.
+        for pending in list(vehicle.pending.values()):
+            self._transmit(vehicle, pending)
 
     def detach(self, session: VehicleSession) -> None:
-        """The socket of ``session`` closed."""
+        """The socket of ``session`` closed; queued requests stay queued for the next link."""
         session.closed = True
         vehicle = self._vehicles.get(session.vehicle_id)
         if vehicle is None or vehicle.session is not session:
             return
         vehicle.session = None
-        for key, pending in list(vehicle.pending.items()):
-            if isinstance(pending.body, Command) and not pending.future.done():
-                pending.future.set_exception(
-                    VehicleOfflineError(
-                        f"vehicle {vehicle.vehicle_id!r} disconnected before acking"
-                    )
-                )
-                pending.future.exception()
-                del vehicle.pending[key]
         self._publish_vehicle(vehicle)
 
     def receive(self, session: VehicleSession, text: str | bytes) -> None:
@@ -418,27 +548,138 @@ class Hub:
         if self._send(vehicle, pending.body) >= 0:
             pending.sent += 1
 
-    def resend_due(self) -> None:
-        """Re-send everything unacknowledged; drop expired commands."""
-        now = asyncio.get_running_loop().time()
+    def tick(self, now_s: float | None = None, *, resend: bool = True) -> None:
+        """Withdraw requests whose lifetime is over; re-send the rest (if ``resend``)."""
+        now_s = self._clock() if now_s is None else now_s
         for vehicle in self._vehicles.values():
-            for key, pending in list(vehicle.pending.items()):
-                expired = pending.expires_at is not None and now >= pending.expires_at
-                if pending.future.done() or expired:
-                    del vehicle.pending[key]
-                elif vehicle.session is not None:
+            for pending in list(vehicle.pending.values()):
+                if pending.future.done() and pending.key in vehicle.pending:
+                    del vehicle.pending[pending.key]
+                elif now_s >= pending.expires_s:
+                    answered = (
+                        f" (the vehicle answered: {pending.waiting})" if pending.waiting else ""
+                    )
+                    self._end_request(
+                        vehicle,
+                        pending,
+                        RequestState.WITHDRAWN,
+                        f"not acknowledged within its lifetime of {pending.lifetime_s:g} s, "
+                        f"withdrawn at {utc_text(pending.expires_s)}{answered}",
+                    )
+                elif resend and vehicle.session is not None:
                     self._transmit(vehicle, pending)
+
+    def resend_due(self) -> None:
+        """Withdraw what is over and re-send everything else now."""
+        self.tick()
+
+    def _end_request(
+        self,
+        vehicle: _Vehicle,
+        pending: _Pending,
+        state: RequestState,
+        reason: str,
+        *,
+        fall_back: bool = True,
+    ) -> None:
+        """End a queued request without an ack: no copy is sent any more."""
+        vehicle.pending.pop(pending.key, None)
+        now_s = self._clock()
+        error: HubError = (
+            WithdrawnError(f"{pending.describe()} was {state.value}: {reason}")
+            if state is RequestState.WITHDRAWN
+            else HubError(f"{pending.describe()} was {state.value}: {reason}")
+        )
+        _fail(pending, error)
+        entry = {**_identity(pending.body), "state": state.value, "reason": reason, "at_s": now_s}
+        vehicle.ended.appendleft(entry)
+        body = pending.body
+        if isinstance(body, Command):
+            self._remember_fate(vehicle, body.command_id, f"{state.value}: {reason}")
+        else:
+            self._store.set_mission_withdrawn(body.mission_id, body.version, reason, now_s)
+            current = vehicle.mission
+            if fall_back and (
+                current is not None
+                and (current.record.mission_id, current.record.version)
+                == (body.mission_id, body.version)
+            ):
+                self._fall_back(vehicle, current, state.value)
+        self._store.add_event(
+            vehicle.flight_id,
+            vehicle.vehicle_id,
+            now_s,
+            {"level": "warning", "code": f"request_{state.value}",
+             "text": f"{pending.describe()} {state.value}: {reason}"},
+        )  # fmt: skip
+        self._publish_vehicle(vehicle)
+
+    def _remember_fate(self, vehicle: _Vehicle, command_id: str, fate: str) -> None:
+        vehicle.command_fates[command_id] = fate
+        while len(vehicle.command_fates) > MAX_ENDED_COMMANDS:
+            vehicle.command_fates.popitem(last=False)
+
+    def _fall_back(self, vehicle: _Vehicle, state: _MissionState, end_reason: str) -> None:
+        """The vehicle will not fly ``state``: go back to the newest version it accepted."""
+        if state.record.version == 1:
+            self.flush_telemetry()
+            self._store.end_flight(state.record.flight_id, self._clock(), end_reason)
+        previous = self._store.latest_mission(vehicle.vehicle_id)
+        vehicle.mission = None
+        vehicle.flight_id = None
+        if previous is not None:
+            plan = self._store.get_plan(previous.plan_id)
+            vehicle.mission = _MissionState(
+                previous, previous.acked_s is not None, plan.result if plan else None
+            )
+            flight = self._store.get_flight(previous.flight_id)
+            if flight is not None and flight.ended_s is None:
+                vehicle.flight_id = flight.id
+
+    def _warn(self, vehicle: _Vehicle, code: str, text: str) -> None:
+        data = {"level": "warning", "code": code, "text": text}
+        self._store.add_event(vehicle.flight_id, vehicle.vehicle_id, self._clock(), data)
+        self._publish({"type": "event", "vehicle_id": vehicle.vehicle_id, "event": data})
 
     # -- inbound bodies ----------------------------------------------------------------------
 
     def _on_ack(self, vehicle: _Vehicle, ack: Ack) -> None:
         key = (ack.of_type.value, ack.ref_id, ack.version if ack.of_type is AckOf.MISSION else None)
-        pending = vehicle.pending.pop(key, None)
+        pending = vehicle.pending.get(key)
+        if ack.retry_later and pending is not None:
+            # Not ready yet (no home position): keep it queued, send it again.
+            pending.waiting = ack.error
+            self._publish_vehicle(vehicle)
+            return
+        vehicle.pending.pop(key, None)
         ok = ack.result in (AckResult.ACCEPTED, AckResult.DUPLICATE)
+        if pending is None and ok and not ack.retry_later:
+            self._late_ack(vehicle, ack)
         if ack.of_type is AckOf.MISSION and ack.version is not None:
             self._on_mission_ack(vehicle, ack, ok)
+        elif pending is not None:
+            self._remember_fate(vehicle, ack.ref_id, f"acknowledged: {ack.result.value}")
         if pending is not None and not pending.future.done():
             pending.future.set_result(ack)
+        if pending is not None:
+            self._publish_vehicle(vehicle)
+
+    def _late_ack(self, vehicle: _Vehicle, ack: Ack) -> None:
+        """An ack of a request that had ended (withdrawn, cancelled) is the vehicle's truth."""
+        what = (
+            f"mission {ack.ref_id!r} v{ack.version}"
+            if ack.of_type is AckOf.MISSION
+            else f"command {ack.ref_id!r}"
+        )
+        for entry in vehicle.ended:
+            if (entry["id"], entry["version"]) == (ack.ref_id, ack.version):
+                self._warn(
+                    vehicle,
+                    "late_ack",
+                    f"the vehicle {ack.result.value} {what} after it was {entry['state']}; "
+                    "it may act on it: watch it, and send abort to stop it",
+                )
+                return
 
     def _on_mission_ack(self, vehicle: _Vehicle, ack: Ack, ok: bool) -> None:
         state = vehicle.mission
@@ -463,21 +704,7 @@ class Hub:
                     vehicle.vehicle_id, self._clock(), "superseded", keep=state.record.flight_id
                 )
         else:
-            if state.record.version == 1:
-                self.flush_telemetry()
-                self._store.end_flight(state.record.flight_id, self._clock(), "refused")
-            # Fall back to the newest version the vehicle did not refuse, if any.
-            previous = self._store.latest_mission(vehicle.vehicle_id)
-            vehicle.mission = None
-            vehicle.flight_id = None
-            if previous is not None:
-                plan = self._store.get_plan(previous.plan_id)
-                vehicle.mission = _MissionState(
-                    previous, previous.acked_s is not None, plan.result if plan else None
-                )
-                flight = self._store.get_flight(previous.flight_id)
-                if flight is not None and flight.ended_s is None:
-                    vehicle.flight_id = flight.id
+            self._fall_back(vehicle, state, "refused")
         self._publish_vehicle(vehicle)
 
     def _on_telemetry(self, vehicle: _Vehicle, telemetry: Telemetry) -> None:
@@ -538,9 +765,7 @@ class Hub:
         # A finished mission is no longer delivered.
         for key in [k for k, p in vehicle.pending.items() if isinstance(p.body, Mission)]:
             pending = vehicle.pending.pop(key)
-            if not pending.future.done():
-                pending.future.set_exception(HubError(f"the flight ended ({reason})"))
-                pending.future.exception()
+            _fail(pending, HubError(f"the flight ended ({reason})"))
         self._publish_vehicle(vehicle)
 
     # -- outbound requests -------------------------------------------------------------------
@@ -566,24 +791,57 @@ class Hub:
         if self._vehicle(vehicle_id).session is None:
             raise VehicleOfflineError(f"vehicle {vehicle_id!r} is offline (no open link)")
 
+    def _stamp(self, body: Mission | Command, lifetime_s: float) -> Mission | Command:
+        """The body with its lifetime from now (a body already stamped keeps its own)."""
+        if body.expires_at_s is not None:
+            return body
+        now_s = self._clock()
+        return body.model_copy(update={"issued_at_s": now_s, "expires_at_s": now_s + lifetime_s})
+
+    def _supersede(self, vehicle: _Vehicle, newer: Mission | Command) -> None:
+        """End the queued requests that ``newer`` supersedes (see the module docstring)."""
+        if isinstance(newer, Command) and newer.kind not in STOP_COMMANDS:
+            return
+        what = (
+            f"{newer.kind.value} command {newer.command_id!r}"
+            if isinstance(newer, Command)
+            else f"mission {newer.mission_id!r} v{newer.version}"
+        )
+        for pending in list(vehicle.pending.values()):
+            old = pending.body
+            if isinstance(old, Command) and (
+                old.kind in STOP_COMMANDS or isinstance(newer, Mission)
+            ):
+                continue  # a stop is never superseded; a mission leaves commands be
+            # A newer version of the same mission continues its flight: no fall-back.
+            same_flight = isinstance(old, Mission) and (
+                isinstance(newer, Mission) and newer.mission_id == old.mission_id
+            )
+            self._end_request(
+                vehicle,
+                pending,
+                RequestState.SUPERSEDED,
+                f"superseded by {what}",
+                fall_back=not same_flight,
+            )
+
     async def deliver_mission(
         self, vehicle_id: str, mission: Mission, plan_id: str, plan: dict[str, Any]
     ) -> tuple[Ack, str]:
-        """Store and send one mission version; wait for its ack. Returns (ack, flight_id).
+        """Store, queue and send one mission version; wait for its ack. Returns (ack, flight_id).
 
         Version 1 of a new mission id starts a new flight (an open one ends as ``superseded``
         once the vehicle accepts); a higher version must belong to the vehicle's open flight.
+        The version is stamped with a lifetime of ``mission_ttl_s`` and supersedes any older
+        queued mission version.
         """
         vehicle = self._vehicle(vehicle_id)
         self.require_online(vehicle_id)
+        stamped = self._stamp(mission, self._settings.mission_ttl_s)
+        assert isinstance(stamped, Mission)
+        mission = stamped
         now_s = self._clock()
-        if mission.version == 1:
-            flight_id = "f-" + uuid.uuid4().hex[:16]
-            self._store.create_flight(
-                FlightRecord(flight_id, vehicle_id, mission.mission_id, now_s, None, None)
-            )
-            vehicle.flight_id = flight_id
-        else:
+        if mission.version != 1:
             current = vehicle.mission
             if vehicle.flight_id is None or current is None:
                 raise HubError(f"vehicle {vehicle_id!r} has no open flight to change")
@@ -591,6 +849,16 @@ class Hub:
                 raise HubError(
                     f"mission {mission.mission_id!r} is not the one vehicle {vehicle_id!r} flies"
                 )
+        # Older queued versions are superseded: stop sending them (before this one is current,
+        # so that falling back from them cannot touch it).
+        self._supersede(vehicle, mission)
+        if mission.version == 1:
+            flight_id = "f-" + uuid.uuid4().hex[:16]
+            self._store.create_flight(
+                FlightRecord(flight_id, vehicle_id, mission.mission_id, now_s, None, None)
+            )
+        else:
+            assert vehicle.flight_id is not None
             flight_id = vehicle.flight_id
         record = MissionRecord(
             mission_id=mission.mission_id,
@@ -605,16 +873,11 @@ class Hub:
             acked_s=None,
         )
         self._store.add_mission(record)
-        # Older versions are superseded: stop re-sending them.
-        for key in [k for k, p in vehicle.pending.items() if isinstance(p.body, Mission)]:
-            old = vehicle.pending.pop(key)
-            if not old.future.done():
-                old.future.set_exception(HubError("superseded by a newer mission version"))
-                old.future.exception()
+        vehicle.flight_id = flight_id
         vehicle.mission = _MissionState(record, False, plan)
         key = (AckOf.MISSION.value, mission.mission_id, mission.version)
         future: asyncio.Future[Ack] = asyncio.get_running_loop().create_future()
-        pending = _Pending(key, mission, future, None)
+        pending = _Pending(key, mission, future)
         vehicle.pending[key] = pending
         self._transmit(vehicle, pending)
         self._publish(
@@ -626,45 +889,91 @@ class Hub:
             }
         )
         self._publish_vehicle(vehicle)
-        ack = await self._wait(
-            vehicle_id,
-            future,
-            f"mission {mission.mission_id!r} v{mission.version}",
-            "; it stays queued and is re-sent until the vehicle acknowledges it",
-        )
+        ack = await self._wait(vehicle, pending, f"/api/vehicles/{vehicle_id}/mission")
         return ack, flight_id
 
     async def send_command(self, vehicle_id: str, command: Command) -> Ack:
-        """Send a command and wait for its ack (re-sent while waiting)."""
+        """Queue and send a command (lifetime ``command_ttl_s``); wait for its ack.
+
+        A stop command supersedes the older queued missions and non-stop commands.
+        """
         vehicle = self._vehicle(vehicle_id)
         self.require_online(vehicle_id)
-        loop = asyncio.get_running_loop()
+        stamped = self._stamp(command, self._settings.command_ttl_s)
+        assert isinstance(stamped, Command)
+        command = stamped
+        self._supersede(vehicle, command)
         key = (AckOf.COMMAND.value, command.command_id, None)
-        future: asyncio.Future[Ack] = loop.create_future()
-        pending = _Pending(key, command, future, loop.time() + self._settings.ack_timeout_s)
+        future: asyncio.Future[Ack] = asyncio.get_running_loop().create_future()
+        pending = _Pending(key, command, future)
         vehicle.pending[key] = pending
         self._transmit(vehicle, pending)
-        try:
-            return await self._wait(vehicle_id, future, f"command {command.kind.value!r}")
-        finally:
-            vehicle.pending.pop(key, None)
+        self._publish_vehicle(vehicle)
+        return await self._wait(
+            vehicle, pending, f"/api/vehicles/{vehicle_id}/commands/{command.command_id}"
+        )
 
-    async def _wait(
-        self, vehicle_id: str, future: asyncio.Future[Ack], what: str, after_timeout: str = ""
-    ) -> Ack:
+    async def _wait(self, vehicle: _Vehicle, pending: _Pending, cancel_path: str) -> Ack:
         timeout_s = self._settings.ack_timeout_s
+        what = pending.describe()
         try:
-            ack = await asyncio.wait_for(asyncio.shield(future), timeout_s)
+            ack = await asyncio.wait_for(asyncio.shield(pending.future), timeout_s)
         except TimeoutError:
+            answered = (
+                f"; the vehicle answered: {pending.waiting}" if pending.waiting is not None else ""
+            )
             raise AckTimeoutError(
-                f"vehicle {vehicle_id!r} did not acknowledge {what} within {timeout_s:g} s"
-                + after_timeout
+                f"vehicle {vehicle.vehicle_id!r} did not acknowledge {what} within "
+                f"{timeout_s:g} s{answered}; it stays queued and is sent again until the vehicle "
+                f"acknowledges it, or it is withdrawn at {utc_text(pending.expires_s)} (its "
+                f"lifetime of {pending.lifetime_s:g} s); DELETE {cancel_path} cancels it"
             ) from None
         if ack.result in (AckResult.REFUSED, AckResult.ERROR):
             raise RefusedError(
-                f"vehicle {vehicle_id!r} {ack.result.value} {what}: {ack.error}", ack
+                f"vehicle {vehicle.vehicle_id!r} {ack.result.value} {what}: {ack.error}", ack
             )
         return ack
+
+    def cancel_mission(self, vehicle_id: str) -> dict[str, Any]:
+        """Withdraw the queued (unacknowledged) mission version; returns its ended entry.
+
+        Raises :class:`HubError` naming the mission's state when none is queued.
+        """
+        vehicle = self._vehicle(vehicle_id)
+        for pending in list(vehicle.pending.values()):
+            if isinstance(pending.body, Mission):
+                return self._cancel(vehicle, pending)
+        state = vehicle.mission
+        if state is not None and state.acked:
+            raise HubError(
+                f"no mission waits for vehicle {vehicle_id!r}: mission "
+                f"{state.record.mission_id!r} v{state.record.version} was acknowledged, so "
+                "cancelling cannot stop it; send an abort command"
+            )
+        raise HubError(f"no mission waits for vehicle {vehicle_id!r}'s acknowledgement")
+
+    def cancel_command(self, vehicle_id: str, command_id: str) -> dict[str, Any]:
+        """Withdraw a queued command; :class:`UnknownRequestError` if the id was never queued."""
+        vehicle = self._vehicle(vehicle_id)
+        pending = vehicle.pending.get((AckOf.COMMAND.value, command_id, None))
+        if pending is not None:
+            return self._cancel(vehicle, pending)
+        fate = vehicle.command_fates.get(command_id)
+        if fate is None:
+            raise UnknownRequestError(
+                f"no command {command_id!r} was queued for vehicle {vehicle_id!r}"
+            )
+        raise HubError(f"command {command_id!r} is no longer queued: {fate}")
+
+    def _cancel(self, vehicle: _Vehicle, pending: _Pending) -> dict[str, Any]:
+        self._end_request(
+            vehicle,
+            pending,
+            RequestState.CANCELLED,
+            f"cancelled by the operator ({pending.sent} copies had been sent; if the vehicle "
+            "received one, its late ack is still recorded)",
+        )
+        return dict(vehicle.ended[0])
 
     # -- views and UI ------------------------------------------------------------------------
 
@@ -691,6 +1000,8 @@ class Hub:
             "telemetry": vehicle.telemetry,
             "mission": mission,
             "flight_id": vehicle.flight_id,
+            "queue": [p.view() for p in vehicle.pending.values() if not p.future.done()],
+            "withdrawn": list(vehicle.ended),
         }
 
     def subscribe(self) -> UiSubscriber:
@@ -710,6 +1021,13 @@ class Hub:
 
     def _publish_vehicle(self, vehicle: _Vehicle) -> None:
         self._publish({"type": "vehicle", "vehicle": self.vehicle_view(vehicle.vehicle_id)})
+
+
+def _fail(pending: _Pending, error: HubError) -> None:
+    """Give a waiting caller ``error`` (marked retrieved: nobody may be waiting)."""
+    if not pending.future.done():
+        pending.future.set_exception(error)
+        pending.future.exception()
 
 
 def hello_from(text: str | bytes) -> tuple[Hello, Envelope]:

@@ -42,7 +42,14 @@ class GroundSettings(BaseSettings):
     vehicle_tokens: Annotated[dict[str, str], NoDecode] = Field(default_factory=dict)
     tile_url: str | None = None
     max_upload_bytes: int = Field(default=5 * 2**20, gt=0)
+    # How long a REST call waits for the vehicle's ack before answering 504 (the request stays
+    # queued until its lifetime ends).
     ack_timeout_s: float = Field(default=10.0, gt=0)
+    # Lifetime of a mission version / a command: unacknowledged past it, it is withdrawn, and the
+    # vehicle refuses any copy that reaches it later. Keep it short: it is how long after the
+    # operator's click the vehicle may still start to act on it.
+    mission_ttl_s: float = Field(default=20.0, gt=0, le=600)
+    command_ttl_s: float = Field(default=20.0, gt=0, le=600)
     resend_interval_s: float = Field(default=2.0, gt=0)
     hello_timeout_s: float = Field(default=10.0, gt=0)
     ui_queue_frames: int = Field(default=256, ge=1)

@@ -115,6 +115,12 @@ MIGRATIONS: tuple[str, ...] = (
     );
     CREATE INDEX events_flight ON events (flight_id, received_s);
     """,
+    # 2: a mission version that was never acknowledged can be withdrawn (its lifetime ended, the
+    # operator cancelled it, a newer request superseded it); it is then never sent again.
+    """
+    ALTER TABLE missions ADD COLUMN withdrawn_s REAL;
+    ALTER TABLE missions ADD COLUMN withdrawn_reason TEXT;
+    """,
 )
 
 
@@ -164,6 +170,8 @@ class MissionRecord:
     ack_result: str | None
     ack_error: str | None
     acked_s: float | None
+    withdrawn_s: float | None = None
+    withdrawn_reason: str | None = None
 
 
 @dataclass(frozen=True)
@@ -429,7 +437,7 @@ class Store:
     def add_mission(self, mission: MissionRecord) -> None:
         with self._tx() as db:
             db.execute(
-                "INSERT INTO missions VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                "INSERT INTO missions VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (
                     mission.mission_id,
                     mission.version,
@@ -441,7 +449,20 @@ class Store:
                     mission.ack_result,
                     mission.ack_error,
                     mission.acked_s,
+                    mission.withdrawn_s,
+                    mission.withdrawn_reason,
                 ),
+            )
+
+    def set_mission_withdrawn(
+        self, mission_id: str, version: int, reason: str, now_s: float
+    ) -> None:
+        """Mark a version that was never acknowledged as withdrawn (it is not sent again)."""
+        with self._tx() as db:
+            db.execute(
+                "UPDATE missions SET withdrawn_s = ?, withdrawn_reason = ? "
+                "WHERE mission_id = ? AND version = ? AND withdrawn_s IS NULL",
+                (now_s, reason, mission_id, version),
             )
 
     def set_mission_ack(
@@ -467,6 +488,8 @@ class Store:
             ack_result=row["ack_result"],
             ack_error=row["ack_error"],
             acked_s=row["acked_s"],
+            withdrawn_s=row["withdrawn_s"],
+            withdrawn_reason=row["withdrawn_reason"],
         )
 
     def missions_of_flight(self, flight_id: str) -> list[MissionRecord]:
@@ -476,10 +499,12 @@ class Store:
         return [self._mission(r) for r in rows]
 
     def latest_mission(self, vehicle_id: str) -> MissionRecord | None:
-        """The newest mission version sent to a vehicle that it did not refuse."""
+        """The newest mission version sent to a vehicle that it accepted, or that still waits for
+        its ack (neither refused nor withdrawn)."""
         rows = self._query(
             "SELECT * FROM missions WHERE vehicle_id = ? "
-            "AND (ack_result IS NULL OR ack_result IN ('accepted', 'duplicate')) "
+            "AND (ack_result IN ('accepted', 'duplicate') "
+            "OR (ack_result IS NULL AND withdrawn_s IS NULL)) "
             "ORDER BY created_s DESC, version DESC LIMIT 1",
             (vehicle_id,),
         )

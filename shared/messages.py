@@ -29,6 +29,14 @@ Compatibility rules
   silently ignore could be one that changes what the operator meant.
 * An unknown ``body.type`` is refused with a :class:`MessageError` naming it.
 
+Lifetimes
+---------
+``mission`` and ``command`` carry ``issued_at_s`` and ``expires_at_s``: the ground station's unix
+time when the operator asked for it and after which the vehicle must not act on it. Every copy of
+a re-sent body carries the same two values, so all copies are judged alike. The vehicle refuses
+an expired body (allowing a bounded clock skew) and one issued too long ago, whatever its expiry
+says; see :mod:`onboard_daemon.core.freshness`.
+
 Validation is strict: numbers must be finite JSON numbers (no strings, no booleans, no NaN),
 latitudes and longitudes within range, versions >= 1, limits > 0, sizes bounded
 (:data:`MAX_TURNING_POINTS`, :data:`MAX_MESSAGE_BYTES`, string lengths).
@@ -62,6 +70,7 @@ __all__ = [
     "MAX_MESSAGE_BYTES",
     "MAX_TURNING_POINTS",
     "PROTOCOL_VERSION",
+    "STOP_COMMANDS",
     "Ack",
     "AckOf",
     "AckResult",
@@ -182,6 +191,13 @@ class CommandKind(StrEnum):
     CHANGE_LIMITS = "change_limits"
 
 
+STOP_COMMANDS = frozenset(
+    {CommandKind.PAUSE, CommandKind.ABORT, CommandKind.LAND, CommandKind.RETURN}
+)
+"""Commands that stop or suspend what the vehicle flies: a queued one supersedes every older
+queued mission and non-stop command, and is itself never superseded by a later "fly"."""
+
+
 class AckOf(StrEnum):
     """What an ack answers."""
 
@@ -249,7 +265,28 @@ class Welcome(_Informational):
     server_time_s: UnixTime
 
 
-class Mission(_Actionable):
+class _Lifetime(_Actionable):
+    """The lifetime of a request: both times are given together, and it ends after it starts."""
+
+    issued_at_s: UnixTime | None = None
+    expires_at_s: UnixTime | None = None
+
+    @model_validator(mode="after")
+    def _lifetime_pair(self) -> _Lifetime:
+        if (self.issued_at_s is None) != (self.expires_at_s is None):
+            raise ValueError("issued_at_s and expires_at_s must be given together or not at all")
+        if (
+            self.issued_at_s is not None
+            and self.expires_at_s is not None
+            and self.expires_at_s <= self.issued_at_s
+        ):
+            raise ValueError(
+                f"expires_at_s {self.expires_at_s} is not after issued_at_s {self.issued_at_s}"
+            )
+        return self
+
+
+class Mission(_Lifetime):
     """Ground -> vehicle: one version of a mission.
 
     ``altitude_m`` is the flight height above the vehicle's local origin (its home), in metres.
@@ -288,7 +325,7 @@ class Mission(_Actionable):
         return self
 
 
-class Command(_Actionable):
+class Command(_Lifetime):
     """Ground -> vehicle: an operator command; ``limits`` only (and always) for change_limits."""
 
     type: Literal["command"] = "command"
@@ -309,7 +346,9 @@ class Ack(_Informational):
     """Vehicle -> ground: the result for one mission version or one command.
 
     ``ref_id`` is the mission_id or command_id; ``version`` the mission version (None for commands).
-    A refused or failed request carries an ``error`` a person can read.
+    A refused or failed request carries an ``error`` a person can read. ``retry_later`` marks a
+    refusal that the same body may overcome within its lifetime (the vehicle's home is not known
+    yet): the ground station keeps it queued and sends it again.
     """
 
     type: Literal["ack"] = "ack"
@@ -318,6 +357,7 @@ class Ack(_Informational):
     version: Version | None = None
     result: AckResult
     error: Text | None = None
+    retry_later: StrictBool = False
 
     @model_validator(mode="after")
     def _error_when_not_ok(self) -> Ack:
@@ -325,6 +365,8 @@ class Ack(_Informational):
             raise ValueError(f"a {self.result.value} ack needs an error text")
         if self.of_type is AckOf.MISSION and self.version is None:
             raise ValueError("a mission ack needs the mission version")
+        if self.retry_later and self.result is not AckResult.REFUSED:
+            raise ValueError("only a refused ack can ask to retry later")
         return self
 
 

@@ -1,4 +1,8 @@
-"""``/api/vehicles``: state, mission start / change, commands. Each waits for the vehicle's ack."""
+"""``/api/vehicles``: state, mission start / change, commands. Each waits for the vehicle's ack.
+
+A mission version or command that is not acknowledged within ``ack_timeout_s`` answers 504 and
+stays queued until its lifetime ends; ``DELETE`` on its endpoint cancels it.
+"""
 
 from __future__ import annotations
 
@@ -14,6 +18,7 @@ from ground_web.api.schemas import (
     LINK_ERRORS,
     CommandRequest,
     CommandResult,
+    EndedRequest,
     MissionChange,
     MissionResult,
     MissionStart,
@@ -26,6 +31,7 @@ from ground_web.hub import (
     Hub,
     HubError,
     RefusedError,
+    UnknownRequestError,
     UnknownVehicleError,
     VehicleOfflineError,
 )
@@ -47,7 +53,7 @@ router = APIRouter(
 
 def hub_http_error(exc: HubError) -> HTTPException:
     """Map hub failures to the documented status codes."""
-    if isinstance(exc, UnknownVehicleError):
+    if isinstance(exc, UnknownVehicleError | UnknownRequestError):
         return HTTPException(404, str(exc))
     if isinstance(exc, VehicleOfflineError):
         return HTTPException(503, str(exc))
@@ -245,3 +251,30 @@ async def send_command(vehicle_id: str, body: CommandRequest, request: Request) 
     except HubError as exc:
         raise hub_http_error(exc) from None
     return {"command_id": command.command_id, "kind": body.kind, "ack": ack.model_dump(mode="json")}
+
+
+@router.delete(
+    "/{vehicle_id}/mission",
+    summary="Cancel the mission version still waiting for the vehicle's ack",
+    response_model=EndedRequest,
+)
+async def cancel_mission(vehicle_id: str, request: Request) -> dict[str, Any]:
+    """No further copy is sent. 409 if no version is waiting (an acknowledged mission is stopped
+    with an abort command, not cancelled)."""
+    try:
+        return hub_of(request).cancel_mission(vehicle_id)
+    except HubError as exc:
+        raise hub_http_error(exc) from None
+
+
+@router.delete(
+    "/{vehicle_id}/commands/{command_id}",
+    summary="Cancel a command still waiting for the vehicle's ack",
+    response_model=EndedRequest,
+)
+async def cancel_command(vehicle_id: str, command_id: str, request: Request) -> dict[str, Any]:
+    """No further copy is sent. 404 for an id never queued, 409 for one that already ended."""
+    try:
+        return hub_of(request).cancel_command(vehicle_id, command_id)
+    except HubError as exc:
+        raise hub_http_error(exc) from None

@@ -13,6 +13,7 @@ __all__ = [
     "AckOut",
     "CommandRequest",
     "CommandResult",
+    "EndedRequest",
     "ErrorDetail",
     "FenceOut",
     "FenceSummary",
@@ -25,6 +26,7 @@ __all__ = [
     "MissionResult",
     "MissionStart",
     "PlanCreate",
+    "QueuedRequest",
     "VehicleCreate",
     "VehicleOut",
     "VehicleRegistered",
@@ -192,6 +194,35 @@ class MissionRef(BaseModel):
     acked: bool
 
 
+class QueuedRequest(BaseModel):
+    """A mission version or command sent to the vehicle and not acknowledged yet."""
+
+    kind: Literal["mission", "command"]
+    id: str = Field(description="mission_id or command_id")
+    version: int | None = Field(description="the mission version (None for a command)")
+    command: str | None = Field(description="the command kind (None for a mission)")
+    state: Literal["pending", "waiting"] = Field(
+        description="waiting: the vehicle answered that it is not ready yet (no home position);"
+        " it is sent again while its lifetime lasts"
+    )
+    issued_at_s: float
+    expires_at_s: float = Field(description="withdrawn at this unix time unless acknowledged")
+    copies_sent: int
+    note: str | None = Field(description="the vehicle's answer while waiting")
+
+
+class EndedRequest(BaseModel):
+    """A request that ended without an ack: its lifetime ended, cancelled or superseded."""
+
+    kind: Literal["mission", "command"]
+    id: str
+    version: int | None
+    command: str | None
+    state: Literal["withdrawn", "cancelled", "superseded"]
+    reason: str
+    at_s: float
+
+
 class VehicleOut(BaseModel):
     """A vehicle: link state, its last telemetry body and the mission it should fly."""
 
@@ -202,6 +233,8 @@ class VehicleOut(BaseModel):
     telemetry: dict[str, Any] | None
     mission: MissionRef | None
     flight_id: str | None
+    queue: list[QueuedRequest] = Field(description="what is still being offered, in order")
+    withdrawn: list[EndedRequest] = Field(description="recent requests that ended unacknowledged")
 
 
 class VehicleRegistered(BaseModel):

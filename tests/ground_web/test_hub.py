@@ -13,10 +13,13 @@ import pytest
 from ground_web.hub import (
     AckTimeoutError,
     Hub,
+    HubError,
     RefusedError,
+    UnknownRequestError,
     UnknownVehicleError,
     VehicleOfflineError,
     VehicleSession,
+    WithdrawnError,
 )
 from ground_web.settings import GroundSettings
 from ground_web.store import Store
@@ -265,15 +268,18 @@ async def test_command_ack_and_expiry(hub: Hub) -> None:
         await hub.send_command("uav1", Command(command_id="c-2", kind=CommandKind.RESUME))
 
 
-async def test_disconnect_fails_waiting_commands(hub: Hub) -> None:
+async def test_a_command_outlives_a_disconnect_and_is_sent_on_reconnect(hub: Hub) -> None:
     session = hub.attach(_hello(), 1)
     task = asyncio.create_task(
-        hub.send_command("uav1", Command(command_id="c-1", kind=CommandKind.PAUSE))
+        hub.send_command("uav1", Command(command_id="c-1", kind=CommandKind.ABORT))
     )
     await asyncio.sleep(0)
     hub.detach(session)
-    with pytest.raises(VehicleOfflineError, match="disconnected"):
-        await task
+    again = hub.attach(_hello(), 1)
+    assert _drain(again) == ["welcome", "command"]
+    hub.receive(again, _frame(Ack(of_type=AckOf.COMMAND, ref_id="c-1", result=AckResult.ACCEPTED)))
+    assert (await task).result is AckResult.ACCEPTED
+    assert hub.vehicle_view("uav1")["queue"] == []
 
 
 async def test_bad_frames_get_an_error_and_change_nothing(hub: Hub) -> None:
@@ -392,3 +398,187 @@ async def test_telemetry_is_kept_while_the_database_fails(tmp_path: Path) -> Non
     assert hub.vehicle_view("uav1")["telemetry"]["phase"] == "done"  # the link keeps working
     assert len(hub._telemetry_buffer) == 4
     await hub.stop()  # shutting down with a broken database logs, does not raise
+
+
+# -- lifetimes, supersede, cancel: time passed in, no sleeps -----------------------------------
+
+
+class _Clock:
+    def __init__(self, t_s: float = 1.0e9) -> None:
+        self.t_s = t_s
+
+    def __call__(self) -> float:
+        return self.t_s
+
+
+@pytest.fixture
+async def timed(tmp_path: Path) -> AsyncIterator[tuple[Hub, _Clock]]:
+    """A hub on a hand-driven clock (its background tasks not started: tick() by hand)."""
+    store = Store.open(tmp_path / "g.sqlite3")
+    clock = _Clock()
+    hub = Hub(store, _settings(tmp_path, mission_ttl_s=20.0, command_ttl_s=10.0), clock=clock)
+    hub.register_vehicle("uav1", TOKEN)
+    yield hub, clock
+    await hub.stop()
+    store.close()
+
+
+def _command_ack(command_id: str, result: AckResult = AckResult.ACCEPTED) -> Ack:
+    return Ack(of_type=AckOf.COMMAND, ref_id=command_id, result=result)
+
+
+def _sent(session: VehicleSession) -> list[Mission | Command]:
+    bodies: list[Mission | Command] = []
+    while not session.outbox.empty():
+        frame = session.outbox.get_nowait()
+        if frame is not None:
+            body = parse_envelope(frame).body
+            if isinstance(body, Mission | Command):
+                bodies.append(body)
+    return bodies
+
+
+async def test_requests_carry_their_lifetime_and_are_withdrawn_when_it_ends(
+    timed: tuple[Hub, _Clock],
+) -> None:
+    hub, clock = timed
+    session = hub.attach(_hello(), 1)
+    task = asyncio.create_task(hub.deliver_mission("uav1", _mission(), "plan-1", {}))
+    await asyncio.sleep(0)
+    (sent,) = _sent(session)
+    assert isinstance(sent, Mission)
+    assert (sent.issued_at_s, sent.expires_at_s) == (clock.t_s, clock.t_s + 20.0)
+    clock.t_s += 19.9
+    hub.tick()
+    assert _sent(session) == [sent]  # re-sent, the very same body
+    assert hub.vehicle_view("uav1")["queue"][0]["copies_sent"] == 2
+    clock.t_s += 0.1
+    hub.tick()
+    with pytest.raises(WithdrawnError, match="lifetime of 20 s"):
+        await task
+    view = hub.vehicle_view("uav1")
+    assert view["queue"] == [] and view["mission"] is None and view["flight_id"] is None
+    assert view["withdrawn"][0]["state"] == "withdrawn"
+    hub.tick()
+    assert _sent(session) == []  # never again
+    # A copy the vehicle accepted late is reported as a warning, not ignored.
+    subscriber = hub.subscribe()
+    hub.receive(session, _frame(_ack(sent)))
+    frames = [subscriber.queue.get_nowait() for _ in range(subscriber.queue.qsize())]
+    assert [f["event"]["code"] for f in frames if f["type"] == "event"] == ["late_ack"]
+
+
+async def test_a_stop_command_supersedes_the_queued_mission_and_is_never_dropped(
+    timed: tuple[Hub, _Clock],
+) -> None:
+    hub, clock = timed
+    session = hub.attach(_hello(), 1)
+    fly = asyncio.create_task(hub.deliver_mission("uav1", _mission(), "plan-1", {}))
+    change = asyncio.create_task(
+        hub.send_command(
+            "uav1",
+            Command(
+                command_id="c-lim",
+                kind=CommandKind.CHANGE_LIMITS,
+                limits=MissionLimits(v_max_m_s=2.0, a_max_m_s2=1.0),
+            ),
+        )
+    )
+    await asyncio.sleep(0)
+    abort = asyncio.create_task(
+        hub.send_command("uav1", Command(command_id="c-abort", kind=CommandKind.ABORT))
+    )
+    await asyncio.sleep(0)
+    for superseded in (fly, change):
+        with pytest.raises(HubError, match="superseded by abort command 'c-abort'"):
+            await superseded
+    # A later mission does not supersede the abort: both stay, in order.
+    later = asyncio.create_task(hub.deliver_mission("uav1", _mission(1, "m-2"), "plan-2", {}))
+    await asyncio.sleep(0)
+    assert [q["id"] for q in hub.vehicle_view("uav1")["queue"]] == ["c-abort", "m-2"]
+    _sent(session)
+    clock.t_s += 5.0
+    hub.tick()
+    assert [type(b).__name__ for b in _sent(session)] == ["Command", "Mission"]
+    hub.receive(session, _frame(_command_ack("c-abort")))
+    hub.receive(session, _frame(_ack(_mission(1, "m-2"))))
+    assert (await abort).result is AckResult.ACCEPTED
+    await later
+
+
+async def test_waiting_for_home_keeps_the_mission_queued_until_it_is_accepted(
+    timed: tuple[Hub, _Clock],
+) -> None:
+    hub, clock = timed
+    session = hub.attach(_hello(), 1)
+    mission = _mission()
+    task = asyncio.create_task(hub.deliver_mission("uav1", mission, "plan-1", {}))
+    await asyncio.sleep(0)
+    not_ready = Ack(of_type=AckOf.MISSION, ref_id="m-1", version=1, result=AckResult.REFUSED,
+                    error="waiting for the vehicle's home", retry_later=True)  # fmt: skip
+    hub.receive(session, _frame(not_ready))
+    (queued,) = hub.vehicle_view("uav1")["queue"]
+    assert queued["state"] == "waiting" and "home" in queued["note"]
+    assert not task.done()
+    clock.t_s += 3.0
+    hub.tick()
+    hub.receive(session, _frame(_ack(mission)))
+    ack, _flight = await task
+    assert ack.result is AckResult.ACCEPTED and hub.vehicle_view("uav1")["mission"]["acked"]
+
+
+async def test_cancel_withdraws_queued_requests_with_clear_answers(
+    timed: tuple[Hub, _Clock],
+) -> None:
+    hub, _clock = timed
+    session = hub.attach(_hello(), 1)
+    task = asyncio.create_task(hub.deliver_mission("uav1", _mission(), "plan-1", {}))
+    resume = asyncio.create_task(
+        hub.send_command("uav1", Command(command_id="c-1", kind=CommandKind.RESUME))
+    )
+    await asyncio.sleep(0)
+    ended = hub.cancel_command("uav1", "c-1")
+    assert ended["state"] == "cancelled" and ended["command"] == "resume"
+    with pytest.raises(HubError, match="cancelled"):
+        await resume
+    with pytest.raises(HubError, match="no longer queued: cancelled"):
+        hub.cancel_command("uav1", "c-1")
+    with pytest.raises(UnknownRequestError):
+        hub.cancel_command("uav1", "c-never")
+    assert hub.cancel_mission("uav1")["id"] == "m-1"
+    with pytest.raises(HubError, match="cancelled"):
+        await task
+    assert hub.vehicle_view("uav1")["flight_id"] is None
+    with pytest.raises(HubError, match="no mission waits"):
+        hub.cancel_mission("uav1")
+    _sent(session)
+    hub.tick()
+    assert _sent(session) == []
+
+
+async def test_restart_past_the_lifetime_marks_the_mission_withdrawn(tmp_path: Path) -> None:
+    store = Store.open(tmp_path / "g.sqlite3")
+    clock = _Clock()
+    hub = Hub(store, _settings(tmp_path, ack_timeout_s=0.05, mission_ttl_s=20.0), clock=clock)
+    hub.register_vehicle("uav1", TOKEN)
+    hub.attach(_hello(), 1)
+    with pytest.raises(AckTimeoutError, match="withdrawn at 2001-09-09 01:47:00 UTC"):
+        await hub.deliver_mission("uav1", _mission(), "plan-1", {})
+    await hub.stop()
+    store.close()
+
+    store = Store.open(tmp_path / "g.sqlite3")
+    clock.t_s += 20.0
+    hub = Hub(store, _settings(tmp_path), clock=clock)
+    await hub.start()
+    try:
+        view = hub.vehicle_view("uav1")
+        assert view["mission"] is None and view["queue"] == [] and view["flight_id"] is None
+        assert "while the ground station was down" in view["withdrawn"][0]["reason"]
+        session = hub.attach(_hello(), 1)
+        assert _drain(session) == ["welcome"]
+        record = store.missions_of_flight(store.list_flights()[0].id)[0]
+        assert record.withdrawn_s == clock.t_s and store.list_flights()[0].end_reason == "withdrawn"
+    finally:
+        await hub.stop()
+        store.close()

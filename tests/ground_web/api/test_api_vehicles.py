@@ -180,15 +180,16 @@ async def test_reconnect_reconciles_by_version(ground: Ground, api: httpx.AsyncC
         await daemon.wait_connected()
         await asyncio.sleep(0.5)  # more than two resend intervals
         assert len(daemon.received) == received and daemon.welcomes == 2
-        # The vehicle lost its mission (a restart): the ground sends it again after the hello.
+        # The vehicle lost its mission (a restart without its state): an acknowledged mission
+        # is never sent again; only a fresh request from the operator may make it fly.
         daemon.mission = None
         await daemon.drop_link()
         await daemon.wait_connected()
-        await daemon.wait_for(lambda: len(daemon.received) > received)
-        resent = daemon.received[received:]
-        # One copy, or a second one if a resend tick came before the ack: never another version.
-        assert {(m.mission_id, m.version) for m in resent} == {(started["mission_id"], 1)}  # type: ignore[union-attr]
-        assert (await _vehicle(api))["mission"]["acked"] is True  # type: ignore[index]
+        await asyncio.sleep(0.5)
+        assert len(daemon.received) == received and daemon.mission is None
+        assert (await _vehicle(api))["mission"]["id"] == started["mission_id"]  # type: ignore[index]
+        flight = (await api.get(f"/api/flights/{started['flight_id']}")).json()
+        assert any(e["code"] == "mission_not_resent" for e in flight["events"]), flight["events"]
 
 
 async def test_change_in_flight_replans_from_the_vehicle_position(

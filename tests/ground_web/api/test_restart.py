@@ -8,7 +8,7 @@ from tests.ground_web.api.conftest import VEHICLE_TOKEN, Ground, upload_fence
 from tests.support.scripted_daemon import DaemonScript, ScriptedDaemon
 
 
-async def test_restart_keeps_everything_and_redelivers(ground: Ground) -> None:
+async def test_restart_keeps_everything_and_sends_nothing_old(ground: Ground) -> None:
     fence = await asyncio.to_thread(upload_fence, ground.client())
     async with ground.async_client() as api:
         plan = (
@@ -37,10 +37,10 @@ async def test_restart_keeps_everything_and_redelivers(ground: Ground) -> None:
         flight = (await api.get(f"/api/flights/{started['flight_id']}")).json()
         assert flight["ended_at"] is None and flight["stats"]["samples"] >= 1
 
-        # A vehicle that lost its mission while the ground was down gets it again.
+        # A vehicle that lost its mission while the ground was down is not sent the old one
+        # again: an acknowledged mission flies only once.
         fresh = ScriptedDaemon(ground.ws_vehicle_url, "uav1", VEHICLE_TOKEN)
         async with fresh:
             await fresh.wait_connected()
-            await fresh.wait_for(lambda: fresh.mission is not None)
-            assert fresh.mission is not None
-            assert fresh.mission.mission_id == started["mission_id"]
+            await asyncio.sleep(0.5)  # more than two resend intervals
+            assert fresh.mission is None and not fresh.received

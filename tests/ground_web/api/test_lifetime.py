@@ -1,0 +1,142 @@
+"""Request lifetimes over real sockets: the real app on 127.0.0.1 and the scripted vehicle.
+
+The scenario these guard against: the daemon freezes (a hung process, a half-open radio link),
+the operator's mission and abort time out, and minutes later a restarted daemon must not be
+handed the old "fly" by the ground station.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import AsyncIterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+
+from shared.messages import Command, Mission
+from tests.ground_web.api.conftest import VEHICLE_TOKEN, Ground, make_settings, upload_fence
+from tests.support.scripted_daemon import DaemonScript, ScriptedDaemon
+
+LIFETIME_S = 1.5
+
+
+@pytest.fixture
+async def short_lived(tmp_path: Path) -> AsyncIterator[Ground]:
+    ground = Ground(
+        tmp_path,
+        make_settings(
+            tmp_path, ack_timeout_s=0.4, mission_ttl_s=LIFETIME_S, command_ttl_s=LIFETIME_S
+        ),
+    )
+    await asyncio.to_thread(ground.start)
+    yield ground
+    await asyncio.to_thread(ground.stop)
+
+
+def _daemon(ground: Ground, **script: object) -> ScriptedDaemon:
+    return ScriptedDaemon(ground.ws_vehicle_url, "uav1", VEHICLE_TOKEN, DaemonScript(**script))  # type: ignore[arg-type]
+
+
+async def _plan_id(ground: Ground, api: httpx.AsyncClient) -> str:
+    fence = await asyncio.to_thread(upload_fence, ground.client())
+    response = await api.post("/api/plans", json={"fence_id": fence["id"], "width_m": 20.0})
+    assert response.status_code == 201, response.text
+    plan_id: str = response.json()["id"]
+    return plan_id
+
+
+async def _until_withdrawn(api: httpx.AsyncClient, count: int) -> dict[str, Any]:
+    for _ in range(200):  # bounded: 10 s
+        vehicle = (await api.get("/api/vehicles/uav1")).json()
+        if not vehicle["queue"] and len(vehicle["withdrawn"]) >= count:
+            return vehicle  # type: ignore[no-any-return]
+        await asyncio.sleep(0.05)
+    raise AssertionError(f"not withdrawn in time: {vehicle}")
+
+
+async def test_frozen_daemon_restarted_after_the_lifetime_flies_nothing(
+    short_lived: Ground,
+) -> None:
+    ground = short_lived
+    async with ground.async_client() as api:
+        plan_id = await _plan_id(ground, api)
+        frozen = _daemon(ground, ignore_missions=1000, ignore_commands=True)
+        async with frozen:
+            await frozen.wait_connected()
+            response = await api.post(
+                "/api/vehicles/uav1/mission",
+                json={"plan_id": plan_id, "start_behaviour": "arm_and_takeoff"},
+            )
+            assert response.status_code == 504, response.text
+            detail = response.json()["detail"]
+            assert "withdrawn at" in detail and "DELETE /api/vehicles/uav1/mission" in detail
+            abort = await api.post("/api/vehicles/uav1/commands", json={"kind": "abort"})
+            assert abort.status_code == 504, abort.text
+            assert "withdrawn at" in abort.json()["detail"]
+            # The abort superseded the mission: it is no longer offered, the abort is.
+            queue = (await api.get("/api/vehicles/uav1")).json()["queue"]
+            assert [item["kind"] for item in queue] == ["command"]
+            assert queue[0]["command"] == "abort"
+            vehicle = await _until_withdrawn(api, 2)
+        reasons = [item["reason"] for item in vehicle["withdrawn"]]
+        assert any("superseded by abort" in r for r in reasons), reasons
+        assert any("lifetime" in r for r in reasons), reasons
+        sent = [type(b).__name__ for b in frozen.received]
+        assert "Mission" in sent and "Command" in sent
+
+        # The daemon restarts with nothing stored: the ground must hand it nothing to fly.
+        restarted = _daemon(ground)
+        async with restarted:
+            await restarted.wait_connected()
+            await asyncio.sleep(1.0)  # five resend intervals
+            assert restarted.mission is None
+            assert not [b for b in restarted.received if isinstance(b, Mission | Command)]
+        assert (await api.get("/api/vehicles/uav1")).json()["mission"] is None
+
+
+async def test_nothing_is_resent_after_a_ground_restart_past_the_lifetime(
+    short_lived: Ground,
+) -> None:
+    ground = short_lived
+    async with ground.async_client() as api:
+        plan_id = await _plan_id(ground, api)
+        async with _daemon(ground, ignore_missions=1000) as frozen:
+            await frozen.wait_connected()
+            response = await api.post("/api/vehicles/uav1/mission", json={"plan_id": plan_id})
+            assert response.status_code == 504
+    await asyncio.to_thread(ground.stop)
+    await asyncio.sleep(LIFETIME_S + 0.2)
+    await asyncio.to_thread(ground.start)
+    async with ground.async_client() as api:
+        vehicle = (await api.get("/api/vehicles/uav1")).json()
+        assert vehicle["mission"] is None and vehicle["queue"] == []
+        assert "ground station was down" in vehicle["withdrawn"][0]["reason"]
+        async with _daemon(ground) as fresh:
+            await fresh.wait_connected()
+            await asyncio.sleep(1.0)
+            assert fresh.mission is None and not fresh.received
+
+
+async def test_an_unanswered_command_stays_queued_and_can_be_cancelled(
+    short_lived: Ground,
+) -> None:
+    ground = short_lived
+    async with ground.async_client() as api, _daemon(ground, ignore_commands=True) as daemon:
+        await daemon.wait_connected()
+        response = await api.post("/api/vehicles/uav1/commands", json={"kind": "pause"})
+        assert response.status_code == 504
+        queue = (await api.get("/api/vehicles/uav1")).json()["queue"]
+        assert [item["command"] for item in queue] == ["pause"]
+        command_id = queue[0]["id"]
+        response = await api.delete(f"/api/vehicles/uav1/commands/{command_id}")
+        assert response.status_code == 200, response.text
+        assert response.json()["state"] == "cancelled"
+        again = await api.delete(f"/api/vehicles/uav1/commands/{command_id}")
+        assert again.status_code == 409 and "cancelled" in again.json()["detail"]
+        nothing = await api.delete("/api/vehicles/uav1/mission")
+        assert nothing.status_code == 409 and "no mission" in nothing.json()["detail"]
+        copies = len(daemon.received)
+        await asyncio.sleep(0.6)  # three resend intervals
+        assert len(daemon.received) == copies
