@@ -6,6 +6,12 @@ link, the telemetry publisher, the state saver and the systemd watchdog pinger. 
 an earlier run is restored as soon as the vehicle's position and origin are known; it is reported
 to the ground and waits for the operator's resume.
 
+Only fresh requests reach the executor (:mod:`onboard_daemon.core.freshness`): a mission or
+command past its lifetime, or one accepted before (also before a restart: the accepted ids are
+stored in the state directory), is refused or acknowledged as a duplicate without being run. A
+request that arrives before the vehicle's home is known is refused with ``retry_later``; the
+ground station keeps sending it while its lifetime lasts.
+
 Shutdown (SIGTERM, SIGINT): if the daemon is commanding the vehicle in offboard mode it switches
 it to Hold first, so no stale acceleration setpoint outlives the process; then it saves the state
 and closes the links.
@@ -36,6 +42,7 @@ from onboard_daemon.core.executor import (
     MissionExecutor,
     VehicleSnapshot,
 )
+from onboard_daemon.core.freshness import FreshnessLimits, SeenRequests, staleness
 from onboard_daemon.core.persist import PersistedMission, PersistError
 from onboard_daemon.core.safety import LinkLossAction
 from onboard_daemon.core.tracker import TrackerGains, TrackerKind
@@ -141,6 +148,9 @@ class Daemon:
             emit_event=self._emit,
             link_up=lambda: self.link.connected,
         )
+        self.seen = SeenRequests()
+        self.freshness = FreshnessLimits(settings.max_clock_skew_s, settings.max_request_age_s)
+        self._seen_dirty = asyncio.Event()
         self._persist_latest: PersistedMission | None = None
         self._persist_wakeup = asyncio.Event()
         self._frames: dict[GeoPoint, LocalFrame] = {}
@@ -151,6 +161,7 @@ class Daemon:
     async def run(self) -> None:
         """Connect and serve until cancelled; raises VehicleError if the vehicle is unreachable."""
         self.notifier.status(f"connecting to the vehicle on {self.settings.vehicle_url}")
+        await self._load_seen()
         await self.vehicle.connect()
         self.watchdog.start()
         try:
@@ -162,6 +173,7 @@ class Daemon:
                 group.create_task(self._restore_when_ready(), name="restore")
                 group.create_task(self._telemetry_task(), name="telemetry")
                 group.create_task(self._persist_task(), name="persist")
+                group.create_task(self._seen_task(), name="persist-seen")
                 group.create_task(self._systemd_task(), name="systemd")
                 group.create_task(self._stats_task(), name="loop-stats")
         finally:
@@ -179,6 +191,8 @@ class Daemon:
                 log.error("shutdown while commanding and Hold failed: %s", exc)
         self.watchdog.stop()
         self._save_now()
+        with contextlib.suppress(StateStoreError):
+            self.store.save_seen(self.seen.to_dict())
         with contextlib.suppress(Exception):
             await self.vehicle.close()
         self.notifier.close()
@@ -196,23 +210,24 @@ class Daemon:
         )
 
     def _handle(self, body: Mission | Command) -> Ack:
+        stale = staleness(body, time.time(), self.freshness)
+        if stale is not None:
+            log.warning("refused: %s", stale)
+            return _refusal(body, stale)
+        mission_id, version = self.executor.mission_id, self.executor.mission_version
+        current = (mission_id, version) if mission_id is not None and version is not None else None
+        repeated = self.seen.check(body, current)
+        if repeated is not None:
+            if repeated.error:
+                log.warning("refused: %s", repeated.error)
+            return repeated
         now_s = asyncio.get_running_loop().time()
         snap = self.loop.snapshot(now_s)
         if snap is None:
-            reason = "the vehicle's position and local origin are not known yet; retry shortly"
-            if isinstance(body, Mission):
-                return Ack(
-                    of_type=AckOf.MISSION,
-                    ref_id=body.mission_id,
-                    version=body.version,
-                    result=AckResult.REFUSED,
-                    error=reason,
-                )
-            return Ack(
-                of_type=AckOf.COMMAND,
-                ref_id=body.command_id,
-                result=AckResult.REFUSED,
-                error=reason,
+            return _refusal(
+                body,
+                "waiting for the vehicle's home: its position and local origin are not known yet",
+                retry_later=True,
             )
         if isinstance(body, Mission):
             out = self.executor.handle_mission(body, now_s, snap)
@@ -221,7 +236,11 @@ class Daemon:
         self.loop.apply(out)
         if not out.acks:
             raise RuntimeError(f"the executor produced no ack for a {body.type}")
-        return out.acks[0]
+        ack = out.acks[0]
+        if ack.result is AckResult.ACCEPTED:
+            self.seen.record(body)
+            self._seen_dirty.set()
+        return ack
 
     # -- outputs ------------------------------------------------------------------------------
     def _on_output(self, out: ExecutorOutput) -> None:
@@ -286,6 +305,24 @@ class Daemon:
             self.store.path,
         )
         self.restored.set()
+
+    async def _load_seen(self) -> None:
+        try:
+            raw = await asyncio.to_thread(self.store.load_seen)
+            if raw is not None:
+                self.seen = SeenRequests.from_dict(raw)
+        except (StateStoreError, PersistError) as exc:
+            # Expired requests are still refused; only a replay within its lifetime is not.
+            log.error("accepted requests of the last run are unknown: %s", exc)
+
+    async def _seen_task(self) -> None:
+        while True:
+            await self._seen_dirty.wait()
+            self._seen_dirty.clear()
+            try:
+                await asyncio.to_thread(self.store.save_seen, self.seen.to_dict())
+            except StateStoreError as exc:
+                self._emit("error", "state.write_failed", str(exc))
 
     # -- periodic tasks -----------------------------------------------------------------------
     async def _persist_task(self) -> None:
@@ -405,6 +442,25 @@ class Daemon:
                 s.compute_p99_ms,
                 s.skipped,
             )
+
+
+def _refusal(body: Mission | Command, reason: str, *, retry_later: bool = False) -> Ack:
+    if isinstance(body, Mission):
+        return Ack(
+            of_type=AckOf.MISSION,
+            ref_id=body.mission_id,
+            version=body.version,
+            result=AckResult.REFUSED,
+            error=reason,
+            retry_later=retry_later,
+        )
+    return Ack(
+        of_type=AckOf.COMMAND,
+        ref_id=body.command_id,
+        result=AckResult.REFUSED,
+        error=reason,
+        retry_later=retry_later,
+    )
 
 
 # --- command line ----------------------------------------------------------------------------

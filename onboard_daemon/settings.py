@@ -100,6 +100,10 @@ class DaemonSettings(BaseSettings):
     link_loss_timeout_s: float = Field(30.0, gt=0)
     low_battery_fraction: float = Field(0.2, ge=0, le=1)
     low_battery_action: EndAction = EndAction.RETURN
+    # Request lifetimes (onboard_daemon.core.freshness): how far the ground station's clock may
+    # differ from the vehicle's, and the oldest request acted on whatever its expiry says.
+    max_clock_skew_s: float = Field(5.0, ge=0, le=120)
+    max_request_age_s: float = Field(300.0, gt=0, le=3600)
 
     # Persistence
     state_dir: Path = Path("/var/lib/field-daemon")

@@ -1,4 +1,5 @@
-"""The current mission and its progress on disk, so a restarted daemon knows what it was flying.
+"""The current mission and its progress on disk, so a restarted daemon knows what it was flying,
+and the requests it has accepted, so a restarted daemon does not act on one of them again.
 
 Each save writes a temporary file in the same directory, fsyncs it, renames it over the old file
 and fsyncs the directory: after a power cut the file is either the old state or the new one,
@@ -17,9 +18,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["STATE_FILE", "StateStore", "StateStoreError", "StoredState"]
+__all__ = ["SEEN_FILE", "STATE_FILE", "StateStore", "StateStoreError", "StoredState"]
 
 STATE_FILE = "mission-state.json"
+SEEN_FILE = "seen-requests.json"
 FORMAT_VERSION = 1
 
 
@@ -78,6 +80,7 @@ class StateStore:
     def __init__(self, state_dir: Path) -> None:
         self.state_dir = Path(state_dir)
         self.path = self.state_dir / STATE_FILE
+        self.seen_path = self.state_dir / SEEN_FILE
 
     def save(self, state: StoredState) -> None:
         """Atomically replace the stored state.
@@ -91,7 +94,41 @@ class StateStore:
             text = state.to_json()
         except ValueError as exc:
             raise StateStoreError(f"state for {self.path} is not JSON-safe: {exc}") from exc
-        tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+        self._write_atomic(self.path, text)
+
+    def save_seen(self, seen: Mapping[str, Any]) -> None:
+        """Atomically replace the record of accepted requests (opaque JSON for the store)."""
+        try:
+            text = json.dumps(dict(seen), allow_nan=False, sort_keys=True)
+        except (TypeError, ValueError) as exc:
+            raise StateStoreError(
+                f"seen requests for {self.seen_path} are not JSON: {exc}"
+            ) from exc
+        self._write_atomic(self.seen_path, text)
+
+    def load_seen(self) -> dict[str, Any] | None:
+        """The record of accepted requests, or None; a corrupt file is moved aside and reported."""
+        try:
+            text = self.seen_path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            return None
+        except OSError as exc:
+            raise StateStoreError(f"cannot read {self.seen_path}: {exc.strerror or exc}") from exc
+        try:
+            raw = json.loads(text)
+            if not isinstance(raw, dict):
+                raise ValueError(f"top level is {type(raw).__name__}, expected an object")
+        except (ValueError, UnicodeDecodeError) as exc:
+            aside = self.seen_path.with_suffix(".corrupt")
+            with contextlib.suppress(OSError):
+                os.replace(self.seen_path, aside)
+            raise StateStoreError(
+                f"stored requests {self.seen_path} are unreadable ({exc}); moved to {aside}"
+            ) from exc
+        return raw
+
+    def _write_atomic(self, path: Path, text: str) -> None:
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
         try:
             self.state_dir.mkdir(parents=True, exist_ok=True)
             fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
@@ -100,12 +137,12 @@ class StateStore:
                 os.fsync(fd)
             finally:
                 os.close(fd)
-            os.replace(tmp, self.path)
+            os.replace(tmp, path)
             self._fsync_dir()
         except OSError as exc:
             with contextlib.suppress(OSError):
                 tmp.unlink(missing_ok=True)
-            raise StateStoreError(f"cannot write {self.path}: {exc.strerror or exc}") from exc
+            raise StateStoreError(f"cannot write {path}: {exc.strerror or exc}") from exc
 
     def load(self) -> StoredState | None:
         """The stored state, or None if there is none.

@@ -93,3 +93,17 @@ def test_clear(tmp_path: Path) -> None:
     store.clear()
     assert store.load() is None
     store.clear()  # idempotent
+
+
+def test_seen_requests_are_stored_atomically_and_a_corrupt_file_is_set_aside(
+    tmp_path: Path,
+) -> None:
+    store = StateStore(tmp_path)
+    assert store.load_seen() is None
+    store.save_seen({"format": 1, "missions": [["m1", 2]], "commands": ["c1"]})
+    assert store.load_seen() == {"format": 1, "missions": [["m1", 2]], "commands": ["c1"]}
+    assert [p.name for p in tmp_path.iterdir()] == ["seen-requests.json"]  # no temp file left
+    store.seen_path.write_text("[1, 2")
+    with pytest.raises(StateStoreError, match="unreadable"):
+        store.load_seen()
+    assert store.load_seen() is None and store.seen_path.with_suffix(".corrupt").exists()

@@ -99,9 +99,24 @@ class TestGround:
     def connected(self) -> bool:
         return self._conn is not None
 
-    async def send(self, body: Mission | Command | Welcome | Any) -> int:
-        """Send a body in an envelope; returns its seq."""
+    async def send(
+        self, body: Mission | Command | Welcome | Any, lifetime_s: float | None = 30.0
+    ) -> int:
+        """Send a body in an envelope; returns its seq.
+
+        A mission or command without a lifetime is stamped with one of ``lifetime_s`` from now,
+        as the ground station does (``None``: send it unstamped).
+        """
         assert self._conn is not None, "no vehicle connected"
+        if (
+            isinstance(body, Mission | Command)
+            and body.expires_at_s is None
+            and lifetime_s is not None
+        ):
+            now_s = time.time()
+            body = body.model_copy(
+                update={"issued_at_s": now_s, "expires_at_s": now_s + lifetime_s}
+            )
         return await self._send_on(self._conn, body)
 
     async def send_raw(self, text: str) -> None:
