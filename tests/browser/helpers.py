@@ -116,7 +116,11 @@ def plan_via_api(ground: GroundServer, body: dict[str, Any]) -> dict[str, Any]:
 
 @contextmanager
 def scripted_vehicle(
-    ground: GroundServer, lat: float, lon: float, speed_m_s: float = 12.0
+    ground: GroundServer,
+    lat: float,
+    lon: float,
+    speed_m_s: float = 12.0,
+    extra_args: tuple[str, ...] = (),
 ) -> Iterator[subprocess.Popen[bytes]]:
     """The scripted vehicle as a process of its own, linked over the real websocket."""
     proc = subprocess.Popen(
@@ -138,6 +142,7 @@ def scripted_vehicle(
             str(lon),
             "--max-seconds",
             "240",
+            *extra_args,
         ],
         cwd=ROOT,
         stdout=subprocess.DEVNULL,

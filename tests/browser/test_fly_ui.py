@@ -192,3 +192,26 @@ def test_flight_history_shows_planned_versus_flown(
         expect(page.get_by_role("img", name=re.compile("^Map:"))).to_have_attribute(
             "aria-label", re.compile(f"flight {flight['id']}")
         )
+
+
+def test_an_unanswered_command_waits_and_can_be_withdrawn(
+    ground: GroundServer, page: Page, one_field_geojson: Path
+) -> None:
+    login(page, ground)
+    lat, lon = _centroid(one_field_geojson)
+    with scripted_vehicle(ground, lat, lon, extra_args=("--ignore-commands",)):
+        expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
+        page.get_by_role("tab", name="Fly").click()
+        queue = page.get_by_role("list", name="Requests waiting for the vehicle")
+        expect(queue).to_have_text("Nothing waiting.")
+        page.get_by_role("button", name="Pause", exact=True).click()
+        _confirm(page, "Pause mission", "Pause mission")
+        expect(queue).to_contain_text(
+            re.compile(r"pause command · pending, \d+ sent · withdrawn at \d\d:\d\d:\d\d")
+        )
+        queue.get_by_role("button", name="Cancel").click()
+        _confirm(page, "Cancel pause command", "Withdraw it")
+        expect(queue).to_have_text("Nothing waiting.")
+        expect(page.get_by_role("list", name="Withdrawn requests")).to_contain_text(
+            "pause command cancelled: cancelled by the operator"
+        )

@@ -59,6 +59,7 @@ class DaemonScript:
     refuse_commands: str | None = None
     offset_amplitude_m: float = 0.4
     finish: bool = True  # report phase "done" after the last turning point
+    not_ready: str | None = None  # refuse everything with retry_later and this reason
 
 
 @dataclass
@@ -232,6 +233,11 @@ class ScriptedDaemon:
         if self._ignored < self.script.ignore_missions:
             self._ignored += 1
             return
+        if self.script.not_ready is not None:
+            await self._ack(seq, Ack(of_type=AckOf.MISSION, ref_id=mission.mission_id,
+                                     version=mission.version, result=AckResult.REFUSED,
+                                     error=self.script.not_ready, retry_later=True))  # fmt: skip
+            return
         if self.script.refuse_missions is not None:
             await self._ack(seq, self._mission_ack(mission, AckResult.REFUSED,
                                                    self.script.refuse_missions))  # fmt: skip
@@ -352,7 +358,9 @@ class ScriptedDaemon:
 
 
 async def _main(args: argparse.Namespace) -> int:
-    script = DaemonScript(speed_m_s=args.speed, start=(args.lat, args.lon))
+    script = DaemonScript(
+        speed_m_s=args.speed, start=(args.lat, args.lon), ignore_commands=args.ignore_commands
+    )
     async with ScriptedDaemon(args.url, args.vehicle, args.token, script):
         with contextlib.suppress(TimeoutError):
             await asyncio.wait_for(asyncio.Event().wait(), args.max_seconds)
@@ -368,6 +376,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--lat", type=float, default=52.0)
     parser.add_argument("--lon", type=float, default=5.0)
     parser.add_argument("--max-seconds", type=float, default=120.0)
+    parser.add_argument(
+        "--ignore-commands", action="store_true", help="never answer commands (a frozen vehicle)"
+    )
     return asyncio.run(_main(parser.parse_args(argv)))
 
 

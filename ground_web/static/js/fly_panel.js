@@ -136,6 +136,54 @@ export class FlyPanel {
     $("change-apply").disabled = offline || !m;
     $("change-plan").disabled = offline || !m;
     if (this.follow && Number.isFinite(t.lat) && (force || link === "online")) this.map.centerOn(t.lat, t.lon);
+    this.renderQueue(v);
+  }
+
+  /** What is still offered to the vehicle (with a Cancel button) and what was withdrawn. */
+  renderQueue(v) {
+    const queue = $("request-queue");
+    queue.replaceChildren(
+      ...(v?.queue ?? []).map((item) => {
+        const li = document.createElement("li");
+        li.className = item.state;
+        const text = document.createElement("span");
+        const state = item.state === "waiting" ? `waiting: ${item.note}` : `pending, ${item.copies_sent} sent`;
+        text.textContent = `${requestName(item)} · ${state} · withdrawn at ${clock(item.expires_at_s)} unless acknowledged`;
+        const cancel = document.createElement("button");
+        cancel.type = "button";
+        cancel.textContent = "Cancel";
+        cancel.addEventListener("click", () => this.cancel(v.id, item));
+        li.append(text, cancel);
+        return li;
+      }),
+    );
+    if (!queue.children.length) {
+      const li = document.createElement("li");
+      li.className = "muted";
+      li.textContent = "Nothing waiting.";
+      queue.append(li);
+    }
+    $("request-ended").replaceChildren(
+      ...(v?.withdrawn ?? []).slice(0, 3).map((item) => {
+        const li = document.createElement("li");
+        li.className = item.state;
+        li.textContent = `${clock(item.at_s)} ${requestName(item)} ${item.state}: ${item.reason}`;
+        return li;
+      }),
+    );
+  }
+
+  async cancel(vehicleId, item) {
+    const name = requestName(item);
+    if (!(await confirmAction(`Cancel ${name}`, `${vehicleId} will not be sent ${name} again. If it already received a copy it may still act on it: watch it.`, "Withdraw it", false))) return;
+    const path = item.kind === "mission" ? `/api/vehicles/${encodeURIComponent(vehicleId)}/mission` : `/api/vehicles/${encodeURIComponent(vehicleId)}/commands/${encodeURIComponent(item.id)}`;
+    const state = $("command-state");
+    try {
+      const r = await api.del(path);
+      setStatus(state, `${requestName(r)} ${r.state}.`);
+    } catch (err) {
+      setStatus(state, `Cancel ${name}: ${err.message}`, "error");
+    }
   }
 
   renderEvents() {
@@ -230,6 +278,10 @@ export class FlyPanel {
       setStatus(state, `Change on ${id}: ${err.message}`, "error");
     }
   }
+}
+
+function requestName(item) {
+  return item.kind === "mission" ? `mission ${item.id} v${item.version}` : `${item.command} command`;
 }
 
 function batteryNode(fraction) {

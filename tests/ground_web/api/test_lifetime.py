@@ -8,6 +8,7 @@ handed the old "fly" by the ground station.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Any
@@ -140,3 +141,77 @@ async def test_an_unanswered_command_stays_queued_and_can_be_cancelled(
         copies = len(daemon.received)
         await asyncio.sleep(0.6)  # three resend intervals
         assert len(daemon.received) == copies
+
+
+async def test_a_mission_waits_for_the_vehicles_home_and_is_sent_when_ready(
+    tmp_path: Path,
+) -> None:
+    ground = Ground(tmp_path, make_settings(tmp_path, ack_timeout_s=0.4, mission_ttl_s=30.0))
+    await asyncio.to_thread(ground.start)
+    try:
+        async with ground.async_client() as api:
+            plan_id = await _plan_id(ground, api)
+            waiting = "waiting for the vehicle's home: its position is not known yet"
+            async with _daemon(ground, not_ready=waiting) as daemon:
+                await daemon.wait_connected()
+                response = await api.post("/api/vehicles/uav1/mission", json={"plan_id": plan_id})
+                assert response.status_code == 504, response.text
+                assert waiting in response.json()["detail"]
+                (queued,) = (await api.get("/api/vehicles/uav1")).json()["queue"]
+                assert queued["state"] == "waiting" and queued["note"] == waiting
+                daemon.script.not_ready = None  # the home is known now
+                await daemon.wait_for(lambda: daemon.mission is not None)
+                for _ in range(100):  # bounded: 5 s
+                    vehicle = (await api.get("/api/vehicles/uav1")).json()
+                    if vehicle["mission"]["acked"]:
+                        break
+                    await asyncio.sleep(0.05)
+                assert vehicle["mission"]["acked"] and vehicle["queue"] == []
+    finally:
+        await asyncio.to_thread(ground.stop)
+
+
+async def test_the_real_daemon_restarted_after_a_freeze_does_not_arm(short_lived: Ground) -> None:
+    """Frozen vehicle, 504s, lifetime over; then the real daemon (fake vehicle) connects."""
+    from onboard_daemon.adapters.fake_vehicle import FakeVehicle
+    from onboard_daemon.daemon import Daemon
+    from onboard_daemon.settings import load_settings
+
+    ground = short_lived
+    async with ground.async_client() as api:
+        plan_id = await _plan_id(ground, api)
+        async with _daemon(ground, ignore_missions=1000) as frozen:
+            await frozen.wait_connected()
+            response = await api.post(
+                "/api/vehicles/uav1/mission",
+                json={"plan_id": plan_id, "start_behaviour": "arm_and_takeoff"},
+            )
+            assert response.status_code == 504
+        await asyncio.sleep(LIFETIME_S)
+        settings = load_settings(
+            ground_url=ground.ws_vehicle_url,
+            vehicle_token=VEHICLE_TOKEN,
+            vehicle_id="uav1",
+            state_dir=ground.data_dir / "daemon-state",
+            reconnect_initial_s=0.05,
+            reconnect_max_s=0.2,
+            setpoint_timeout_s=0.5,
+            telemetry_timeout_s=0.6,
+        )
+        vehicle = FakeVehicle()
+        daemon = Daemon(settings, vehicle)
+        task = asyncio.create_task(daemon.run())
+        try:
+            for _ in range(200):  # bounded: 10 s
+                if daemon.link.connected and daemon.restored.is_set():
+                    break
+                await asyncio.sleep(0.05)
+            assert daemon.link.connected
+            await asyncio.sleep(1.0)  # five resend intervals
+            assert daemon.executor.mission_id is None and vehicle.setpoint_count == 0
+            assert not vehicle.telemetry.snapshot().armed
+        finally:
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+        assert (await api.get("/api/vehicles/uav1")).json()["mission"] is None
