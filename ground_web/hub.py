@@ -646,14 +646,16 @@ class Hub:
     def _on_ack(self, vehicle: _Vehicle, ack: Ack) -> None:
         key = (ack.of_type.value, ack.ref_id, ack.version if ack.of_type is AckOf.MISSION else None)
         pending = vehicle.pending.get(key)
-        if ack.retry_later and pending is not None:
-            # Not ready yet (no home position): keep it queued, send it again.
-            pending.waiting = ack.error
-            self._publish_vehicle(vehicle)
+        if ack.retry_later:
+            # Not ready yet (no home position): keep it queued and send it again. For a request
+            # no longer queued it changes nothing.
+            if pending is not None:
+                pending.waiting = ack.error
+                self._publish_vehicle(vehicle)
             return
         vehicle.pending.pop(key, None)
         ok = ack.result in (AckResult.ACCEPTED, AckResult.DUPLICATE)
-        if pending is None and ok and not ack.retry_later:
+        if pending is None and ok:
             self._late_ack(vehicle, ack)
         if ack.of_type is AckOf.MISSION and ack.version is not None:
             self._on_mission_ack(vehicle, ack, ok)
