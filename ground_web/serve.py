@@ -11,8 +11,8 @@ import uvicorn
 from pydantic import ValidationError
 
 from ground_web.api.app import create_app
+from ground_web.api.ws import uvicorn_ws_options
 from ground_web.settings import GroundSettings
-from shared.messages import MAX_MESSAGE_BYTES
 
 __all__ = ["RedactTokens", "main"]
 
@@ -66,8 +66,9 @@ def main(argv: list[str] | None = None) -> int:
         host=settings.host,
         port=settings.port,
         log_level=args.log_level,
-        ws_max_size=MAX_MESSAGE_BYTES,
         lifespan="on",
+        # Websocket options (frame limit, no compression) are set in one place, beside /ws/vehicle.
+        **uvicorn_ws_options(),
     )
     server = uvicorn.Server(config)
     # uvicorn configures its loggers when the server is set up; filter them after that.

@@ -6,20 +6,44 @@ import asyncio
 import contextlib
 import json
 import logging
+from typing import Any
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from ground_web.api.deps import operator_token_ok
 from ground_web.hub import Hub, UiSubscriber, VehicleSession, hello_from
-from shared.messages import ErrorMessage, MessageError, make_envelope
+from shared.messages import MAX_MESSAGE_BYTES, ErrorMessage, MessageError, make_envelope
+
+__all__ = ["HELLO_MAX_BYTES", "MESSAGE_TOO_BIG", "router", "uvicorn_ws_options"]
 
 router = APIRouter()
 log = logging.getLogger(__name__)
 
 AUTH_FAILED = 4401
+MESSAGE_TOO_BIG = 1009  # RFC 6455: a frame larger than this endpoint accepts
+HELLO_MAX_BYTES = 16 * 1024
+"""Largest first frame accepted before authentication; a real hello is under 6 KiB."""
+
+
+def uvicorn_ws_options() -> dict[str, Any]:
+    """The websocket options of every uvicorn that serves this app (``uvicorn.Config(**...)``).
+
+    No permessage-deflate: it is negotiated in the handshake, before the hello can be checked,
+    and would let a stranger make the loop inflate 4 MiB frames sent as 4 KB. The frame limit
+    stays the contract's :data:`~shared.messages.MAX_MESSAGE_BYTES`; before the hello is
+    authenticated only :data:`HELLO_MAX_BYTES` are accepted (checked in :func:`vehicle_link`).
+    """
+    return {"ws_max_size": MAX_MESSAGE_BYTES, "ws_per_message_deflate": False}
+
+
+class _HelloTooBigError(Exception):
+    def __init__(self, size: int) -> None:
+        super().__init__(size)
+        self.size = size
 
 
 async def _first_frame(websocket: WebSocket, timeout_s: float) -> str | None:
+    """The hello's text, None if none came in time; too big raises before any parsing."""
     try:
         message = await asyncio.wait_for(websocket.receive(), timeout_s)
     except TimeoutError:
@@ -27,8 +51,13 @@ async def _first_frame(websocket: WebSocket, timeout_s: float) -> str | None:
     if message["type"] != "websocket.receive":
         return None
     text = message.get("text")
-    if text is None and message.get("bytes") is not None:
-        text = message["bytes"].decode("utf-8", errors="replace")
+    data = message.get("bytes")
+    # Measured before any decoding or parsing: a stranger's frame costs no more than its bytes.
+    size = len(data) if text is None and data is not None else len(text or "")
+    if size > HELLO_MAX_BYTES:
+        raise _HelloTooBigError(size)
+    if text is None and data is not None:
+        text = data.decode("utf-8", errors="replace")
     return str(text) if text is not None else None
 
 
@@ -46,7 +75,14 @@ async def vehicle_link(websocket: WebSocket) -> None:
     hub: Hub = websocket.app.state.hub
     settings = websocket.app.state.settings
     await websocket.accept()
-    text = await _first_frame(websocket, settings.hello_timeout_s)
+    try:
+        text = await _first_frame(websocket, settings.hello_timeout_s)
+    except _HelloTooBigError as exc:
+        log.warning("refused link: a first frame of %d bytes or more", exc.size)
+        await websocket.close(
+            MESSAGE_TOO_BIG, f"first frame exceeds {HELLO_MAX_BYTES} bytes before authentication"
+        )
+        return
     if text is None:
         await _refuse(websocket, "no hello received")
         return

@@ -13,6 +13,7 @@ import pytest
 import uvicorn
 
 from ground_web.api.app import create_app
+from ground_web.api.ws import uvicorn_ws_options
 from ground_web.settings import GroundSettings
 from ground_web.store import Store
 
@@ -29,7 +30,12 @@ class ServerThread:
         self.announced: list[str] = []
         self.app = app = create_app(settings, announce_token=self.announced.append)
         config = uvicorn.Config(
-            app, host="127.0.0.1", port=0, log_level="warning", lifespan="on", ws_max_size=2**23
+            app,
+            host="127.0.0.1",
+            port=0,
+            log_level="warning",
+            lifespan="on",
+            **uvicorn_ws_options(),
         )
         self.server = uvicorn.Server(config)
         self.thread = threading.Thread(target=self.server.run, daemon=True)
