@@ -12,14 +12,15 @@ real flight path in red; a second panel shows both errors over time.
 from __future__ import annotations
 
 import io
-import itertools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+import shapely
 from matplotlib.figure import Figure
-from shapely import LineString, Point
+from shapely import LineString
 
 from shared.geo import GeoPoint, LocalFrame
 
@@ -89,7 +90,10 @@ def _enu(
 
 
 def _length_m(points: Sequence[tuple[float, float]]) -> float:
-    return sum(math.dist(a, b) for a, b in itertools.pairwise(points))
+    if len(points) < 2:
+        return 0.0
+    xy = np.asarray(points, dtype=np.float64)
+    return float(np.hypot(*np.diff(xy, axis=0).T).sum())
 
 
 def _paths(frame: LocalFrame, planned: Planned) -> dict[int, LineString]:
@@ -118,13 +122,19 @@ def path_deviations_m(planned: Planned, track: Sequence[TrackPoint]) -> list[flo
     paths = _paths(frame, planned)
     if not paths:
         return []
-    newest = paths[max(paths)]
-    flown = _enu(frame, [p.lat for p in track], [p.lon for p in track])
-    deviations = []
-    for p, xy in zip(track, flown, strict=True):
-        path = paths.get(p.mission_version, newest) if p.mission_version is not None else newest
-        deviations.append(float(path.distance(Point(xy))))
-    return deviations
+    newest = max(paths)
+    east, north = frame.to_enu([p.lat for p in track], [p.lon for p in track])
+    points = shapely.points(east, north)
+    versions = np.array(
+        [p.mission_version if p.mission_version in paths else newest for p in track]
+    )
+    # One vectorised distance per version: hours of telemetry in milliseconds, GIL released.
+    deviations = np.empty(len(track), dtype=np.float64)
+    for version, path in paths.items():
+        mine = versions == version
+        if mine.any():
+            deviations[mine] = shapely.distance(path, points[mine])
+    return [float(d) for d in deviations]
 
 
 def flight_stats(
@@ -184,8 +194,10 @@ def track_geojson(track: Sequence[TrackPoint]) -> dict[str, Any]:
     }
 
 
-def track_csv(rows: Sequence[Mapping[str, Any]]) -> str:
+def track_csv(rows: Sequence[Mapping[str, Any]], *, header: bool = True) -> str:
     """CSV text of telemetry rows (one per line, header first, fixed column order).
+
+    ``header=False`` leaves the header out, for the pages after the first of a long track.
 
     Examples
     --------
@@ -197,14 +209,14 @@ def track_csv(rows: Sequence[Mapping[str, Any]]) -> str:
         "distance_along_m", "tracking_error_m", "reference_lat", "reference_lon",
         "speed_m_s", "battery_fraction",
     )  # fmt: skip
-    lines = [",".join(columns)]
+    lines = [",".join(columns)] if header else []
     for row in rows:
         cells = []
         for column in columns:
             value = row.get(column)
             cells.append("" if value is None else str(value).replace(",", ";"))
         lines.append(",".join(cells))
-    return "\n".join(lines) + "\n"
+    return "".join(line + "\n" for line in lines)
 
 
 def plot_png(

@@ -7,13 +7,17 @@ Telemetry arrives at several hertz per vehicle; the hub batches it and calls
 :meth:`Store.append_telemetry` with many rows in one transaction.
 
 The store is synchronous and thread-safe (one connection behind a lock). Calls are short; the
-async callers run them inline. Time comes in as an argument (``now_s``, unix seconds).
+async callers run them inline. Reads of whole flight tracks are not short: they use a second,
+read-only connection with its own lock (WAL lets it read while the first one writes), so a
+thread reading 60,000 samples never makes the event loop wait for the write lock. Time comes in
+as an argument (``now_s``, unix seconds).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import math
 import sqlite3
 import threading
 from collections.abc import Iterable, Iterator, Mapping, Sequence
@@ -31,6 +35,7 @@ __all__ = [
     "Store",
     "StoreError",
     "TelemetryRow",
+    "TrackSample",
     "hash_token",
 ]
 
@@ -191,6 +196,12 @@ class TelemetryRow:
     body: Mapping[str, Any]
 
 
+TrackSample = tuple[float, float, float, float, float | None, int | None]
+"""(t_s, lat, lon, alt_m, tracking_error_m, mission_version) of one telemetry row."""
+
+TRACK_PAGE_ROWS = 5000
+
+
 def _dumps(value: object) -> str:
     return json.dumps(value, separators=(",", ":"), allow_nan=False)
 
@@ -201,6 +212,8 @@ class Store:
     def __init__(self, connection: sqlite3.Connection, path: Path) -> None:
         self._db = connection
         self._lock = threading.RLock()
+        self._reader: sqlite3.Connection | None = None
+        self._read_lock = threading.Lock()
         self.path = path
 
     # -- lifecycle ---------------------------------------------------------------------------
@@ -225,8 +238,22 @@ class Store:
         return store
 
     def close(self) -> None:
+        with self._read_lock:
+            if self._reader is not None:
+                self._reader.close()
+                self._reader = None
         with self._lock:
             self._db.close()
+
+    def _read(self, sql: str, args: Sequence[object] = ()) -> list[sqlite3.Row]:
+        """A query on the read-only connection (for long reads, from a worker thread)."""
+        with self._read_lock:
+            if self._reader is None:
+                uri = f"{self.path.resolve().as_uri()}?mode=ro"
+                self._reader = sqlite3.connect(uri, uri=True, check_same_thread=False)
+                self._reader.row_factory = sqlite3.Row
+                self._reader.execute("PRAGMA busy_timeout=5000")
+            return list(self._reader.execute(sql, args).fetchall())
 
     def schema_version(self) -> int:
         with self._lock:
@@ -520,26 +547,62 @@ class Store:
                 )
         return len(values)
 
-    def track(self, flight_id: str) -> list[TelemetryRow]:
-        rows = self._query(
-            "SELECT * FROM telemetry WHERE flight_id = ? ORDER BY received_s, rowid", (flight_id,)
+    @staticmethod
+    def _telemetry(r: sqlite3.Row) -> TelemetryRow:
+        return TelemetryRow(
+            flight_id=r["flight_id"],
+            received_s=r["received_s"],
+            t_s=r["t_s"],
+            lat=r["lat"],
+            lon=r["lon"],
+            alt_m=r["alt_m"],
+            mission_version=r["mission_version"],
+            tracking_error_m=r["tracking_error_m"],
+            reference_lat=r["reference_lat"],
+            reference_lon=r["reference_lon"],
+            body=json.loads(r["body"]),
         )
-        return [
-            TelemetryRow(
-                flight_id=r["flight_id"],
-                received_s=r["received_s"],
-                t_s=r["t_s"],
-                lat=r["lat"],
-                lon=r["lon"],
-                alt_m=r["alt_m"],
-                mission_version=r["mission_version"],
-                tracking_error_m=r["tracking_error_m"],
-                reference_lat=r["reference_lat"],
-                reference_lon=r["reference_lon"],
-                body=json.loads(r["body"]),
+
+    def track(self, flight_id: str) -> list[TelemetryRow]:
+        """Every telemetry row of a flight, in order (a long read: call it from a thread)."""
+        return [row for page in self.track_pages(flight_id) for row in page]
+
+    def track_pages(
+        self, flight_id: str, page_rows: int = TRACK_PAGE_ROWS
+    ) -> Iterator[list[TelemetryRow]]:
+        """The telemetry rows of a flight in order, ``page_rows`` at a time.
+
+        Each page is one short query (keyed on the last row seen), so a slow consumer, such as
+        a download, holds no lock or transaction between pages.
+        """
+        after: tuple[float, int] = (-math.inf, -1)
+        while True:
+            rows = self._read(
+                "SELECT rowid AS row_id, * FROM telemetry WHERE flight_id = ? "
+                "AND (received_s > ? OR (received_s = ? AND rowid > ?)) "
+                "ORDER BY received_s, rowid LIMIT ?",
+                (flight_id, after[0], after[0], after[1], page_rows),
             )
-            for r in rows
-        ]
+            if not rows:
+                return
+            yield [self._telemetry(r) for r in rows]
+            after = (rows[-1]["received_s"], rows[-1]["row_id"])
+            if len(rows) < page_rows:
+                return
+
+    def track_samples(self, flight_id: str) -> list[TrackSample]:
+        """Position, error and version of every row, without decoding the stored bodies."""
+        rows = self._read(
+            "SELECT t_s, lat, lon, alt_m, tracking_error_m, mission_version FROM telemetry "
+            "WHERE flight_id = ? ORDER BY received_s, rowid",
+            (flight_id,),
+        )
+        return [(r[0], r[1], r[2], r[3], r[4], r[5]) for r in rows]
+
+    def track_count(self, flight_id: str) -> int:
+        """How many telemetry rows a flight has (from the index, without reading them)."""
+        rows = self._read("SELECT COUNT(*) FROM telemetry WHERE flight_id = ?", (flight_id,))
+        return int(rows[0][0])
 
     def add_event(
         self, flight_id: str | None, vehicle_id: str, received_s: float, body: Mapping[str, Any]

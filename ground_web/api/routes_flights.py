@@ -1,11 +1,20 @@
-"""``/api/flights``: history, planned vs flown track, statistics, CSV / GeoJSON / PNG."""
+"""``/api/flights``: history, planned vs flown track, statistics, CSV / GeoJSON / PNG.
+
+A long flight is tens of thousands of samples: everything that reads or processes a whole track
+runs in a worker thread (the store reads it on its own connection), and the answer leaves as
+ready-made bytes or, for the CSV, a stream of pages. ``GET /api/flights/{id}`` thins the flown
+track to :data:`DEFAULT_MAX_POINTS` unless asked otherwise; its statistics always use every sample.
+"""
 
 from __future__ import annotations
 
+import json
 import math
+from collections.abc import Iterator
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Request, Response
+from fastapi.responses import StreamingResponse
 from starlette.concurrency import run_in_threadpool
 
 from ground_web.api.deps import Operator, hub_of, iso_utc, not_found, store_of
@@ -20,9 +29,23 @@ from ground_web.flight_report import (
 )
 from ground_web.store import FlightRecord, MissionRecord, Store, TelemetryRow
 
+MAX_POINTS_LIMIT = 1_000_000
+DEFAULT_MAX_POINTS = 10_000
+"""Flown-track points in ``GET /api/flights/{id}``: one every 0.6 s of a 100-minute flight."""
+
 MaxPoints = Annotated[
     int | None,
-    Query(ge=2, le=1_000_000, description="thin the flown track to at most this many points"),
+    Query(
+        ge=2, le=MAX_POINTS_LIMIT, description="thin the flown track to at most this many points"
+    ),
+]
+MaxPointsView = Annotated[
+    int,
+    Query(
+        ge=2,
+        le=MAX_POINTS_LIMIT,
+        description="thin the flown track to at most this many points (statistics use all)",
+    ),
 ]
 
 
@@ -83,11 +106,16 @@ def _planned(missions: list[MissionRecord]) -> Planned:
     }
 
 
-def _points(rows: list[TelemetryRow]) -> list[TrackPoint]:
-    return [
-        TrackPoint(r.t_s, r.lat, r.lon, r.alt_m, r.tracking_error_m, r.mission_version)
-        for r in rows
-    ]
+def _points(store: Store, flight_id: str) -> list[TrackPoint]:
+    return [TrackPoint(*sample) for sample in store.track_samples(flight_id)]
+
+
+def _json_bytes(value: object) -> bytes:
+    return json.dumps(value, separators=(",", ":"), allow_nan=False).encode("utf-8")
+
+
+def _json_response(content: bytes, headers: dict[str, str] | None = None) -> Response:
+    return Response(content, media_type="application/json", headers=headers)
 
 
 def _flight(request: Request, flight_id: str) -> FlightRecord:
@@ -126,21 +154,11 @@ async def list_flights(request: Request) -> list[dict[str, Any]]:
     return [_summary(store, f) for f in store.list_flights()]
 
 
-@router.get(
-    "/{flight_id}",
-    summary="One flight: planned vs flown, statistics, events",
-    response_model=FlightOut,
-)
-async def get_flight(
-    flight_id: str, request: Request, max_points: MaxPoints = None
-) -> dict[str, Any]:
-    store = store_of(request)
-    flight = _flight(request, flight_id)
-    missions = store.missions_of_flight(flight_id)
-    rows = store.track(flight_id)
-    points = _points(rows)
-    planned = _planned(missions)
-    stats = flight_stats(planned, points, _area_ha(store, missions))
+def _flight_detail(store: Store, flight: FlightRecord, max_points: int) -> bytes:
+    """The body of ``GET /api/flights/{id}`` (in a worker thread: it reads the whole track)."""
+    missions = store.missions_of_flight(flight.id)
+    points = _points(store, flight.id)
+    stats = flight_stats(_planned(missions), points, _area_ha(store, missions))
     features = []
     for mission in _flown(missions):
         plan = store.get_plan(mission.plan_id)
@@ -148,53 +166,91 @@ async def get_flight(
         for feature in path.get("features", []):
             props = {**feature.get("properties", {}), "version": mission.version}
             features.append({**feature, "properties": props})
+    flown = track_geojson(decimate(points, max_points))
+    flown["properties"]["samples"] = len(points)
+    return _json_bytes(
+        {
+            **_summary(store, flight),
+            "planned_path": {"type": "FeatureCollection", "features": features},
+            "flown_track": flown,
+            "stats": stats.to_json_dict(),
+            "events": store.events(flight.id),
+        }
+    )
+
+
+@router.get(
+    "/{flight_id}",
+    summary="One flight: planned vs flown (thinned), statistics, events",
+    response_model=FlightOut,
+)
+async def get_flight(
+    flight_id: str, request: Request, max_points: MaxPointsView = DEFAULT_MAX_POINTS
+) -> Response:
+    flight = _flight(request, flight_id)
+    body = await run_in_threadpool(_flight_detail, store_of(request), flight, max_points)
+    return _json_response(body)
+
+
+def _csv_row(row: TelemetryRow) -> dict[str, Any]:
+    velocity = row.body.get("velocity_ned_m_s") or [0.0, 0.0, 0.0]
     return {
-        **_summary(store, flight),
-        "planned_path": {"type": "FeatureCollection", "features": features},
-        "flown_track": track_geojson(decimate(points, max_points)),
-        "stats": stats.to_json_dict(),
-        "events": store.events(flight_id),
+        **row.body,
+        "mission_version": row.mission_version,
+        "speed_m_s": math.hypot(velocity[0], velocity[1]),
     }
 
 
-@router.get("/{flight_id}/track.csv", summary="Flown track as CSV")
-async def flight_csv(flight_id: str, request: Request) -> Response:
+def _csv_pages(store: Store, flight_id: str, max_points: int | None) -> Iterator[str]:
+    # A sync iterator: Starlette pulls each page in a worker thread.
+    step = 1
+    if max_points is not None:
+        total = store.track_count(flight_id)
+        if total > max_points:
+            step = math.ceil((total - 1) / (max_points - 1))
+    yield track_csv([], header=True)
+    index = 0
+    for page in store.track_pages(flight_id):
+        kept = [row for i, row in enumerate(page, start=index) if i % step == 0]
+        index += len(page)
+        yield track_csv([_csv_row(r) for r in kept], header=False)
+
+
+@router.get("/{flight_id}/track.csv", summary="Flown track as CSV (streamed)")
+async def flight_csv(flight_id: str, request: Request, max_points: MaxPoints = None) -> Response:
     flight = _flight(request, flight_id)
-    rows = []
-    for r in store_of(request).track(flight.id):
-        velocity = r.body.get("velocity_ned_m_s") or [0.0, 0.0, 0.0]
-        rows.append(
-            {
-                **r.body,
-                "mission_version": r.mission_version,
-                "speed_m_s": math.hypot(velocity[0], velocity[1]),
-            }
-        )
-    return Response(
-        track_csv(rows),
+    return StreamingResponse(
+        _csv_pages(store_of(request), flight.id, max_points),
         media_type="text/csv",
         headers={"Content-Disposition": f'attachment; filename="{flight.id}.csv"'},
     )
 
 
-@router.get("/{flight_id}/track.geojson", summary="Flown track as GeoJSON")
+def _track_geojson_bytes(store: Store, flight_id: str, max_points: int | None) -> bytes:
+    return _json_bytes(track_geojson(decimate(_points(store, flight_id), max_points)))
+
+
+@router.get("/{flight_id}/track.geojson", summary="Flown track as GeoJSON (full resolution)")
 async def flight_geojson(
     flight_id: str, request: Request, max_points: MaxPoints = None
-) -> dict[str, Any]:
+) -> Response:
     flight = _flight(request, flight_id)
-    return track_geojson(decimate(_points(store_of(request).track(flight.id)), max_points))
+    body = await run_in_threadpool(_track_geojson_bytes, store_of(request), flight.id, max_points)
+    return _json_response(body)
+
+
+def _plot(store: Store, flight: FlightRecord) -> bytes:
+    missions = store.missions_of_flight(flight.id)
+    return plot_png(
+        _fence_rings(store, missions),
+        _planned(missions),
+        _points(store, flight.id),
+        f"flight {flight.id} ({flight.vehicle_id})",
+    )
 
 
 @router.get("/{flight_id}/plot.png", summary="Fence, expected and flown paths, errors (Fig. 7)")
 async def flight_plot(flight_id: str, request: Request) -> Response:
-    store = store_of(request)
     flight = _flight(request, flight_id)
-    missions = store.missions_of_flight(flight.id)
-    png = await run_in_threadpool(
-        plot_png,
-        _fence_rings(store, missions),
-        _planned(missions),
-        _points(store.track(flight.id)),
-        f"flight {flight.id} ({flight.vehicle_id})",
-    )
+    png = await run_in_threadpool(_plot, store_of(request), flight)
     return Response(png, media_type="image/png")
