@@ -2,10 +2,17 @@
 
 This is the layer the CLI, the REST API and the demo call; the planning itself is the pure
 :mod:`ground_web.coverage`. Errors are :class:`~ground_web.coverage.CoverageError`.
+
+The planner's work grows with the number of line pieces, which is at most half the number of
+times the lines cross the fence's boundary: for any direction, about the boundary's length
+(exterior and holes) over the working width. :func:`plan_fence` refuses a fence whose
+estimate exceeds :data:`MAX_BOUNDARY_CROSSINGS` (a jagged boundary, or a large field at a very
+small width) before planning anything.
 """
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -17,10 +24,24 @@ from ground_web.coverage import (
     Direction,
     plan_coverage,
 )
-from ground_web.fences import Fence
+from ground_web.fences import Fence, fence_from_geojson
 from shared.geo import GeoPoint, LocalFrame
 
-__all__ = ["GeoPlan", "PlanRequest", "plan_fence"]
+__all__ = [
+    "MAX_BOUNDARY_CROSSINGS",
+    "GeoPlan",
+    "PlanRequest",
+    "boundary_crossings",
+    "check_complexity",
+    "plan_fence",
+    "plan_result_json",
+]
+
+MAX_BOUNDARY_CROSSINGS = 20_000
+"""Largest accepted boundary length / working width: up to about 10,000 line pieces.
+
+A 10 km x 10 km field at 2 m is at this bound; a 19,000-vertex saw-tooth fence is far above.
+"""
 
 
 @dataclass(frozen=True)
@@ -136,6 +157,36 @@ def _line_feature(coords: list[list[float]], kind: str | None) -> dict[str, Any]
     }
 
 
+def boundary_crossings(fence: Fence, width_m: float) -> int:
+    """Upper estimate of how often lines ``width_m`` apart cross the fence's boundary.
+
+    Examples
+    --------
+    >>> sq = [GeoPoint(52.0, 5.0), GeoPoint(52.0, 5.0008), GeoPoint(52.0005, 5.0008),
+    ...       GeoPoint(52.0005, 5.0)]
+    >>> boundary_crossings(Fence(exterior=tuple(sq)), 6.0)  # 55 m x 56 m: 222 m of boundary
+    37
+    """
+    if not width_m > 0:
+        raise CoverageError(f"width_m must be positive, got {width_m!r}")
+    return math.ceil(float(fence.polygon_enu().length) / width_m)
+
+
+def check_complexity(fence: Fence, width_m: float) -> None:
+    """Raise :class:`CoverageError` past :data:`MAX_BOUNDARY_CROSSINGS` (see the module)."""
+    crossings = boundary_crossings(fence, width_m)
+    if crossings > MAX_BOUNDARY_CROSSINGS:
+        length_m = fence.polygon_enu().length
+        raise CoverageError(
+            f"the fence is too complex to plan at width_m={width_m:g}: its boundary of "
+            f"{length_m:.0f} m with {fence.vertex_count()} vertices is crossed about {crossings} "
+            f"times by the lines (boundary length / width), more than the limit of "
+            f"{MAX_BOUNDARY_CROSSINGS}; simplify the fence (simplify_m when uploading) or use "
+            f"a wider width (at least "
+            f"{length_m / MAX_BOUNDARY_CROSSINGS:.2f} m)"
+        )
+
+
 def plan_fence(fence: Fence, request: PlanRequest) -> GeoPlan:
     """Plan a coverage path over ``fence`` in its own local frame.
 
@@ -147,6 +198,7 @@ def plan_fence(fence: Fence, request: PlanRequest) -> GeoPlan:
     >>> plan.plan.metrics.lines, plan.to_json_dict()["direction_bearing_deg"]
     (10, 0.0)
     """
+    check_complexity(fence, request.width_m)
     frame = fence.frame()
     start_enu = None
     if request.start is not None:
@@ -170,3 +222,17 @@ def plan_fence(fence: Fence, request: PlanRequest) -> GeoPlan:
     else:
         points = ()
     return GeoPlan(points, plan, frame)
+
+
+def plan_result_json(fence_geojson: dict[str, Any], request: PlanRequest) -> dict[str, Any]:
+    """The stored result of ``POST /api/plans``: :meth:`GeoPlan.to_json_dict` plus ``path``.
+
+    Takes and returns plain values so that it can run in a worker process. Raises
+    :class:`CoverageError`, :class:`~ground_web.fences.FenceError` or ``ValueError``.
+    """
+    geo_plan = plan_fence(fence_from_geojson(fence_geojson), request)
+    result = geo_plan.to_json_dict()
+    result["path"] = geo_plan.path_geojson()
+    # Round-trip through JSON once so that what is returned now equals what is read back later.
+    loaded: dict[str, Any] = json.loads(json.dumps(result, allow_nan=False))
+    return loaded

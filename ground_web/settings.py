@@ -50,6 +50,10 @@ class GroundSettings(BaseSettings):
     telemetry_flush_rows: int = Field(default=200, ge=1)
     # Vehicles silent for longer than this are shown as disconnected even if the socket is open.
     link_stale_s: float = Field(default=5.0, gt=0)
+    # Planning runs in this many worker processes, each plan within this much CPU time
+    # (whole seconds); a plan past it is stopped and refused with 422.
+    plan_workers: int = Field(default=2, ge=1, le=16)
+    plan_cpu_limit_s: int = Field(default=30, ge=1)
 
     @field_validator("vehicle_tokens", mode="before")
     @classmethod

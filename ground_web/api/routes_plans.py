@@ -2,25 +2,33 @@
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import json
+import logging
 import time
 import uuid
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
 from typing import Any
 
-from fastapi import APIRouter, HTTPException, Request, Response
+from fastapi import APIRouter, FastAPI, HTTPException, Request, Response
 from starlette.concurrency import run_in_threadpool
 
 from ground_web.api.deps import Operator, hub_of, iso_utc, not_found, store_of
 from ground_web.api.schemas import ERRORS, PlanCreate
 from ground_web.coverage import CoverageError
 from ground_web.exports import ExportError, plan_geojson, plan_kml, plan_qgc
-from ground_web.fences import FenceError, fence_from_geojson
+from ground_web.fences import FenceError
 from ground_web.hub import UnknownVehicleError
-from ground_web.planning import PlanRequest, plan_fence
+from ground_web.plan_pool import PlanCpuLimitError, PlanPool
+from ground_web.planning import PlanRequest, plan_result_json
+from ground_web.settings import GroundSettings
 from ground_web.store import PlanRecord, Store
 from shared.geo import GeoError, GeoPoint
 
-router = APIRouter(prefix="/api/plans", tags=["plans"], dependencies=[Operator], responses=ERRORS)
+log = logging.getLogger(__name__)
+_PLAN_ERRORS = (CoverageError, FenceError, GeoError, ValueError)
 
 
 def plan_json(record: PlanRecord) -> dict[str, Any]:
@@ -35,35 +43,32 @@ def plan_json(record: PlanRecord) -> dict[str, Any]:
     }
 
 
-def make_plan(
-    store: Store, fence_id: str, fence_geojson: dict[str, Any], params: dict[str, Any]
-) -> PlanRecord:
-    """Plan over a fence (GeoJSON Feature) with API parameters; stores and returns the plan.
-
-    ``params`` holds the :class:`PlanCreate` fields; ``start`` is ``{lat, lon}`` or None.
-    Raises HTTPException(422) when the fence cannot be covered with these parameters.
-    """
+def _plan_request(params: dict[str, Any]) -> PlanRequest:
     bearing = params.get("bearing_deg")
     start = params.get("start")
-    try:
-        fence = fence_from_geojson(fence_geojson)
-        request = PlanRequest(
-            width_m=float(params["width_m"]),
-            bearing_deg=None if bearing in (None, "auto") else float(bearing),
-            auto=bearing in (None, "auto"),
-            margin_m=float(params.get("margin_m", 0.0)),
-            mode=params.get("mode", "default"),
-            start=GeoPoint(float(start["lat"]), float(start["lon"])) if start else None,
-            v_max_m_s=float(params.get("v_max_m_s", 8.0)),
-            a_max_m_s2=float(params.get("a_max_m_s2", 3.0)),
-        )
-        geo_plan = plan_fence(fence, request)
-    except (CoverageError, FenceError, GeoError, ValueError) as exc:
-        raise HTTPException(422, f"cannot plan fence {fence_id!r}: {exc}") from None
-    result = geo_plan.to_json_dict()
-    result["path"] = geo_plan.path_geojson()
-    # Round-trip through JSON once so that what is returned now equals what is read back later.
-    result = json.loads(json.dumps(result, allow_nan=False))
+    return PlanRequest(
+        width_m=float(params["width_m"]),
+        bearing_deg=None if bearing in (None, "auto") else float(bearing),
+        auto=bearing in (None, "auto"),
+        margin_m=float(params.get("margin_m", 0.0)),
+        mode=params.get("mode", "default"),
+        start=GeoPoint(float(start["lat"]), float(start["lon"])) if start else None,
+        v_max_m_s=float(params.get("v_max_m_s", 8.0)),
+        a_max_m_s2=float(params.get("a_max_m_s2", 3.0)),
+    )
+
+
+def _unplannable(fence_id: str, exc: Exception) -> HTTPException:
+    return HTTPException(422, f"cannot plan fence {fence_id!r}: {exc}")
+
+
+def _store_plan(
+    store: Store,
+    fence_id: str,
+    fence_geojson: dict[str, Any],
+    params: dict[str, Any],
+    result: dict[str, Any],
+) -> PlanRecord:
     record = PlanRecord(
         id="plan-" + uuid.uuid4().hex[:12],
         fence_id=fence_id,
@@ -76,8 +81,94 @@ def make_plan(
     return record
 
 
+def make_plan(
+    store: Store, fence_id: str, fence_geojson: dict[str, Any], params: dict[str, Any]
+) -> PlanRecord:
+    """Plan over a fence (GeoJSON Feature) with API parameters in this thread; store the plan.
+
+    ``params`` holds the :class:`PlanCreate` fields; ``start`` is ``{lat, lon}`` or None.
+    Raises HTTPException(422) when the fence cannot be covered with these parameters.
+    """
+    try:
+        result = plan_result_json(fence_geojson, _plan_request(params))
+    except _PLAN_ERRORS as exc:
+        raise _unplannable(fence_id, exc) from None
+    return _store_plan(store, fence_id, fence_geojson, params, result)
+
+
+async def _client_gone(request: Request) -> None:
+    # The body has been read: the next message is the disconnect (or nothing, until we answer).
+    while (await request.receive())["type"] != "http.disconnect":
+        pass
+
+
+async def make_plan_in_pool(
+    request: Request, fence_id: str, fence_geojson: dict[str, Any], params: dict[str, Any]
+) -> PlanRecord | None:
+    """:func:`make_plan` in the planning pool; None (nothing stored) if the client went away.
+
+    Raises HTTPException(422) for a fence that cannot be planned or that exceeds the
+    CPU-time limit.
+    """
+    pool: PlanPool = request.app.state.plan_pool
+    try:
+        plan_request = _plan_request(params)
+    except _PLAN_ERRORS as exc:
+        raise _unplannable(fence_id, exc) from None
+    planning = asyncio.ensure_future(pool.run(plan_result_json, fence_geojson, plan_request))
+    watching = asyncio.ensure_future(_client_gone(request))
+    try:
+        await asyncio.wait({planning, watching}, return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        for task in (planning, watching):
+            if not task.done():
+                task.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await task
+    if not planning.done() or planning.cancelled():
+        log.info("plan over fence %r abandoned by the client; its worker was stopped", fence_id)
+        return None
+    try:
+        result = planning.result()
+    except PlanCpuLimitError as exc:
+        raise _unplannable(
+            fence_id,
+            ValueError(
+                f"{exc} (FIELD_GROUND_PLAN_CPU_LIMIT_S); simplify the fence or use a wider width"
+            ),
+        ) from None
+    except _PLAN_ERRORS as exc:
+        raise _unplannable(fence_id, exc) from None
+    # A large plan is megabytes of JSON to write.
+    return await run_in_threadpool(
+        _store_plan, store_of(request), fence_id, fence_geojson, params, result
+    )
+
+
+@asynccontextmanager
+async def plan_pool_lifespan(app: FastAPI) -> AsyncIterator[None]:
+    """Run the planning workers for the app's lifetime; none is left behind."""
+    settings: GroundSettings = app.state.settings
+    # Workers start at the first plan: a server that never plans spends nothing on them.
+    pool = PlanPool(settings.plan_workers, settings.plan_cpu_limit_s, ("ground_web.planning",))
+    app.state.plan_pool = pool
+    try:
+        yield
+    finally:
+        await asyncio.to_thread(pool.close)
+
+
+router = APIRouter(
+    prefix="/api/plans",
+    tags=["plans"],
+    dependencies=[Operator],
+    responses=ERRORS,
+    lifespan=plan_pool_lifespan,
+)
+
+
 @router.post("", status_code=201, summary="Plan a coverage path over a fence")
-async def create_plan(body: PlanCreate, request: Request) -> dict[str, Any]:
+async def create_plan(body: PlanCreate, request: Request) -> Any:
     store = store_of(request)
     fence = store.get_fence(body.fence_id)
     if fence is None:
@@ -90,8 +181,10 @@ async def create_plan(body: PlanCreate, request: Request) -> dict[str, Any]:
             raise HTTPException(422, f"vehicle_id: {exc}") from None
         if telemetry is not None:
             params["start"] = {"lat": telemetry["lat"], "lon": telemetry["lon"]}
-    # Planning a large field takes a while: keep the event loop (and the vehicle link) free.
-    record = await run_in_threadpool(make_plan, store, fence.id, fence.geometry, params)
+    record = await make_plan_in_pool(request, fence.id, fence.geometry, params)
+    if record is None:
+        # Nobody is listening; 499 (client closed request) shows in the access log.
+        return Response(status_code=499)
     return plan_json(record)
 
 
