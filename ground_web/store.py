@@ -248,12 +248,16 @@ class Store:
     def _read(self, sql: str, args: Sequence[object] = ()) -> list[sqlite3.Row]:
         """A query on the read-only connection (for long reads, from a worker thread)."""
         with self._read_lock:
-            if self._reader is None:
-                uri = f"{self.path.resolve().as_uri()}?mode=ro"
-                self._reader = sqlite3.connect(uri, uri=True, check_same_thread=False)
-                self._reader.row_factory = sqlite3.Row
-                self._reader.execute("PRAGMA busy_timeout=5000")
-            return list(self._reader.execute(sql, args).fetchall())
+            return list(self._reader_db().execute(sql, args).fetchall())
+
+    def _reader_db(self) -> sqlite3.Connection:
+        # Called with _read_lock held.
+        if self._reader is None:
+            uri = f"{self.path.resolve().as_uri()}?mode=ro"
+            self._reader = sqlite3.connect(uri, uri=True, check_same_thread=False)
+            self._reader.row_factory = sqlite3.Row
+            self._reader.execute("PRAGMA busy_timeout=5000")
+        return self._reader
 
     def schema_version(self) -> int:
         with self._lock:
@@ -592,12 +596,17 @@ class Store:
 
     def track_samples(self, flight_id: str) -> list[TrackSample]:
         """Position, error and version of every row, without decoding the stored bodies."""
-        rows = self._read(
-            "SELECT t_s, lat, lon, alt_m, tracking_error_m, mission_version FROM telemetry "
-            "WHERE flight_id = ? ORDER BY received_s, rowid",
-            (flight_id,),
-        )
-        return [(r[0], r[1], r[2], r[3], r[4], r[5]) for r in rows]
+        samples: list[TrackSample] = []
+        with self._read_lock:
+            cursor = self._reader_db().execute(
+                "SELECT t_s, lat, lon, alt_m, tracking_error_m, mission_version FROM telemetry "
+                "WHERE flight_id = ? ORDER BY received_s, rowid",
+                (flight_id,),
+            )
+            # In slices: one fetchall of an hour of telemetry holds the GIL for a long while.
+            while rows := cursor.fetchmany(TRACK_PAGE_ROWS):
+                samples.extend((r[0], r[1], r[2], r[3], r[4], r[5]) for r in rows)
+        return samples
 
     def track_count(self, flight_id: str) -> int:
         """How many telemetry rows a flight has (from the index, without reading them)."""

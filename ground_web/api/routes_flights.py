@@ -110,8 +110,35 @@ def _points(store: Store, flight_id: str) -> list[TrackPoint]:
     return [TrackPoint(*sample) for sample in store.track_samples(flight_id)]
 
 
+_SLICE = 5000
+
+
 def _json_bytes(value: object) -> bytes:
     return json.dumps(value, separators=(",", ":"), allow_nan=False).encode("utf-8")
+
+
+def _json_list(values: list[Any]) -> bytes:
+    """``values`` as a JSON array, encoded in slices: one call on 60,000 items holds the GIL."""
+    parts = [_json_bytes(values[i : i + _SLICE])[1:-1] for i in range(0, len(values), _SLICE)]
+    return b"[" + b",".join(parts) + b"]"
+
+
+def _feature_bytes(feature: dict[str, Any]) -> bytes:
+    """A flown-track Feature (:func:`track_geojson`) as JSON, its long arrays in slices."""
+    t_s = feature["properties"]["t_s"]
+    coordinates = feature["geometry"]["coordinates"]
+    properties = {k: v for k, v in feature["properties"].items() if k != "t_s"}
+    return b"".join(
+        (
+            b'{"type":"Feature","properties":',
+            _json_bytes(properties)[:-1],
+            b',"t_s":' if properties else b'"t_s":',
+            _json_list(t_s),
+            b'},"geometry":{"type":"LineString","coordinates":',
+            _json_list(coordinates),
+            b"}}",
+        )
+    )
 
 
 def _json_response(content: bytes, headers: dict[str, str] | None = None) -> Response:
@@ -168,15 +195,15 @@ def _flight_detail(store: Store, flight: FlightRecord, max_points: int) -> bytes
             features.append({**feature, "properties": props})
     flown = track_geojson(decimate(points, max_points))
     flown["properties"]["samples"] = len(points)
-    return _json_bytes(
+    rest = _json_bytes(
         {
             **_summary(store, flight),
             "planned_path": {"type": "FeatureCollection", "features": features},
-            "flown_track": flown,
             "stats": stats.to_json_dict(),
             "events": store.events(flight.id),
         }
     )
+    return rest[:-1] + b',"flown_track":' + _feature_bytes(flown) + b"}"
 
 
 @router.get(
@@ -227,7 +254,7 @@ async def flight_csv(flight_id: str, request: Request, max_points: MaxPoints = N
 
 
 def _track_geojson_bytes(store: Store, flight_id: str, max_points: int | None) -> bytes:
-    return _json_bytes(track_geojson(decimate(_points(store, flight_id), max_points)))
+    return _feature_bytes(track_geojson(decimate(_points(store, flight_id), max_points)))
 
 
 @router.get("/{flight_id}/track.geojson", summary="Flown track as GeoJSON (full resolution)")

@@ -9,12 +9,14 @@ from __future__ import annotations
 import asyncio
 import csv
 import io
+import json
 from collections.abc import AsyncIterator, Iterator
 
 import httpx
 import pytest
 
-from ground_web.api.routes_flights import DEFAULT_MAX_POINTS
+from ground_web.api.routes_flights import DEFAULT_MAX_POINTS, _feature_bytes
+from ground_web.flight_report import TrackPoint, track_geojson
 from tests.ground_web.api.conftest import Ground
 from tests.support.load import add_long_flight
 
@@ -104,3 +106,12 @@ async def test_the_loop_answers_others_while_a_long_flight_is_read(
             answered += 1
         await task
     assert answered >= 10, f"only {answered} requests answered while {read} was prepared"
+
+
+@pytest.mark.parametrize("samples", [0, 1, 4999, 5000, 12_345])
+@pytest.mark.parametrize("extra", [{}, {"samples": 7}])
+def test_sliced_track_json_equals_the_plain_encoding(samples: int, extra: dict[str, int]) -> None:
+    track = [TrackPoint(0.1 * i, 52.0 + 1e-6 * i, 5.0, 20.0 + i % 3, None) for i in range(samples)]
+    feature = track_geojson(track)
+    feature["properties"].update(extra)
+    assert json.loads(_feature_bytes(feature)) == feature
