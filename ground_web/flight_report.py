@@ -13,14 +13,15 @@ from __future__ import annotations
 
 import csv
 import io
-import itertools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+import shapely
 from matplotlib.figure import Figure
-from shapely import LineString, Point
+from shapely import LineString
 
 from shared.geo import GeoPoint, LocalFrame
 
@@ -91,7 +92,10 @@ def _enu(
 
 
 def _length_m(points: Sequence[tuple[float, float]]) -> float:
-    return sum(math.dist(a, b) for a, b in itertools.pairwise(points))
+    if len(points) < 2:
+        return 0.0
+    xy = np.asarray(points, dtype=np.float64)
+    return float(np.hypot(*np.diff(xy, axis=0).T).sum())
 
 
 def _paths(frame: LocalFrame, planned: Planned) -> dict[int, LineString]:
@@ -120,13 +124,19 @@ def path_deviations_m(planned: Planned, track: Sequence[TrackPoint]) -> list[flo
     paths = _paths(frame, planned)
     if not paths:
         return []
-    newest = paths[max(paths)]
-    flown = _enu(frame, [p.lat for p in track], [p.lon for p in track])
-    deviations = []
-    for p, xy in zip(track, flown, strict=True):
-        path = paths.get(p.mission_version, newest) if p.mission_version is not None else newest
-        deviations.append(float(path.distance(Point(xy))))
-    return deviations
+    newest = max(paths)
+    east, north = frame.to_enu([p.lat for p in track], [p.lon for p in track])
+    points = shapely.points(east, north)
+    versions = np.array(
+        [p.mission_version if p.mission_version in paths else newest for p in track]
+    )
+    # One vectorised distance per version: hours of telemetry in milliseconds, GIL released.
+    deviations = np.empty(len(track), dtype=np.float64)
+    for version, path in paths.items():
+        mine = versions == version
+        if mine.any():
+            deviations[mine] = shapely.distance(path, points[mine])
+    return [float(d) for d in deviations]
 
 
 def flight_stats(
@@ -186,10 +196,12 @@ def track_geojson(track: Sequence[TrackPoint]) -> dict[str, Any]:
     }
 
 
-def track_csv(rows: Sequence[Mapping[str, Any]]) -> str:
+def track_csv(rows: Sequence[Mapping[str, Any]], *, header: bool = True) -> str:
     """CSV text of telemetry rows (one per line, header first, fixed column order).
 
     Cells come from the vehicle: text is quoted (RFC 4180) and formula-like text escaped.
+
+    ``header=False`` leaves the header out, for the pages after the first of a long track.
 
     Examples
     --------
@@ -203,7 +215,8 @@ def track_csv(rows: Sequence[Mapping[str, Any]]) -> str:
     )  # fmt: skip
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\r\n")  # RFC 4180; a lone CR gets quoted too
-    writer.writerow(columns)
+    if header:
+        writer.writerow(columns)
     for row in rows:
         writer.writerow([csv_cell(row.get(column)) for column in columns])
     return out.getvalue()

@@ -14,6 +14,7 @@ import pytest
 import uvicorn
 
 from ground_web.api.app import create_app
+from ground_web.api.ws import uvicorn_ws_options
 from ground_web.settings import GroundSettings
 from ground_web.store import Store
 
@@ -35,7 +36,7 @@ class ServerThread:
             port=0,
             log_level="warning",
             lifespan="on",
-            ws_max_size=2**23,
+            **uvicorn_ws_options(),
             **options,
         )
         self.server = uvicorn.Server(config)
