@@ -235,7 +235,7 @@ def snapshot_from_telemetry(
         velocity_ned_m_s=tel.velocity_ned_m_s,
         armed=tel.armed,
         in_air=tel.in_air,
-        flight_mode=tel.flight_mode.value,
+        flight_mode=tel.flight_mode,
         battery_fraction=tel.battery_fraction,
         link_up=link_up,
         origin=tel.origin,

@@ -74,10 +74,12 @@ class FakeVehicle:
         with self._lock:
             return (tuple(self._p), tuple(self._v), self._mode)  # type: ignore[return-value]
 
-    def pilot_takeover(self) -> None:
-        """The pilot flips the switch to Position mode."""
+    def pilot_takeover(self, mode: FlightMode = FlightMode.POSCTL) -> None:
+        """The pilot flips the mode switch to a manual mode (sticks centred: it stays put)."""
+        if not mode.pilot_flying:
+            raise ValueError(f"{mode} is not a mode the pilot flies; use one of the manual modes")
         with self._lock:
-            self._set_mode(FlightMode.POSCTL)
+            self._set_mode(mode)
 
     # -- VehiclePort --------------------------------------------------------------------------
     async def connect(self) -> None:
@@ -137,7 +139,7 @@ class FakeVehicle:
 
     # -- physics ------------------------------------------------------------------------------
     def _set_mode(self, mode: FlightMode) -> None:
-        if mode is FlightMode.HOLD or mode is FlightMode.POSCTL:
+        if mode is FlightMode.HOLD or mode.pilot_flying:
             self._hold_at = (self._p[0], self._p[1], self._p[2])
         self._mode = mode
         self.mode_log.append((self._clock(), mode))
@@ -155,7 +157,7 @@ class FakeVehicle:
             home_down = 0.0
             xy = (self._p[0], self._p[1]) if mode is FlightMode.LAND else (0.0, 0.0)
             target = (xy[0], xy[1], home_down)
-        elif mode in (FlightMode.HOLD, FlightMode.POSCTL):
+        elif mode is FlightMode.HOLD or mode.pilot_flying:
             target = self._hold_at
         else:
             return [-cfg.hold_kd * v for v in self._v]

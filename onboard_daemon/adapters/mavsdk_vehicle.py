@@ -61,21 +61,26 @@ _MODES = {
     MavFlightMode.MANUAL: FlightMode.MANUAL,
     MavFlightMode.ALTCTL: FlightMode.ALTCTL,
     MavFlightMode.POSCTL: FlightMode.POSCTL,
+    MavFlightMode.FOLLOW_ME: FlightMode.FOLLOW_ME,
+    MavFlightMode.ACRO: FlightMode.ACRO,
+    MavFlightMode.STABILIZED: FlightMode.STABILIZED,
+    MavFlightMode.RATTITUDE: FlightMode.RATTITUDE,
     MavFlightMode.UNKNOWN: FlightMode.UNKNOWN,
 }
+"""Every member of MAVSDK's telemetry FlightMode (the tests enumerate them)."""
 
 
 def flight_mode_from_mavsdk(mode: Any) -> FlightMode:
-    """Map MAVSDK's FlightMode enum to the daemon's.
+    """Map MAVSDK's FlightMode enum to the core's; anything else is ``UNKNOWN``.
 
     Examples
     --------
     >>> flight_mode_from_mavsdk(MavFlightMode.OFFBOARD)
     <FlightMode.OFFBOARD: 'offboard'>
-    >>> flight_mode_from_mavsdk(MavFlightMode.ACRO)
-    <FlightMode.OTHER: 'other'>
+    >>> flight_mode_from_mavsdk(MavFlightMode.STABILIZED).pilot_flying
+    True
     """
-    return _MODES.get(mode, FlightMode.OTHER)
+    return _MODES.get(mode, FlightMode.UNKNOWN)
 
 
 def _finite(value: float) -> float | None:

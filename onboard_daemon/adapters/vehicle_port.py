@@ -11,9 +11,9 @@ from __future__ import annotations
 import dataclasses
 import threading
 from dataclasses import dataclass
-from enum import StrEnum
 from typing import Any, Protocol, runtime_checkable
 
+from onboard_daemon.core.flight_modes import FlightMode
 from shared.geo import GeoPoint
 
 __all__ = [
@@ -34,23 +34,6 @@ class VehicleError(RuntimeError):
         super().__init__(f"vehicle {operation} failed: {reason}")
         self.operation = operation
         self.reason = reason
-
-
-class FlightMode(StrEnum):
-    """The flight modes the daemon distinguishes (PX4's, as MAVSDK reports them)."""
-
-    UNKNOWN = "unknown"
-    READY = "ready"
-    TAKEOFF = "takeoff"
-    HOLD = "hold"
-    MISSION = "mission"
-    RETURN = "return"
-    LAND = "land"
-    OFFBOARD = "offboard"
-    MANUAL = "manual"
-    ALTCTL = "altctl"
-    POSCTL = "posctl"
-    OTHER = "other"
 
 
 @dataclass(frozen=True)

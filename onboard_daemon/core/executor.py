@@ -34,6 +34,11 @@ Phases (see :mod:`onboard_daemon.core.phases` for the table)::
     -> failsafe_hold   (fence breach, link loss with the hold policy, offboard refused: a hold is
                         requested; PX4 left offboard by itself: its mode stands, nothing requested)
 
+Who flies in each mode is :attr:`~onboard_daemon.core.flight_modes.FlightMode.authority`: a pilot
+mode (manual, altctl, posctl, acro, stabilized, rattitude) is handed over and never answered with
+a request, also while offboard is pending (a switch to another pilot mode hands over at once; the
+pilot's switch keeping its mode hands over when offboard times out).
+
 Missions. The same (id, version) again is acknowledged ``duplicate`` and changes nothing; an older
 version of the current id is ``refused``; a newer version (or another id) replaces the plan. In
 flight the switch is smooth: a moving-start trajectory from the commanded state. If the new
@@ -63,6 +68,7 @@ from onboard_daemon.core.executor_io import (
     VehicleRequest,
     VehicleSnapshot,
 )
+from onboard_daemon.core.flight_modes import FlightMode
 from onboard_daemon.core.legs import Leg, LegKind, LegState, brake_target
 from onboard_daemon.core.mission import MissionError, MissionPlan, limits_from_message
 from onboard_daemon.core.persist import PersistedMission
@@ -144,6 +150,7 @@ class MissionExecutor:
         self._paused_kind = LegKind.SEGMENT
         self._offboard_confirmed = False
         self._offboard_requested_s: float | None = None
+        self._offboard_requested_mode = FlightMode.UNKNOWN  # the mode when offboard was asked
         self._takeoff_seen = False  # PX4 reported its takeoff mode since the takeoff request
         self._fence_armed = False
         self._link_down_since_s: float | None = None
@@ -338,16 +345,24 @@ class MissionExecutor:
                     request_hold=False,
                 )
             return
-        elif self._offboard_requested_s is not None and (
-            self._now_s - self._offboard_requested_s > self.config.offboard_timeout_s
-        ):
-            self._failsafe(
-                "offboard.refused",
-                f"offboard mode not entered within {self.config.offboard_timeout_s:.1f} s"
-                f" (mode {vehicle.flight_mode})",
-                request_hold=not vehicle.pilot_flying,  # never take it from the pilot
-            )
-            return
+        elif self._offboard_requested_s is not None:
+            mode = vehicle.flight_mode
+            if mode.pilot_flying and mode is not self._offboard_requested_mode:
+                # The pilot switched while offboard was pending: theirs, at once.
+                self._pilot_takeover(vehicle)
+                return
+            if self._now_s - self._offboard_requested_s > self.config.offboard_timeout_s:
+                text = (
+                    f"offboard mode not entered within {self.config.offboard_timeout_s:.1f} s"
+                    f" (mode {mode})"
+                )
+                if mode.pilot_flying:
+                    # The pilot's switch kept its mode: hand over, never hold against it.
+                    self._event(EventLevel.ERROR, "offboard.refused", text)
+                    self._pilot_takeover(vehicle)
+                else:
+                    self._failsafe("offboard.refused", text)
+                return
         plan = self._plan
         assert plan is not None  # commanding phases always have a plan
         if self._fence_armed and plan.fence is not None:
@@ -457,7 +472,7 @@ class MissionExecutor:
     def _tick_taking_off(self, vehicle: VehicleSnapshot) -> None:
         plan = self._plan
         assert plan is not None
-        if vehicle.flight_mode.lower() == "takeoff":
+        if vehicle.flight_mode is FlightMode.TAKEOFF:
             self._takeoff_seen = True
         elif vehicle.pilot_flying and self._takeoff_seen:
             # Only after PX4 took the takeoff: before, the mode is still the one on the ground.
@@ -718,6 +733,7 @@ class MissionExecutor:
             self._offboard_requested_s = None
         else:
             self._offboard_requested_s = self._now_s
+            self._offboard_requested_mode = vehicle.flight_mode
             self._request(RequestKind.START_OFFBOARD, reason)
         self._go(trigger, reason)
 

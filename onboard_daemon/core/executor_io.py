@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass, field
 from enum import StrEnum
 
+from onboard_daemon.core.flight_modes import FlightMode
 from onboard_daemon.core.legs import LegState
 from onboard_daemon.core.persist import PersistedMission
 from onboard_daemon.core.phases import Phase
@@ -30,8 +31,6 @@ __all__ = [
 
 Vec3 = tuple[float, float, float]
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
-PILOT_MODES = frozenset({"manual", "altctl", "posctl", "acro", "stabilized", "rattitude"})
-"""PX4 modes in which the pilot flies with the sticks."""
 
 
 class RequestKind(StrEnum):
@@ -58,9 +57,10 @@ class VehicleRequest:
 class VehicleSnapshot:
     """The vehicle as the executor sees it at ``t_s`` (same clock as ``now_s``).
 
-    ``flight_mode`` is PX4's mode as MAVSDK names it, any case (``"offboard"``, ``"hold"``,
-    ``"posctl"``...). ``origin`` is the local NED frame's origin; ``wall_time_s`` (unix time), if
-    given, stamps events, otherwise ``now_s`` does.
+    ``flight_mode`` is PX4's mode, the core's :class:`FlightMode` (a plain string is refused: a
+    mode the adapter did not map must not slip past the pilot-takeover rule). ``origin`` is the
+    local NED frame's origin; ``wall_time_s`` (unix time), if given, stamps events, otherwise
+    ``now_s`` does.
     """
 
     t_s: float
@@ -68,20 +68,26 @@ class VehicleSnapshot:
     velocity_ned_m_s: Vec3
     armed: bool
     in_air: bool
-    flight_mode: str
+    flight_mode: FlightMode
     battery_fraction: float | None
     link_up: bool
     origin: GeoPoint
     wall_time_s: float | None = None
 
+    def __post_init__(self) -> None:
+        if not isinstance(self.flight_mode, FlightMode):
+            raise TypeError(
+                f"VehicleSnapshot.flight_mode must be a FlightMode, got {self.flight_mode!r}"
+            )
+
     @property
     def offboard(self) -> bool:
-        return self.flight_mode.lower() == "offboard"
+        return self.flight_mode is FlightMode.OFFBOARD
 
     @property
     def pilot_flying(self) -> bool:
         """A manual mode: the pilot has the sticks."""
-        return self.flight_mode.lower() in PILOT_MODES
+        return self.flight_mode.pilot_flying
 
     @property
     def flying(self) -> bool:

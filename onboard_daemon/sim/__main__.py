@@ -24,12 +24,14 @@ faults (JSON datagrams to the --control endpoint; the reply is JSON with the sta
   {"op": "withhold_acks", "enabled": true}           execute commands, send no COMMAND_ACK
   {"op": "reject_offboard", "enabled": true}         refuse switches to offboard
   {"op": "pilot_takeover"}                           the pilot switches to Position mode
+  {"op": "pilot_takeover", "mode": "stabilized"}     ... or another manual mode
   {"op": "pilot_launch", "altitude_m": 5}            the pilot arms and climbs (Position mode)
   {"op": "pilot_offboard"}                           the pilot flips the offboard switch
   {"op": "gps_loss", "enabled": true}                no GNSS: estimate invalid, failsafe land
   {"op": "low_battery", "fraction": 0.1}             report 10 % charge (null: the model's)
   {"op": "link", "loss": 0.2, "latency_ms": 80, "jitter_ms": 20}   UDP impairment, both ways
   {"op": "wind", "speed_m_s": 6, "from_deg": 250}    change the steady wind
+  {"op": "estimate_jump", "north_m": 10000}          the position estimate jumps (not the vehicle)
   {"op": "clear"}                                    all faults off
 example: echo '{"op": "gps_loss"}' | nc -u -w1 127.0.0.1 14600
 """

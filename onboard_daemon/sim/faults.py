@@ -6,13 +6,14 @@ A request is one JSON object with an ``op`` and its arguments (see the simulator
     {"op": "telemetry_dropout", "duration_s": 5}
     {"op": "withhold_acks", "enabled": true}
     {"op": "reject_offboard", "enabled": true}
-    {"op": "pilot_takeover"}
+    {"op": "pilot_takeover", "mode": "stabilized"}   # default posctl; any manual mode
     {"op": "pilot_launch", "altitude_m": 5}      # the pilot arms and climbs in Position mode
     {"op": "pilot_offboard"}                     # the pilot flips the offboard switch
     {"op": "gps_loss", "enabled": true}
     {"op": "low_battery", "fraction": 0.1}        # null restores the modelled charge
     {"op": "link", "loss": 0.2, "latency_ms": 80, "jitter_ms": 20}
     {"op": "wind", "speed_m_s": 6, "from_deg": 250}
+    {"op": "estimate_jump", "north_m": 1e4}      # the estimate (not the vehicle) jumps, once
     {"op": "clear"}
 
 Pure: :func:`apply_request` takes the faults, the request and the time and returns new faults.
@@ -25,6 +26,8 @@ import math
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
+from onboard_daemon.sim.modes import PILOT_MODES
+
 __all__ = [
     "Action",
     "FaultError",
@@ -32,6 +35,10 @@ __all__ = [
     "LinkImpairment",
     "apply_request",
 ]
+
+
+PILOT_MODE_NAMES = frozenset(mode.name.lower() for mode in PILOT_MODES)
+"""The modes ``pilot_takeover`` may switch to, lower case."""
 
 
 class FaultError(ValueError):
@@ -74,6 +81,7 @@ class Faults:
     gps_lost: bool = False
     battery_fraction: float | None = None
     link: LinkImpairment = field(default_factory=LinkImpairment)
+    estimate_offset_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def telemetry_dropped(self, t_s: float) -> bool:
         """Whether the vehicle sends nothing at ``t_s``."""
@@ -113,7 +121,7 @@ def apply_request(faults: Faults, request: object, t_s: float) -> tuple[Faults, 
     >>> apply_request(Faults(), {"op": "fly"}, 0.0)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    onboard_daemon.sim.faults.FaultError: unknown op 'fly'; known: clear, gps_loss, ...
+    onboard_daemon.sim.faults.FaultError: unknown op 'fly'; known: clear, estimate_jump, ...
     """
     if not isinstance(request, dict):
         raise FaultError(f"a control request must be a JSON object, got {type(request).__name__}")
@@ -132,7 +140,20 @@ def apply_request(faults: Faults, request: object, t_s: float) -> tuple[Faults, 
     if op == "gps_loss":
         return replace(faults, gps_lost=_flag(request)), Action.NONE
     if op == "pilot_takeover":
+        mode = request.get("mode", "posctl")
+        if not (isinstance(mode, str) and mode.lower() in PILOT_MODE_NAMES):
+            raise FaultError(
+                f"field 'mode'={mode!r} must be one of {', '.join(sorted(PILOT_MODE_NAMES))}"
+            )
         return faults, Action.PILOT_TAKEOVER
+    if op == "estimate_jump":
+        n, e, d = faults.estimate_offset_ned_m
+        total = (
+            n + _number(request, "north_m", -1e12, 1e12, 0.0),
+            e + _number(request, "east_m", -1e12, 1e12, 0.0),
+            d + _number(request, "down_m", -1e12, 1e12, 0.0),
+        )
+        return replace(faults, estimate_offset_ned_m=total), Action.NONE
     if op == "pilot_launch":
         if "altitude_m" in request:
             _number(request, "altitude_m", 0.5, 500.0)
@@ -170,6 +191,7 @@ def apply_request(faults: Faults, request: object, t_s: float) -> tuple[Faults, 
             "low_battery",
             "link",
             "wind",
+            "estimate_jump",
         ]
     )
     raise FaultError(f"unknown op {op!r}; known: {', '.join(known)}")

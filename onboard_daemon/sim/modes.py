@@ -22,6 +22,7 @@ from onboard_daemon.sim.control import Setpoint
 from onboard_daemon.sim.physics import Vec3
 
 __all__ = [
+    "PILOT_MODES",
     "CommandResult",
     "FlightMode",
     "Inputs",
@@ -44,19 +45,28 @@ __all__ = [
 
 # PX4 main modes (px4_custom_mode.h).
 _MAIN_MANUAL, _MAIN_ALTCTL, _MAIN_POSCTL, _MAIN_AUTO = 1, 2, 3, 4
-_MAIN_ACRO, _MAIN_OFFBOARD, _MAIN_STABILIZED = 5, 6, 7
+_MAIN_ACRO, _MAIN_OFFBOARD, _MAIN_STABILIZED, _MAIN_RATTITUDE = 5, 6, 7, 8
 # PX4 auto sub modes.
 _SUB_READY, _SUB_TAKEOFF, _SUB_LOITER, _SUB_MISSION, _SUB_RTL, _SUB_LAND = 1, 2, 3, 4, 5, 6
+_SUB_FOLLOW_TARGET = 8
 
 SETPOINT_FRESH_S = 0.5  # PX4's documented contract: >= 2 Hz before it switches to offboard
 LANDED_CONFIRM_S = 0.3
 
 
 class FlightMode(enum.Enum):
-    """The PX4 modes the simulator flies, valued by their ``(main, sub)`` mode pair."""
+    """The PX4 modes the simulator flies, valued by their ``(main, sub)`` mode pair.
+
+    Every mode MAVSDK's telemetry can name is here, encoded as PX4 encodes it, so MAVSDK decodes
+    the heartbeat to the same mode. With no sticks moving, the manual modes (manual, stabilized,
+    acro, rattitude, altctl, posctl) hold where the pilot took over; follow-me without a target
+    holds too, as PX4's does.
+    """
 
     MANUAL = (_MAIN_MANUAL, 0)
     STABILIZED = (_MAIN_STABILIZED, 0)
+    ACRO = (_MAIN_ACRO, 0)
+    RATTITUDE = (_MAIN_RATTITUDE, 0)
     ALTCTL = (_MAIN_ALTCTL, 0)
     POSCTL = (_MAIN_POSCTL, 0)
     OFFBOARD = (_MAIN_OFFBOARD, 0)
@@ -66,6 +76,20 @@ class FlightMode(enum.Enum):
     MISSION = (_MAIN_AUTO, _SUB_MISSION)
     RTL = (_MAIN_AUTO, _SUB_RTL)
     LAND = (_MAIN_AUTO, _SUB_LAND)
+    FOLLOW_ME = (_MAIN_AUTO, _SUB_FOLLOW_TARGET)
+
+
+PILOT_MODES = frozenset(
+    {
+        FlightMode.MANUAL,
+        FlightMode.STABILIZED,
+        FlightMode.ACRO,
+        FlightMode.RATTITUDE,
+        FlightMode.ALTCTL,
+        FlightMode.POSCTL,
+    }
+)
+"""The modes a pilot selects on the RC switch (``pilot_takeover``)."""
 
 
 class OffboardLossAction(enum.IntEnum):
@@ -415,6 +439,8 @@ def tick(state: ModeState, inputs: Inputs, params: ModeParams) -> tuple[ModeStat
         FlightMode.ALTCTL,
         FlightMode.MANUAL,
         FlightMode.STABILIZED,
+        FlightMode.ACRO,
+        FlightMode.RATTITUDE,
     )
     if needs_position and not inputs.position_valid and not landed:
         events.append("Failsafe: no valid position estimate, landing")

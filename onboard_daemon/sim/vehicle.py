@@ -147,8 +147,13 @@ class SimVehicle:
     # ------------------------------------------------------------------ state views
     @property
     def estimate(self) -> sensors.Estimate:
-        """The autopilot's current estimate."""
-        return self.sensor_state.estimate
+        """The autopilot's current estimate (shifted by an ``estimate_jump`` fault)."""
+        est = self.sensor_state.estimate
+        offset = self.faults.estimate_offset_ned_m
+        if offset == (0.0, 0.0, 0.0):
+            return est
+        p = est.position_ned_m
+        return replace(est, position_ned_m=(p[0] + offset[0], p[1] + offset[1], p[2] + offset[2]))
 
     def battery_fraction(self) -> float:
         """Remaining charge (a low-battery fault overrides the model)."""
@@ -529,11 +534,10 @@ class SimVehicle:
             return {"ok": False, "error": str(exc)}
         assert isinstance(request, dict)
         if action is Action.PILOT_TAKEOVER and self.modes.armed:
+            mode = FlightMode[str(request.get("mode", "posctl")).upper()]
             ms = replace(self.modes, offboard_rejected=False)
-            self.modes, _, _ = modes.request_mode(
-                ms, FlightMode.POSCTL, self.inputs(), self.mode_params
-            )
-            self.status_texts.append("Pilot took over: Position mode")
+            self.modes, _, _ = modes.request_mode(ms, mode, self.inputs(), self.mode_params)
+            self.status_texts.append(f"Pilot took over: {mode.name} mode")
         refused = self._pilot_action(action, request)
         if refused:
             return {"ok": False, "error": refused}

@@ -106,3 +106,23 @@ async def test_pilot_takeover_stops_commanding_and_never_fights_the_pilot(tmp_pa
         assert paused.result is AckResult.REFUSED and "pilot_control" in (paused.error or "")
         assert (await h.command(CommandKind.RESUME)).result is AckResult.ACCEPTED
         await h.wait_phase(Phase.DONE, timeout_s=90)
+
+
+async def test_a_pilot_switching_to_stabilized_while_offboard_is_pending_is_not_fought(
+    tmp_path: Path,
+) -> None:
+    async with flying_chain(tmp_path, **DEFAULT_LIMITS) as h:
+        assert (await h.sim.control.arequest({"op": "reject_offboard"}))["ok"]
+        mission = h.piece.mission(points=4, v_max_m_s=4.0)
+        assert (await h.send_mission(mission)).result is AckResult.ACCEPTED
+        # Takeoff, then the offboard switch is refused: the executor waits for offboard.
+        await h.wait_until(lambda: "vehicle.start_offboard_failed" in h.event_codes(), 90)
+        assert h.phase is Phase.TRANSIT
+        reply = await h.sim.control.arequest({"op": "pilot_takeover", "mode": "stabilized"})
+        assert reply["ok"]
+        t0 = float(reply["t_s"])
+        await h.wait_phase(Phase.PILOT_CONTROL, timeout_s=10)
+        await asyncio.sleep(5.0)  # past the 3 s offboard timeout
+        modes = {r["mode"] for r in h.truth() if float(r["t_s"]) > t0 + 0.1}
+        assert modes == {"STABILIZED"}, f"the daemon changed the pilot's mode: {modes}"
+        assert "offboard.refused" not in h.event_codes()

@@ -225,3 +225,18 @@ async def test_mavsdk_sees_offboard_loss_failsafe_gps_loss_and_low_battery() -> 
                 drone.telemetry.subscribe_flight_mode(), lambda m: m == FlightMode.LAND, 5.0
             )
             await first(drone.telemetry.subscribe_in_air(), lambda in_air: not in_air, 30.0)
+
+
+async def test_mavsdk_reports_every_manual_mode_the_pilot_selects() -> None:
+    with running_sim() as sim:
+        async with connected(sim) as drone:
+            await drone.wait_healthy()
+            await drone.take_off(3.0)
+            for name in ("manual", "stabilized", "acro", "rattitude", "altctl", "posctl"):
+                assert sim.control.request({"op": "pilot_takeover", "mode": name})["ok"]
+                expected = FlightMode[name.upper()]
+                await first(
+                    drone.telemetry.subscribe_flight_mode(), lambda m, e=expected: m == e, 5.0
+                )
+            await drone.action.land()
+            await first(drone.telemetry.subscribe_armed(), lambda armed: not armed, 30.0)

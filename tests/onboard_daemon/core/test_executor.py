@@ -326,8 +326,9 @@ def test_offboard_refused_while_the_pilot_flies_requests_nothing() -> None:
     flight.vehicle.obey_offboard = False  # the pilot's switch keeps position mode
     out = flight.command(CommandKind.RESUME, "r1")
     assert [r.kind for r in out.requests] == [RequestKind.START_OFFBOARD]
-    out = flight.until_phase(Phase.FAILSAFE_HOLD, max_s=5.0)
+    out = flight.until_phase(Phase.PILOT_CONTROL, max_s=5.0)
     assert out.requests == () and out.reference is None
+    assert {"offboard.refused", "pilot.takeover"} <= {e.code for e in out.events}
 
 
 def test_arming_timeout_returns_to_idle_with_the_mission_kept() -> None:

@@ -20,6 +20,7 @@ from onboard_daemon.core.executor import (
     VehicleRequest,
     VehicleSnapshot,
 )
+from onboard_daemon.core.flight_modes import FlightMode
 from onboard_daemon.core.phases import Phase
 from shared.geo import GeoPoint, LocalFrame
 from shared.messages import (
@@ -139,7 +140,7 @@ class PerfectVehicle:
             velocity_ned_m_s=self.velocity_ned_m_s,
             armed=self.armed,
             in_air=self.in_air,
-            flight_mode=self.flight_mode,
+            flight_mode=FlightMode(self.flight_mode),
             battery_fraction=self.battery_fraction,
             link_up=self.link_up,
             origin=self.origin,

@@ -289,3 +289,44 @@ def test_no_event_sequence_leaves_offboard_without_a_live_signal_or_flies_disarm
         setpoint, _, _ = modes.guidance(state, inputs, params)
         if not state.armed:
             assert setpoint is None
+
+
+# How MAVSDK decodes a PX4 heartbeat's custom mode (MAVSDK core, flight_mode.cpp,
+# to_flight_mode_from_px4_mode): the main mode, and for AUTO the sub mode.
+_MAVSDK_PX4_DECODING = {
+    (1, 0): "MANUAL",
+    (2, 0): "ALTCTL",
+    (3, 0): "POSCTL",
+    (4, 1): "READY",
+    (4, 2): "TAKEOFF",
+    (4, 3): "HOLD",
+    (4, 4): "MISSION",
+    (4, 5): "RETURN_TO_LAUNCH",
+    (4, 6): "LAND",
+    (4, 8): "FOLLOW_ME",
+    (5, 0): "ACRO",
+    (6, 0): "OFFBOARD",
+    (7, 0): "STABILIZED",
+    (8, 0): "RATTITUDE",
+}
+
+
+def test_every_mavsdk_flight_mode_has_a_simulator_mode_encoded_as_px4_does() -> None:
+    from mavsdk.asyncio.plugins.telemetry import FlightMode as MavFlightMode
+
+    reported = {}
+    for mode in FlightMode:
+        word = modes.custom_mode(mode)
+        reported[mode] = _MAVSDK_PX4_DECODING[((word >> 16) & 0xFF, (word >> 24) & 0xFF)]
+    names = {m.name for m in MavFlightMode} - {"UNKNOWN"}
+    assert sorted(reported.values()) == sorted(names)  # each exactly once
+
+
+@pytest.mark.parametrize("mode", sorted(modes.PILOT_MODES, key=lambda m: m.name))
+def test_a_pilot_mode_holds_where_the_pilot_took_over(mode: FlightMode) -> None:
+    state = in_offboard()
+    state, result, _ = modes.request_mode(state, mode, at(10.1), ModeParams())
+    assert result is CommandResult.ACCEPTED and state.mode is mode
+    state, _ = modes.tick(state, at(10.2), ModeParams())
+    setpoint, _, _ = modes.guidance(state, at(10.2), ModeParams())
+    assert state.mode is mode and setpoint is not None and setpoint.position_ned_m is not None

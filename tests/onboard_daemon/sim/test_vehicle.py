@@ -467,3 +467,37 @@ def test_failsafes_and_refusals_are_reported_as_warnings() -> None:
     command(v, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0.0)  # disarm in the air: denied
     texts = of_type(run(v, 0.1), "STATUSTEXT")
     assert texts[-1].severity == mavlink.MAV_SEVERITY_WARNING and "denied" in texts[-1].text
+
+
+@pytest.mark.parametrize("mode", ["manual", "stabilized", "acro", "rattitude", "altctl"])
+def test_fault_pilot_takeover_in_another_manual_mode_reports_it_as_px4_does(mode: str) -> None:
+    v = airborne()
+    setpoint(v, ACC_ONLY)
+    set_mode(v, FlightMode.OFFBOARD)
+    reply = v.control_request({"op": "pilot_takeover", "mode": mode})
+    assert reply["ok"] and reply["mode"] == mode.upper()
+    hb = of_type(run(v, 1.0), "HEARTBEAT")[-1]
+    main = (hb.custom_mode >> 16) & 0xFF
+    assert main == {"manual": 1, "altctl": 2, "acro": 5, "stabilized": 7, "rattitude": 8}[mode]
+
+
+def test_fault_pilot_takeover_refuses_a_mode_the_pilot_does_not_fly() -> None:
+    reply = airborne().control_request({"op": "pilot_takeover", "mode": "hold"})
+    assert not reply["ok"] and "'mode'='hold'" in reply["error"] and "stabilized" in reply["error"]
+
+
+def test_fault_estimate_jump_moves_the_estimate_not_the_vehicle() -> None:
+    v = airborne()
+    before_true = v.state.position_ned_m
+    before_est = v.estimate.position_ned_m
+    assert v.control_request({"op": "estimate_jump", "north_m": 1e4, "down_m": -2.0})["ok"]
+    est = v.estimate.position_ned_m
+    assert est[0] - before_est[0] == pytest.approx(1e4, abs=1.0)
+    assert est[2] - before_est[2] == pytest.approx(-2.0, abs=1.0)
+    assert v.state.position_ned_m == before_true
+    pos = of_type(run(v, 0.5), "LOCAL_POSITION_NED")[-1]
+    assert pos.x == pytest.approx(before_true[0] + 1e4, abs=2.0)  # PX4 reports its estimate
+    v.control_request({"op": "clear"})
+    assert v.estimate.position_ned_m[0] == pytest.approx(v.state.position_ned_m[0], abs=2.0)
+    bad = v.control_request({"op": "estimate_jump", "north_m": float("nan")})
+    assert not bad["ok"] and "north_m" in bad["error"]
