@@ -50,6 +50,8 @@ class GroundSettings(BaseSettings):
     telemetry_flush_rows: int = Field(default=200, ge=1)
     # Vehicles silent for longer than this are shown as disconnected even if the socket is open.
     link_stale_s: float = Field(default=5.0, gt=0)
+    # Highest altitude above home a plan may fly; plans and missions above it are refused (422).
+    ceiling_m: float = Field(default=120.0, gt=0, le=1000)
 
     @field_validator("vehicle_tokens", mode="before")
     @classmethod

@@ -105,6 +105,7 @@ class Daemon:
                 link_loss_timeout_s=settings.link_loss_timeout_s,
                 low_battery_fraction=settings.low_battery_fraction,
                 low_battery_action=EndBehaviour(settings.low_battery_action.value),
+                plausibility=settings.plausibility_limits(),
             )
         )
         self.watchdog = SafetyWatchdog(

@@ -20,6 +20,8 @@ from pydantic_settings import (
     TomlConfigSettingsSource,
 )
 
+from onboard_daemon.core.safety import PlausibilityLimits
+
 __all__ = ["DaemonSettings", "EndAction", "LinkLossAction", "SettingsError", "load_settings"]
 
 ENV_PREFIX = "FIELD_DAEMON_"
@@ -100,6 +102,30 @@ class DaemonSettings(BaseSettings):
     link_loss_timeout_s: float = Field(30.0, gt=0)
     low_battery_fraction: float = Field(0.2, ge=0, le=1)
     low_battery_action: EndAction = EndAction.RETURN
+    # Plausibility guards (onboard_daemon/core/safety.py): beyond them the vehicle holds.
+    ceiling_m: float = Field(
+        120.0,
+        gt=0,
+        le=1000,
+        description="highest mission altitude above home: missions above are refused, a measured"
+        " height more than guard_ceiling_tolerance_m above it holds",
+    )
+    guard_ceiling_tolerance_m: float = Field(3.0, gt=0, le=100)
+    guard_max_distance_from_field_m: float = Field(
+        1000.0,
+        gt=0,
+        le=100_000,
+        description="missions (and resumes) from farther from the field are refused; an estimate"
+        " farther in flight holds",
+    )
+    guard_position_jump_m: float = Field(
+        10.0, gt=0, le=10_000, description="position change beyond velocity x time step: a jump"
+    )
+    guard_velocity_jump_m_s: float = Field(5.0, gt=0, le=100)
+    guard_speed_margin_m_s: float = Field(
+        3.0, gt=0, le=30, description="measured speed over the mission's v_max by more holds"
+    )
+    guard_max_tracking_error_m: float = Field(10.0, gt=0, le=1000)
 
     # Persistence
     state_dir: Path = Path("/var/lib/field-daemon")
@@ -145,6 +171,24 @@ class DaemonSettings(BaseSettings):
     @property
     def loop_period_s(self) -> float:
         return 1.0 / self.loop_rate_hz
+
+    def plausibility_limits(self) -> PlausibilityLimits:
+        """The executor's plausibility guards from these settings.
+
+        Examples
+        --------
+        >>> load_settings(ceiling_m=60.0, state_dir="/tmp/x").plausibility_limits().ceiling_m
+        60.0
+        """
+        return PlausibilityLimits(
+            position_jump_m=self.guard_position_jump_m,
+            velocity_jump_m_s=self.guard_velocity_jump_m_s,
+            max_distance_from_field_m=self.guard_max_distance_from_field_m,
+            speed_margin_m_s=self.guard_speed_margin_m_s,
+            max_tracking_error_m=self.guard_max_tracking_error_m,
+            ceiling_m=self.ceiling_m,
+            ceiling_tolerance_m=self.guard_ceiling_tolerance_m,
+        )
 
 
 def _describe(error: ValidationError, origin: str) -> str:

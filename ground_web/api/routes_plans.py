@@ -10,7 +10,7 @@ from typing import Any
 from fastapi import APIRouter, HTTPException, Request, Response
 from starlette.concurrency import run_in_threadpool
 
-from ground_web.api.deps import Operator, hub_of, iso_utc, not_found, store_of
+from ground_web.api.deps import Operator, hub_of, iso_utc, not_found, settings_of, store_of
 from ground_web.api.schemas import ERRORS, PlanCreate
 from ground_web.coverage import CoverageError
 from ground_web.exports import ExportError, plan_geojson, plan_kml, plan_qgc
@@ -33,6 +33,17 @@ def plan_json(record: PlanRecord) -> dict[str, Any]:
         "fence": record.fence,
         "created_at": iso_utc(record.created_s),
     }
+
+
+def check_ceiling(request: Request, altitude_m: float, where: str) -> None:
+    """422 if ``altitude_m`` is above the station's ceiling; ``where`` names the value."""
+    ceiling_m = settings_of(request).ceiling_m
+    if not altitude_m <= ceiling_m:
+        raise HTTPException(
+            422,
+            f"{where}: {altitude_m:g} m is above the station's ceiling of {ceiling_m:g} m above"
+            " home (FIELD_GROUND_CEILING_M)",
+        )
 
 
 def make_plan(
@@ -79,6 +90,7 @@ def make_plan(
 @router.post("", status_code=201, summary="Plan a coverage path over a fence")
 async def create_plan(body: PlanCreate, request: Request) -> dict[str, Any]:
     store = store_of(request)
+    check_ceiling(request, body.altitude_m, "altitude_m")
     fence = store.get_fence(body.fence_id)
     if fence is None:
         raise HTTPException(422, f"fence_id: no fence with id {body.fence_id!r}")

@@ -9,7 +9,7 @@ from fastapi import APIRouter, HTTPException, Request
 from starlette.concurrency import run_in_threadpool
 
 from ground_web.api.deps import Operator, hub_of, store_of
-from ground_web.api.routes_plans import make_plan, plan_json
+from ground_web.api.routes_plans import check_ceiling, make_plan, plan_json
 from ground_web.api.schemas import (
     LINK_ERRORS,
     CommandRequest,
@@ -130,6 +130,11 @@ def _mission_body(
         raise HTTPException(409, f"plan {plan.id!r} cannot be sent as a mission: {exc}") from None
 
 
+def _check_plan_ceiling(request: Request, plan: PlanRecord) -> None:
+    altitude_m = float(plan.params.get("altitude_m", 20.0))
+    check_ceiling(request, altitude_m, f"plan {plan.id!r} altitude_m")
+
+
 async def _deliver(hub: Hub, vehicle_id: str, mission: Mission, plan: PlanRecord) -> dict[str, Any]:
     try:
         ack, flight_id = await hub.deliver_mission(vehicle_id, mission, plan.id, plan_json(plan))
@@ -157,6 +162,7 @@ async def start_mission(vehicle_id: str, body: MissionStart, request: Request) -
     plan = store_of(request).get_plan(body.plan_id)
     if plan is None:
         raise HTTPException(422, f"plan_id: no plan with id {body.plan_id!r}")
+    _check_plan_ceiling(request, plan)
     try:
         hub.require_online(vehicle_id)
     except HubError as exc:
@@ -198,10 +204,12 @@ async def change_mission(vehicle_id: str, body: MissionChange, request: Request)
         plan = store.get_plan(body.plan_id)
         if plan is None:
             raise HTTPException(422, f"plan_id: no plan with id {body.plan_id!r}")
+        _check_plan_ceiling(request, plan)
     else:
         base = store.get_plan(current.plan_id)
         if base is None:
             raise HTTPException(409, f"the current plan {current.plan_id!r} is gone")
+        _check_plan_ceiling(request, base)  # before a re-planned copy is stored
         telemetry = hub.latest_telemetry(vehicle_id)
         if telemetry is None:
             raise HTTPException(

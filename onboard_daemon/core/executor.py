@@ -74,7 +74,17 @@ from onboard_daemon.core.mission import MissionError, MissionPlan, limits_from_m
 from onboard_daemon.core.persist import PersistedMission
 from onboard_daemon.core.phases import AIRBORNE_COMMANDING, Phase, Trigger, next_phase
 from onboard_daemon.core.progress import ResumePoint, measure_progress
-from onboard_daemon.core.safety import LinkLossAction, link_loss_due
+from onboard_daemon.core.safety import (
+    EstimateSample,
+    Guard,
+    GuardTrip,
+    LinkLossAction,
+    MissionArea,
+    check_estimate,
+    check_flight,
+    check_mission_start,
+    link_loss_due,
+)
 from onboard_daemon.core.tracker import Reference
 from shared.messages import (
     Ack,
@@ -121,6 +131,12 @@ EVENT_CODES: dict[str, str] = {
     "link.lost_return": "the link stayed down for the timeout: return",
     "arm.timeout": "the vehicle did not arm in time",
     "takeoff.timeout": "the takeoff did not reach the mission altitude in time",
+    Guard.NON_FINITE.value: "the position or velocity estimate is not finite: hold",
+    Guard.ESTIMATE_JUMP.value: "the estimate jumped beyond what velocity and time explain: hold",
+    Guard.FAR_FROM_MISSION.value: "the estimate is farther from the field than allowed: hold",
+    Guard.OVER_SPEED.value: "the measured speed is over the limit + margin: hold",
+    Guard.TRACKING_ERROR.value: "the vehicle is farther from the reference than allowed: hold",
+    Guard.CEILING.value: "the measured height is over the altitude ceiling: hold",
 }
 """Every event code the executor emits, with its meaning."""
 _MAX_SEEN_MISSIONS = 64
@@ -164,6 +180,8 @@ class MissionExecutor:
         self._pending = _Pending()
         self._now_s = 0.0
         self._wall_s: float | None = None
+        self._last_estimate: EstimateSample | None = None
+        self._area: tuple[MissionPlan, MissionArea] | None = None  # the plan's, built once
 
     # --- read-only state -------------------------------------------------------------------
 
@@ -256,6 +274,10 @@ class MissionExecutor:
         except MissionError as exc:
             self._ack_mission(mission, AckResult.REFUSED, str(exc))
             return self._finish(vehicle)
+        refusal = self._start_refusal(plan, vehicle)
+        if refusal is not None:
+            self._ack_mission(mission, AckResult.REFUSED, refusal)
+            return self._finish(vehicle)
         saved = dict(self.__dict__)
         try:
             self._switch_to(plan, vehicle)
@@ -306,11 +328,20 @@ class MissionExecutor:
         """Advance with time and the vehicle's state: arrivals, segment switches, guards."""
         self._begin(now_s, vehicle)
         self._watch_link(vehicle)
+        sample = _sample(vehicle)
+        estimate_trip = check_estimate(self._last_estimate, sample, self.config.plausibility)
+        self._last_estimate = sample
         phase = self._phase
-        if phase in AIRBORNE_COMMANDING:
+        if (
+            estimate_trip is not None
+            and phase in AIRBORNE_COMMANDING | {Phase.TAKING_OFF}
+            and not vehicle.pilot_flying  # the pilot flies by sight: never take it from them
+        ):
+            self._guard_hold(estimate_trip)
+        elif phase in AIRBORNE_COMMANDING:
             self._tick_commanding(vehicle)
         elif phase is Phase.WAITING_FOR_PILOT:
-            if vehicle.flying and vehicle.offboard:
+            if vehicle.flying and vehicle.offboard and sample.finite:
                 self._start_transit(vehicle, Trigger.OFFBOARD, "the pilot switched to offboard")
         elif phase is Phase.ARMING:
             self._tick_arming(vehicle)
@@ -365,6 +396,10 @@ class MissionExecutor:
                 return
         plan = self._plan
         assert plan is not None  # commanding phases always have a plan
+        trip = self._flight_trip(plan, vehicle)
+        if trip is not None:
+            self._guard_hold(trip)
+            return
         if self._fence_armed and plan.fence is not None:
             xy = (vehicle.position_ned_m[0], vehicle.position_ned_m[1])
             if not plan.fence.measured_ok(xy):
@@ -480,6 +515,10 @@ class MissionExecutor:
             return
         height = -vehicle.position_ned_m[2]
         if vehicle.flying and height >= plan.mission.altitude_m - self.config.takeoff_tolerance_m:
+            refusal = self._start_refusal(plan, vehicle)
+            if refusal is not None:
+                self._failsafe(Guard.FAR_FROM_MISSION.value, f"not starting the mission: {refusal}")
+                return
             self._start_transit(vehicle, Trigger.AT_ALTITUDE, f"at {height:.1f} m")
         elif self._now_s - self._phase_since_s > self.config.takeoff_timeout_s:
             self._failsafe(
@@ -568,9 +607,15 @@ class MissionExecutor:
                 return f"cannot resume {here}: no unfinished mission"
             if not vehicle.flying:
                 return f"cannot resume {here}: the vehicle is not flying"
+            refusal = self._start_refusal(plan, vehicle)
+            if refusal is not None:
+                return f"cannot resume {here}: {refusal}"
             self._start_transit(vehicle, Trigger.RESUME, f"resume command {command.command_id}")
             return None
         if phase is Phase.IDLE and plan is not None and self._resumable:
+            refusal = self._start_refusal(plan, vehicle)
+            if refusal is not None:
+                return f"cannot resume {here}: {refusal}"
             self._restored_waiting = False
             self._start_mission(vehicle, f"resume command {command.command_id}")
             return None
@@ -621,6 +666,12 @@ class MissionExecutor:
     def _build(
         self, mission: Mission, vehicle: VehicleSnapshot, limits: Limits | None
     ) -> MissionPlan:
+        ceiling_m = self.config.plausibility.ceiling_m
+        if not mission.altitude_m <= ceiling_m:
+            raise MissionError(
+                f"mission altitude {mission.altitude_m:.1f} m is above the ceiling of"
+                f" {ceiling_m:.1f} m above home"
+            )
         return MissionPlan.build(
             mission,
             vehicle.origin,
@@ -628,6 +679,46 @@ class MissionExecutor:
             max_distance_m=self.config.max_mission_distance_m,
             fence_tolerance_m=self.config.fence_tolerance_m,
         )
+
+    # --- plausibility ----------------------------------------------------------------------
+
+    def _mission_area(self, plan: MissionPlan) -> MissionArea:
+        if self._area is None or self._area[0] is not plan:
+            fence = None if plan.fence is None else plan.fence.ring_xy_m
+            self._area = (plan, MissionArea.of(plan.points_xy_m, fence))
+        return self._area[1]
+
+    def _start_refusal(self, plan: MissionPlan, vehicle: VehicleSnapshot) -> str | None:
+        """Why ``plan`` may not be flown from the vehicle's estimate now (None: it may)."""
+        if not _sample(vehicle).finite:
+            return (
+                f"the vehicle's position estimate is not finite ({vehicle.position_ned_m},"
+                f" velocity {vehicle.velocity_ned_m_s})"
+            )
+        distance_m = self._mission_area(plan).distance_m(vehicle.position_ned_m)
+        return check_mission_start(distance_m, plan.mission.altitude_m, self.config.plausibility)
+
+    def _flight_trip(self, plan: MissionPlan, vehicle: VehicleSnapshot) -> GuardTrip | None:
+        leg = self._leg
+        assert leg is not None
+        reference_now = leg.sample(self._now_s)
+        # Tracking is judged only once PX4 flies the setpoints; the reference when the estimate
+        # was measured, since it arrives some tens of milliseconds later.
+        at_measurement = None
+        if self._offboard_confirmed:
+            at_measurement = leg.sample(min(vehicle.t_s, self._now_s)).position_ned_m
+        return check_flight(
+            _sample(vehicle),
+            area=self._mission_area(plan),
+            reference_ned_m=at_measurement,
+            reference_velocity_ned_m_s=reference_now.velocity_ned_m_s,
+            v_max_m_s=plan.limits.v_max_m_s,
+            v_max_vertical_m_s=self.config.vertical_limits.v_max_m_s,
+            limits=self.config.plausibility,
+        )
+
+    def _guard_hold(self, trip: GuardTrip) -> None:
+        self._failsafe(trip.guard.value, trip.text)
 
     def _switch_to(self, plan: MissionPlan, vehicle: VehicleSnapshot) -> None:
         """Make ``plan`` the mission flown, from whatever the executor is doing."""
@@ -991,6 +1082,12 @@ class MissionExecutor:
             state = self._leg.sample(self._now_s)
             plan = self._plan
             fence = None if plan is None else plan.fence
+            values = (*state.position_ned_m, *state.velocity_ned_m_s, *state.acceleration_ned_m_s2)
+            if not all(math.isfinite(c) for c in values):
+                self._failsafe(
+                    Guard.NON_FINITE.value, f"the reference is not finite: {state}; not flown"
+                )
+                return None
             if self._fence_armed and fence is not None and not fence.reference_ok(state.xy_m):
                 outside_m = fence.outside_by_m(state.xy_m)
                 self._failsafe(
@@ -1003,8 +1100,12 @@ class MissionExecutor:
                 state.acceleration_ned_m_s2,
                 state.jerk_ned_m_s3,
             )
-        if self._phase is Phase.WAITING_FOR_PILOT and vehicle.flying:
+        if self._phase is Phase.WAITING_FOR_PILOT and vehicle.flying and _sample(vehicle).finite:
             # Keep a setpoint stream alive so PX4 accepts the pilot's switch to offboard; it only
             # damps the velocity, and PX4 ignores it until then.
             return Reference(vehicle.position_ned_m, ZERO3, ZERO3)
         return None
+
+
+def _sample(vehicle: VehicleSnapshot) -> EstimateSample:
+    return EstimateSample(vehicle.t_s, vehicle.position_ned_m, vehicle.velocity_ned_m_s)

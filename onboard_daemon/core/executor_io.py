@@ -15,7 +15,7 @@ from onboard_daemon.core.legs import LegState
 from onboard_daemon.core.persist import PersistedMission
 from onboard_daemon.core.phases import Phase
 from onboard_daemon.core.progress import Progress
-from onboard_daemon.core.safety import LinkLossAction
+from onboard_daemon.core.safety import LinkLossAction, PlausibilityLimits
 from onboard_daemon.core.tracker import Reference
 from shared.geo import GeoPoint
 from shared.messages import Ack, EndBehaviour, Event, TrackerChoice
@@ -121,6 +121,9 @@ class ExecutorConfig:
         How far beyond fence + margin a measured position may stray before the vehicle holds.
     max_mission_distance_m
         Missions with a turning point farther from the vehicle's origin are refused.
+    plausibility
+        The plausibility guards' bounds (estimate jumps, distance from the field, speed,
+        tracking error, altitude ceiling): beyond them the vehicle holds, or a mission is refused.
 
     Examples
     --------
@@ -144,6 +147,7 @@ class ExecutorConfig:
     takeoff_tolerance_m: float = 0.5
     fence_tolerance_m: float = 1.0
     max_mission_distance_m: float = 20_000.0
+    plausibility: PlausibilityLimits = field(default_factory=PlausibilityLimits)
 
     def __post_init__(self) -> None:
         for name in (

@@ -1,11 +1,20 @@
-"""Safety guards the executor and the control loop apply: geofence, acceleration clamp, policies.
+"""Safety guards the executor and the control loop apply: geofence, acceleration clamp, policies,
+and the plausibility guards that keep an implausible state from being flown.
 
 All pure: they take positions, limits and times and return verdicts. What to do about a verdict
 (hold, land, return) is the executor's decision; sending it is the adapter's.
+
+Plausibility (:class:`PlausibilityLimits`): an estimate that is not finite, jumps (a position change
+the velocity and the time step do not explain, or a velocity change no vehicle can make), lies far
+from the mission's field, moves faster than the limit allows, strays far from the reference or
+climbs above the ceiling is not flown on: :func:`check_estimate` and :func:`check_flight` name the
+guard and the measured value, and the executor holds. :func:`check_mission_start` refuses a
+mission the vehicle is too far from, or that flies above the ceiling.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -15,9 +24,17 @@ import shapely
 from shapely.geometry import Polygon
 
 __all__ = [
+    "EstimateSample",
     "FenceGuard",
+    "Guard",
+    "GuardTrip",
     "LinkLossAction",
+    "MissionArea",
+    "PlausibilityLimits",
     "SafetyError",
+    "check_estimate",
+    "check_flight",
+    "check_mission_start",
     "clamp_acceleration",
     "link_loss_due",
 ]
@@ -180,3 +197,299 @@ def link_loss_due(
     if action is LinkLossAction.CONTINUE or link_down_since_s is None:
         return False
     return now_s - link_down_since_s >= timeout_s
+
+
+# --- plausibility ----------------------------------------------------------------------------
+
+
+class Guard(StrEnum):
+    """A plausibility guard; its value is the event code the executor reports a trip with."""
+
+    NON_FINITE = "guard.non_finite"
+    ESTIMATE_JUMP = "guard.estimate_jump"
+    FAR_FROM_MISSION = "guard.far_from_mission"
+    OVER_SPEED = "guard.over_speed"
+    TRACKING_ERROR = "guard.tracking_error"
+    CEILING = "guard.ceiling"
+
+
+@dataclass(frozen=True)
+class PlausibilityLimits:
+    """Bounds beyond which the vehicle's state is not flown on (the executor holds).
+
+    Attributes
+    ----------
+    position_jump_m
+        A position change farther than this from what the velocity and the time step explain
+        (plus ``max_acceleration_m_s2 * dt**2 / 2``) is a jump.
+    velocity_jump_m_s
+        A velocity change larger than ``max_acceleration_m_s2 * dt`` by this much is a jump.
+    max_acceleration_m_s2
+        The most any vehicle of the fleet can accelerate (2 g by default).
+    max_distance_from_field_m
+        The vehicle's estimate may lie this far from the field (the fence, or the path without
+        one): farther in flight holds, and a mission (or a resume) from farther is refused.
+    speed_margin_m_s
+        Measured speed may exceed the mission's limit (or the reference's speed, when the
+        reference is still braking from a faster one) by this much: gusts, overshoot.
+    max_tracking_error_m
+        Measured position farther than this from the reference holds (once in offboard).
+    ceiling_m
+        Highest mission altitude above home; missions above it are refused.
+    ceiling_tolerance_m
+        Measured height above ``ceiling_m`` by more than this holds.
+
+    Examples
+    --------
+    >>> PlausibilityLimits().ceiling_m
+    120.0
+    >>> PlausibilityLimits(ceiling_m=-1.0)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    onboard_daemon.core.safety.SafetyError: PlausibilityLimits.ceiling_m must be ... > 0, got -1.0
+    """
+
+    position_jump_m: float = 10.0
+    velocity_jump_m_s: float = 5.0
+    max_acceleration_m_s2: float = 20.0
+    max_distance_from_field_m: float = 1000.0
+    speed_margin_m_s: float = 3.0
+    max_tracking_error_m: float = 10.0
+    ceiling_m: float = 120.0
+    ceiling_tolerance_m: float = 3.0
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise SafetyError(
+                    f"PlausibilityLimits.{f.name} must be a finite number > 0, got {value!r}"
+                )
+
+
+@dataclass(frozen=True, slots=True)
+class GuardTrip:
+    """Which guard fired, what it measured and the limit it compared with (same unit)."""
+
+    guard: Guard
+    measured: float
+    limit: float
+    text: str
+
+
+@dataclass(frozen=True, slots=True)
+class EstimateSample:
+    """One position / velocity estimate and when it was measured."""
+
+    t_s: float
+    position_ned_m: Vec3
+    velocity_ned_m_s: Vec3
+
+    @property
+    def finite(self) -> bool:
+        return all(math.isfinite(c) for c in (*self.position_ned_m, *self.velocity_ned_m_s))
+
+
+def check_estimate(
+    previous: EstimateSample | None, current: EstimateSample, limits: PlausibilityLimits
+) -> GuardTrip | None:
+    """Non-finite values, or a jump from ``previous`` to ``current``; None if plausible.
+
+    The position is predicted with the mean of both velocities over the time step; what the
+    prediction misses beyond ``position_jump_m + a_max dt^2 / 2`` is a jump.
+
+    Examples
+    --------
+    >>> a = EstimateSample(0.0, (0.0, 0.0, -10.0), (8.0, 0.0, 0.0))
+    >>> check_estimate(a, EstimateSample(0.02, (0.16, 0.0, -10.0), (8.0, 0.0, 0.0)),
+    ...                PlausibilityLimits()) is None
+    True
+    >>> trip = check_estimate(a, EstimateSample(0.04, (3.7e10, 0.0, -10.0), (8.0, 0.0, 0.0)),
+    ...                       PlausibilityLimits())
+    >>> trip.guard.value, f"{trip.measured:.3g}"
+    ('guard.estimate_jump', '3.7e+10')
+    >>> check_estimate(None, EstimateSample(0.0, (float("nan"), 0.0, 0.0), (0.0, 0.0, 0.0)),
+    ...                PlausibilityLimits()).guard.value
+    'guard.non_finite'
+    """
+    if not current.finite:
+        return GuardTrip(
+            Guard.NON_FINITE,
+            math.nan,
+            0.0,
+            f"position / velocity estimate is not finite: position {current.position_ned_m},"
+            f" velocity {current.velocity_ned_m_s}",
+        )
+    if previous is None or not previous.finite:
+        return None
+    dt = max(current.t_s - previous.t_s, 0.0)
+    a_max = limits.max_acceleration_m_s2
+    p0, p1 = previous.position_ned_m, current.position_ned_m
+    v0, v1 = previous.velocity_ned_m_s, current.velocity_ned_m_s
+    miss_m = math.dist(p1, tuple(p0[i] + 0.5 * (v0[i] + v1[i]) * dt for i in range(3)))
+    allowed_m = limits.position_jump_m + 0.5 * a_max * dt * dt
+    if miss_m > allowed_m:
+        return GuardTrip(
+            Guard.ESTIMATE_JUMP,
+            miss_m,
+            allowed_m,
+            f"position estimate jumped {miss_m:.4g} m in {dt:.3f} s beyond what its velocity"
+            f" explains (allowed {allowed_m:.1f} m)",
+        )
+    dv = math.dist(v0, v1)
+    allowed_m_s = limits.velocity_jump_m_s + a_max * dt
+    if dv > allowed_m_s:
+        return GuardTrip(
+            Guard.ESTIMATE_JUMP,
+            dv,
+            allowed_m_s,
+            f"velocity estimate jumped {dv:.4g} m/s in {dt:.3f} s (allowed {allowed_m_s:.1f} m/s)",
+        )
+    return None
+
+
+@dataclass(frozen=True)
+class MissionArea:
+    """Where a mission flies, for distances: the fence ring, or the path's turning points.
+
+    Examples
+    --------
+    >>> area = MissionArea.of([(0, 0), (10, 0)], fence_xy_m=[(0, 0), (10, 0), (10, 10), (0, 10)])
+    >>> area.distance_m((5.0, 5.0)), area.distance_m((13.0, 14.0))
+    (0.0, 5.0)
+    >>> MissionArea.of([(0, 0), (10, 0)]).distance_m((5.0, 3.0))
+    3.0
+    """
+
+    geometry: shapely.Geometry
+
+    @classmethod
+    def of(
+        cls,
+        path_xy_m: Sequence[Sequence[float]],
+        fence_xy_m: Sequence[Sequence[float]] | None = None,
+    ) -> MissionArea:
+        if fence_xy_m is not None and len(fence_xy_m) >= 3:
+            geometry: shapely.Geometry = Polygon([(float(p[0]), float(p[1])) for p in fence_xy_m])
+        elif len(path_xy_m) >= 2:
+            geometry = shapely.LineString([(float(p[0]), float(p[1])) for p in path_xy_m])
+        elif len(path_xy_m) == 1:
+            geometry = shapely.Point(float(path_xy_m[0][0]), float(path_xy_m[0][1]))
+        else:
+            raise SafetyError("a mission area needs a fence or at least one turning point")
+        shapely.prepare(geometry)
+        return cls(geometry)
+
+    def distance_m(self, xy_m: Sequence[float]) -> float:
+        """Horizontal distance from the area (0 inside the fence or on the path); inf if not
+        finite."""
+        x, y = float(xy_m[0]), float(xy_m[1])
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return math.inf
+        return float(self.geometry.distance(shapely.Point(x, y)))
+
+
+def check_flight(
+    estimate: EstimateSample,
+    *,
+    area: MissionArea,
+    reference_ned_m: Vec3 | None,
+    reference_velocity_ned_m_s: Vec3,
+    v_max_m_s: float,
+    v_max_vertical_m_s: float,
+    limits: PlausibilityLimits,
+) -> GuardTrip | None:
+    """The guards of a mission in flight, in order: far from the field, ceiling, speed, tracking.
+
+    ``reference_ned_m`` is the reference when the estimate was measured (None: not compared, as
+    before offboard is confirmed); ``reference_velocity_ned_m_s`` raises the speed limit while the
+    reference itself is faster (braking from a faster limit).
+
+    Examples
+    --------
+    >>> area = MissionArea.of([(0, 0), (100, 0)])
+    >>> est = EstimateSample(0.0, (50.0, 0.5, -20.0), (17.4, 0.0, 0.0))
+    >>> trip = check_flight(est, area=area, reference_ned_m=None,
+    ...                     reference_velocity_ned_m_s=(8.0, 0.0, 0.0), v_max_m_s=8.0,
+    ...                     v_max_vertical_m_s=1.5, limits=PlausibilityLimits())
+    >>> trip.guard.value, trip.measured, trip.limit
+    ('guard.over_speed', 17.4, 11.0)
+    """
+    p, v = estimate.position_ned_m, estimate.velocity_ned_m_s
+    distance_m = area.distance_m(p)
+    if distance_m > limits.max_distance_from_field_m:
+        return GuardTrip(
+            Guard.FAR_FROM_MISSION,
+            distance_m,
+            limits.max_distance_from_field_m,
+            f"position estimate is {distance_m:.4g} m from the field"
+            f" (allowed {limits.max_distance_from_field_m:.0f} m)",
+        )
+    height_m = -p[2]
+    ceiling_m = limits.ceiling_m + limits.ceiling_tolerance_m
+    if height_m > ceiling_m:
+        return GuardTrip(
+            Guard.CEILING,
+            height_m,
+            ceiling_m,
+            f"height {height_m:.1f} m above home is over the ceiling of {limits.ceiling_m:.0f} m"
+            f" (+{limits.ceiling_tolerance_m:.0f} m tolerance)",
+        )
+    rv = reference_velocity_ned_m_s
+    speed = math.hypot(v[0], v[1])
+    allowed = max(v_max_m_s, math.hypot(rv[0], rv[1])) + limits.speed_margin_m_s
+    if speed > allowed:
+        return GuardTrip(
+            Guard.OVER_SPEED,
+            speed,
+            allowed,
+            f"horizontal speed {speed:.1f} m/s is over the limit {v_max_m_s:.1f} m/s"
+            f" + {limits.speed_margin_m_s:.1f} m/s",
+        )
+    climb = abs(v[2])
+    allowed = max(v_max_vertical_m_s, abs(rv[2])) + limits.speed_margin_m_s
+    if climb > allowed:
+        return GuardTrip(
+            Guard.OVER_SPEED,
+            climb,
+            allowed,
+            f"vertical speed {climb:.1f} m/s is over the limit {v_max_vertical_m_s:.1f} m/s"
+            f" + {limits.speed_margin_m_s:.1f} m/s",
+        )
+    if reference_ned_m is not None:
+        error_m = math.dist(p, reference_ned_m)
+        if error_m > limits.max_tracking_error_m:
+            return GuardTrip(
+                Guard.TRACKING_ERROR,
+                error_m,
+                limits.max_tracking_error_m,
+                f"tracking error {error_m:.1f} m (allowed {limits.max_tracking_error_m:.1f} m)",
+            )
+    return None
+
+
+def check_mission_start(
+    distance_from_field_m: float, altitude_m: float, limits: PlausibilityLimits
+) -> str | None:
+    """Why a mission may not be flown from here (None: it may): too far, or above the ceiling.
+
+    Examples
+    --------
+    >>> check_mission_start(20.0, 999.0, PlausibilityLimits())
+    'mission altitude 999.0 m is above the ceiling of 120.0 m above home'
+    >>> check_mission_start(2500.0, 20.0, PlausibilityLimits())
+    'the vehicle is 2500 m from the field (at most 1000 m): wrong field or implausible position'
+    >>> check_mission_start(20.0, 20.0, PlausibilityLimits()) is None
+    True
+    """
+    if not altitude_m <= limits.ceiling_m:
+        return (
+            f"mission altitude {altitude_m:.1f} m is above the ceiling of"
+            f" {limits.ceiling_m:.1f} m above home"
+        )
+    if not distance_from_field_m <= limits.max_distance_from_field_m:
+        return (
+            f"the vehicle is {distance_from_field_m:.4g} m from the field (at most"
+            f" {limits.max_distance_from_field_m:.0f} m): wrong field or implausible position"
+        )
+    return None

@@ -84,6 +84,7 @@ def test_exports(ground: Ground) -> None:
         ({"v_max_m_s": 0}, "v_max_m_s"),
         ({"a_max_m_s2": 500}, "a_max_m_s2"),
         ({"altitude_m": -1}, "altitude_m"),
+        ({"altitude_m": 999}, "altitude_m: 999 m is above the station's ceiling of 120 m"),
         ({"mode": "fast"}, "mode"),
         ({"start": {"lat": 95, "lon": 0}}, "lat"),
         ({"fence_id": "fence-nope"}, "fence-nope"),

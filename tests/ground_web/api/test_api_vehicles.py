@@ -351,3 +351,23 @@ async def test_silent_connection_is_closed_after_the_hello_timeout(tmp_path: obj
             assert ws.close_code == 4401 and "hello" in (ws.close_reason or "")
     finally:
         await asyncio.to_thread(g.stop)
+
+
+async def test_a_plan_above_the_ceiling_is_not_sent(ground: Ground, api: httpx.AsyncClient) -> None:
+    """A plan stored before the ceiling was lowered: the mission is refused with a 422."""
+    import dataclasses
+
+    plan_id = await _plan_id(ground)
+    record = ground.store.get_plan(plan_id)
+    assert record is not None
+    high = dataclasses.replace(record, id="plan-high", params={**record.params, "altitude_m": 300})
+    ground.store.add_plan(high)
+    async with _daemon(ground) as daemon:
+        await daemon.wait_connected()
+        response = await api.post("/api/vehicles/uav1/mission", json={"plan_id": "plan-high"})
+        assert response.status_code == 422, response.text
+        assert response.json()["detail"] == (
+            "plan 'plan-high' altitude_m: 300 m is above the station's ceiling of 120 m above"
+            " home (FIELD_GROUND_CEILING_M)"
+        )
+        assert not daemon.received and ground.store.count("missions") == 0

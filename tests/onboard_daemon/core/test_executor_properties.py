@@ -92,6 +92,8 @@ def test_random_operations_keep_the_executor_sane(ops: list[tuple[Any, ...]]) ->
         else:
             flight.vehicle.battery_fraction = op[1]
 
+    guards = [e.text for e in flight.events() if e.code.startswith("guard.")]
+    assert guards == [], "a plausibility guard fired on a plausible flight"
     for event in flight.events():
         prefix, _, rest = event.code.partition(".")
         assert (
