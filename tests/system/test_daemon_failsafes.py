@@ -126,3 +126,29 @@ async def test_a_pilot_switching_to_stabilized_while_offboard_is_pending_is_not_
         modes = {r["mode"] for r in h.truth() if float(r["t_s"]) > t0 + 0.1}
         assert modes == {"STABILIZED"}, f"the daemon changed the pilot's mode: {modes}"
         assert "offboard.refused" not in h.event_codes()
+
+
+async def test_an_estimate_jump_holds_names_the_guard_and_refuses_a_new_mission(
+    tmp_path: Path,
+) -> None:
+    async with flying_chain(tmp_path, **DEFAULT_LIMITS) as h:
+        await _fly_to_mid_line(h)
+        # The simulator's estimate (what PX4 flies on and reports) jumps; the vehicle does not.
+        reply = await h.sim.control.arequest({"op": "estimate_jump", "north_m": 3.7e10})
+        assert reply["ok"]
+        t0 = float(reply["t_s"])
+        await h.wait_phase(Phase.FAILSAFE_HOLD, timeout_s=10)
+        await h.wait_until(lambda: "guard.estimate_jump" in h.event_codes(), 10)
+        trips = [e for e in h.events() if e.code == "guard.estimate_jump"]
+        assert trips and trips[0].level.value == "error"
+        assert "jumped 3.7e+10 m" in trips[0].text
+        assert "watchdog.hold" not in h.event_codes()
+        # A new mission from that estimate is refused with the distance named.
+        ack = await h.send_mission(h.piece.mission(mission_id="after-jump", v_max_m_s=4.0))
+        assert ack.result is AckResult.REFUSED
+        assert "from the field (at most 1000 m)" in (ack.error or "")
+        await asyncio.sleep(2.0)
+        assert _first_hold_after(h, t0) < 1.0
+        modes = {r["mode"] for r in h.truth() if float(r["t_s"]) > t0 + 1.0}
+        assert modes == {"HOLD"}, modes
+        assert _speed(h.truth()[-1]) < 1.0
