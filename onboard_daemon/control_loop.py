@@ -421,7 +421,7 @@ class ControlLoop:
             # Not ours to command any more (pilot, PX4 mode, mission over): stop guarding.
             self.watchdog.disengage()
         self._queue_requests(out.requests)
-        if any(event.code == "mission.completed" for event in out.events):
+        if out.mission_completed:
             # Before the completion goes out: the ground station closes the flight on it.
             self._report_drag_fit()
         self._on_output(out)

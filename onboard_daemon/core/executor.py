@@ -99,7 +99,7 @@ from shared.messages import (
     MissionLimits,
     StartBehaviour,
 )
-from shared.trajectory import Limits, TrajectoryError
+from shared.trajectory import Limits, TrajectoryError, stopping_distance_m
 
 __all__ = [
     "EVENT_CODES",
@@ -150,6 +150,7 @@ class _Pending:
     events: list[Event] = field(default_factory=list)
     persist: bool = False
     reset_tracker: bool = False
+    mission_completed: bool = False
 
 
 class MissionExecutor:
@@ -898,7 +899,7 @@ class MissionExecutor:
             offset = leg.offset_m
         vz = state.velocity_ned_m_s[2]
         a_z = self.config.vertical_limits.a_max_m_s2
-        stop_down = state.position_ned_m[2] + math.copysign(0.8212 * vz * vz / a_z, vz)
+        stop_down = state.position_ned_m[2] + math.copysign(stopping_distance_m(abs(vz), a_z), vz)
         self._paused_kind = leg.kind
         self._leg = self._leg_from_state(
             LegKind.BRAKE, leg.segment_index, offset, state, target, target_down_m=stop_down
@@ -936,6 +937,7 @@ class MissionExecutor:
             f"mission {plan.mission.mission_id} v{plan.mission.version} flown;"
             f" end action {plan.mission.end_behaviour.value}",
         )
+        self._pending.mission_completed = True
         self._end_action = plan.mission.end_behaviour
         self._request(RequestKind(plan.mission.end_behaviour.value), "mission completed")
         self._go(Trigger.FINISHED, "last segment flown")
@@ -1074,6 +1076,7 @@ class MissionExecutor:
             progress=progress,
             persist=persist,
             reset_tracker=pending.reset_tracker,
+            mission_completed=pending.mission_completed,
             tracker=None if self._plan is None else self._plan.mission.tracker,
         )
 

@@ -179,7 +179,8 @@ class ExecutorOutput:
     actions in order; ``acks`` and ``events`` bodies for the ground; ``phase`` and ``progress``
     for hello and telemetry; ``persist`` the state to store atomically if it changed;
     ``reset_tracker`` a full tracker reset before the next setpoint (a hand-over from the
-    measured state); ``tracker`` the mission's tracker choice.
+    measured state); ``mission_completed`` set once, when the last segment was flown (its
+    ``mission.completed`` event is in ``events``); ``tracker`` the mission's tracker choice.
     """
 
     reference: Reference | None
@@ -190,4 +191,5 @@ class ExecutorOutput:
     progress: Progress
     persist: PersistedMission | None = None
     reset_tracker: bool = False
+    mission_completed: bool = False
     tracker: TrackerChoice | None = None

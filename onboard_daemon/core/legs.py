@@ -20,6 +20,7 @@ from shared.trajectory import (
     Segment,
     moving_start_segment,
     rest_to_rest_profile,
+    stopping_distance_m,
 )
 
 __all__ = ["Leg", "LegKind", "LegState", "VerticalMove", "brake_target"]
@@ -215,9 +216,9 @@ def brake_target(state: LegState, limits: Limits, along_xy: Vec2 | None = None) 
     """Where to stop from ``state``: the minimum-jerk stopping distance ahead.
 
     Decelerating from ``v`` to rest with the second half of a rest-to-rest profile whose peak
-    acceleration is ``a_max`` covers ``(32 / 225)(10 / sqrt 3) v^2 / a_max`` (half of Eq. 18 at
-    ``v``). With ``along_xy`` (a unit vector, e.g. the segment direction) the stop is placed on
-    that line, so a paused line is resumed on the line.
+    acceleration is ``a_max`` covers :func:`~shared.trajectory.stopping_distance_m`. With
+    ``along_xy`` (a unit vector, e.g. the segment direction) the stop is placed on that line, so
+    a paused line is resumed on the line.
 
     Examples
     --------
@@ -230,7 +231,7 @@ def brake_target(state: LegState, limits: Limits, along_xy: Vec2 | None = None) 
     x, y = state.xy_m
     if speed <= _AT_REST:
         return (x, y)
-    stop_m = (32.0 / 225.0) * (10.0 / math.sqrt(3.0)) * speed * speed / limits.a_max_m_s2
+    stop_m = stopping_distance_m(speed, limits.a_max_m_s2)
     if along_xy is None:
         return (x + vx / speed * stop_m, y + vy / speed * stop_m)
     ux, uy = along_xy

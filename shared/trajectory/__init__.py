@@ -11,6 +11,7 @@ from shared.trajectory.minjerk import (
     RestToRestProfile,
     rest_to_rest_duration_s,
     rest_to_rest_profile,
+    stopping_distance_m,
     threshold_length_m,
 )
 from shared.trajectory.mission import MissionSample, MissionTrajectory
@@ -35,5 +36,6 @@ __all__ = [
     "planar_peaks",
     "rest_to_rest_duration_s",
     "rest_to_rest_profile",
+    "stopping_distance_m",
     "threshold_length_m",
 ]

@@ -22,6 +22,7 @@ __all__ = [
     "RestToRestProfile",
     "rest_to_rest_duration_s",
     "rest_to_rest_profile",
+    "stopping_distance_m",
     "threshold_length_m",
 ]
 
@@ -119,6 +120,22 @@ def threshold_length_m(limits: Limits) -> float:
     32.84
     """
     return (64.0 / 225.0) * ACCEL_PEAK_FACTOR * limits.v_max_m_s**2 / limits.a_max_m_s2
+
+
+def stopping_distance_m(speed_m_s: float, a_max_m_s2: float) -> float:
+    """How far a minimum-jerk stop from ``speed_m_s`` to rest travels at peak ``a_max_m_s2``.
+
+    The second half of the rest-to-rest profile that peaks at ``speed_m_s``: half of Eq. 18,
+    ``(32 / 225)(10 / sqrt 3) v^2 / a_max``.
+
+    Examples
+    --------
+    >>> round(stopping_distance_m(5.0, 3.0), 3)
+    6.843
+    >>> math.isclose(stopping_distance_m(10.0, 5.0), threshold_length_m(Limits(10.0, 5.0)) / 2)
+    True
+    """
+    return (32.0 / 225.0) * ACCEL_PEAK_FACTOR * speed_m_s * speed_m_s / a_max_m_s2
 
 
 def _min_jerk_time_s(length_m: float, a_max_m_s2: float) -> float:

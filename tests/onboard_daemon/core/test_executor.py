@@ -410,3 +410,13 @@ def test_every_event_code_in_the_source_is_documented() -> None:
                     codes.add(arg.value)
     assert len(codes) >= 15
     assert codes <= set(EVENT_CODES), codes - set(EVENT_CODES)
+
+
+def test_completion_is_a_field_of_the_output_set_once_with_its_event() -> None:
+    flight = _flight()
+    fly_to_coverage(flight, mission_from_ned(ZIGZAG, start_behaviour="arm_and_takeoff"))
+    flight.until_phase(Phase.DONE, max_s=300.0)
+    completed = [r.out for r in flight.records if r.out.mission_completed]
+    assert len(completed) == 1
+    assert "mission.completed" in [e.code for e in completed[0].events]
+    assert flight.event_codes().count("mission.completed") == 1
