@@ -19,8 +19,8 @@ import uvicorn
 from pydantic import ValidationError
 
 from ground_web.api.app import create_app
-from ground_web.http_limits import DEFAULT_HEADER_TIMEOUT_S, header_deadline_protocol
 from ground_web.api.ws import uvicorn_ws_options
+from ground_web.http_limits import DEFAULT_HEADER_TIMEOUT_S, header_deadline_protocol
 from ground_web.settings import GroundSettings
 
 __all__ = ["DEFAULT_MAX_CONNECTIONS", "RedactTokens", "http_options", "main"]

@@ -64,6 +64,8 @@ class GroundSettings(BaseSettings):
     # (whole seconds); a plan past it is stopped and refused with 422.
     plan_workers: int = Field(default=2, ge=1, le=16)
     plan_cpu_limit_s: int = Field(default=30, ge=1)
+    # Highest altitude above home a plan may fly; plans and missions above it are refused (422).
+    ceiling_m: float = Field(default=120.0, gt=0, le=1000)
 
     @field_validator("vehicle_tokens", mode="before")
     @classmethod

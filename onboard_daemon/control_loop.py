@@ -235,7 +235,7 @@ def snapshot_from_telemetry(
         velocity_ned_m_s=tel.velocity_ned_m_s,
         armed=tel.armed,
         in_air=tel.in_air,
-        flight_mode=tel.flight_mode.value,
+        flight_mode=tel.flight_mode,
         battery_fraction=tel.battery_fraction,
         link_up=link_up,
         origin=tel.origin,
@@ -421,7 +421,7 @@ class ControlLoop:
             # Not ours to command any more (pilot, PX4 mode, mission over): stop guarding.
             self.watchdog.disengage()
         self._queue_requests(out.requests)
-        if any(event.code == "mission.completed" for event in out.events):
+        if out.mission_completed:
             # Before the completion goes out: the ground station closes the flight on it.
             self._report_drag_fit()
         self._on_output(out)
