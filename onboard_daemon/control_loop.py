@@ -5,7 +5,9 @@ Every tick (default 50 Hz, on absolute deadlines of the event loop's monotonic c
 1. take the latest telemetry and check its age;
 2. ``executor.tick`` gives the reference (or None: the vehicle is not ours to command);
 3. the tracker turns reference and measurement into an acceleration, which the safety clamp
-   bounds once more, and ``set_acceleration_ned`` sends it;
+   bounds once more, and ``set_acceleration_ned`` sends it; with the improved tracker the
+   reference is flown on the executor's reference clock, which this loop slows when the vehicle
+   cannot follow (:mod:`onboard_daemon.core.timescale`, event ``tracker.slowed``);
 4. the watchdog is fed, and the executor's one-shot requests (arm, takeoff, offboard, hold...)
    go to a worker task, in order, so a slow command never delays the next setpoint.
 
@@ -21,6 +23,7 @@ the sticks in between.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import logging
 import math
 import time
@@ -43,6 +46,7 @@ from onboard_daemon.core.executor import (
     VehicleSnapshot,
 )
 from onboard_daemon.core.safety import clamp_acceleration
+from onboard_daemon.core.timescale import TimeScaling, advance, allowed_speed_m_s
 from onboard_daemon.core.tracker import (
     DragFit,
     Measurement,
@@ -206,6 +210,7 @@ class ControlLoopConfig:
     tracker_gains: TrackerGains = field(default_factory=TrackerGains)
     offboard_setpoint_wait_s: float = 1.0
     max_extrapolation_s: float = 0.05
+    time_scaling: TimeScaling = field(default_factory=TimeScaling)
 
     @property
     def period_s(self) -> float:
@@ -251,6 +256,7 @@ def compute_setpoint(
     *,
     dt_s: float | None,
     config: ControlLoopConfig,
+    speed_max_m_s: float | None = None,
 ) -> Vec3:
     """The acceleration setpoint for one tick: tracker output, then the hard clamp.
 
@@ -282,7 +288,9 @@ def compute_setpoint(
         measurement = Measurement(position, v)
         # A long gap (the loop was late) must not look like one huge integration step.
         step = 0.0 if dt_s is None else min(dt_s, 4.0 * config.period_s)
-        accel = tracker.update(reference, measurement, step).acceleration_ned_m_s2
+        accel = tracker.update(
+            reference, measurement, step, speed_max_m_s=speed_max_m_s
+        ).acceleration_ned_m_s2
     else:
         accel = (0.0, 0.0, 0.0)
     setpoint, _ = clamp_acceleration(accel, config.max_horizontal_m_s2, config.max_vertical_m_s2)
@@ -329,7 +337,11 @@ class ControlLoop:
         self._emit = emit_event
         self._link_up = link_up
         self._wall = wall_clock
-        self._tracker_limits = TrackerLimits.from_thrust_weight(config.thrust_weight)
+        limits = TrackerLimits.from_thrust_weight(config.thrust_weight)
+        # The tracker knows the hard clamp too, so its saturation flag and the time scaling see it.
+        self._tracker_limits = dataclasses.replace(
+            limits, horizontal_m_s2=min(limits.horizontal_m_s2, config.max_horizontal_m_s2)
+        )
         self.tracker: Tracker = make_tracker(
             config.default_tracker, config.tracker_gains, self._tracker_limits
         )
@@ -459,9 +471,19 @@ class ControlLoop:
         if self._reset_pending and tel.position_age_s(now_s) <= self.config.telemetry_timeout_s:
             self.tracker.reset(keep_disturbance=False)
             self._reset_pending = False
+        plan = self.executor.plan
+        speed_max = None if plan is None else plan.limits.v_max_m_s
+        clock = self.executor.reference_clock
         setpoint = compute_setpoint(
-            self.tracker, out.reference, tel, now_s, dt_s=dt_s, config=self.config
+            self.tracker,
+            clock.scale(out.reference),
+            tel,
+            now_s,
+            dt_s=dt_s,
+            config=self.config,
+            speed_max_m_s=speed_max,
         )
+        self._advance_reference_clock(out.reference, tel, now_s, dt_s)
         try:
             await self.vehicle.set_acceleration_ned(*setpoint)
         except VehicleError as exc:
@@ -476,6 +498,44 @@ class ControlLoop:
                 self.watchdog.engage()
         elif self.watchdog.engaged:
             self.watchdog.disengage()
+
+    def _advance_reference_clock(
+        self, nominal: Reference, tel: VehicleTelemetry, now_s: float, dt_s: float | None
+    ) -> None:
+        """Set the rate of the executor's reference clock for the next tick (improved tracker).
+
+        The paper's tracker flies the reference in wall time, as published.
+        """
+        clock = self.executor.reference_clock
+        fresh = tel.position_age_s(now_s) <= self.config.telemetry_timeout_s
+        p, v = tel.position_ned_m, tel.velocity_ned_m_s
+        if self.tracker.kind is not TrackerKind.IMPROVED or p is None or v is None or not fresh:
+            # No scaling without the tracking state: stale telemetry is the watchdog's business.
+            self.executor.reference_clock = clock.with_rate(now_s, 1.0, slowed=False)
+            return
+        tracker = self.tracker
+        v_ref = nominal.velocity_ned_m_s
+        dist = tracker.disturbance_ned_m_s2
+        h_max = min(tracker.limits.horizontal_m_s2, self.config.max_horizontal_m_s2)
+        allowed = allowed_speed_m_s(
+            (v_ref[0], v_ref[1]), tracker.gains.drag_per_s, (dist[0], dist[1]), h_max
+        )
+        step = math.nan if dt_s is None else dt_s
+        new = advance(
+            clock, self.config.time_scaling, now_s, step, nominal, Measurement(p, v), allowed
+        )
+        self.executor.reference_clock = new
+        if new.slowed and not clock.slowed:
+            nominal_m_s = math.hypot(v_ref[0], v_ref[1])
+            wind = "no limit from the wind" if math.isinf(allowed) else f"{allowed:.1f} m/s"
+            self._emit(
+                "warning",
+                "tracker.slowed",
+                f"the vehicle cannot follow the planned {nominal_m_s:.1f} m/s here: the reference"
+                f" slowed to {new.rate * nominal_m_s:.1f} m/s to keep it on the path (speed the"
+                f" wind and the {h_max:.1f} m/s^2 limit allow: {wind}; estimated push"
+                f" {dist[0]:+.1f} m/s^2 north {dist[1]:+.1f} m/s^2 east)",
+            )
 
     def _select_tracker(self, out: ExecutorOutput) -> None:
         wanted = TrackerKind(out.tracker.value) if out.tracker is not None else None

@@ -44,6 +44,11 @@ is its nearest start). Commands that make no sense in the current phase are refu
 phase named. A mission restored after a restart is reported in phase idle and flown only after a
 ``resume`` command, from the stored progress.
 
+Time. Timeouts run on the wall time passed to :meth:`MissionExecutor.tick`; legs (and so the
+reference, progress and ETA) run on ``reference_clock``
+(:class:`onboard_daemon.core.timescale.ReferenceClock`), which equals the wall time unless the
+control loop slows the reference for a vehicle that cannot follow it.
+
 Event codes (:data:`EVENT_CODES`; ``phase.<phase>`` and ``command.<kind>`` besides): a person reads
 the text, a program switches on the code.
 """
@@ -69,6 +74,7 @@ from onboard_daemon.core.persist import PersistedMission
 from onboard_daemon.core.phases import AIRBORNE_COMMANDING, Phase, Trigger, next_phase
 from onboard_daemon.core.progress import ResumePoint, measure_progress
 from onboard_daemon.core.safety import LinkLossAction, link_loss_due
+from onboard_daemon.core.timescale import ReferenceClock
 from onboard_daemon.core.tracker import Reference
 from shared.messages import (
     Ack,
@@ -157,6 +163,9 @@ class MissionExecutor:
         self._pending = _Pending()
         self._now_s = 0.0
         self._wall_s: float | None = None
+        # Legs run on the reference clock (onboard_daemon.core.timescale), timeouts on _now_s.
+        self.reference_clock = ReferenceClock()
+        self._leg_s = 0.0
 
     # --- read-only state -------------------------------------------------------------------
 
@@ -396,7 +405,7 @@ class MissionExecutor:
     def _advance_legs(self) -> None:
         plan, leg = self._plan, self._leg
         assert plan is not None and leg is not None
-        while leg.finished(self._now_s) and leg.kind is not LegKind.BRAKE:
+        while leg.finished(self._leg_s) and leg.kind is not LegKind.BRAKE:
             i = leg.segment_index
             if leg.kind is LegKind.TRANSIT:
                 start = plan.point_at(i, leg.offset_m) if i < plan.segment_count else leg.end_xy_m
@@ -766,7 +775,7 @@ class MissionExecutor:
             target_down_m=plan.down_m if target_down_m is None else target_down_m,
             limits=plan.limits,
             vertical_limits=self.config.vertical_limits,
-            t0_s=self._now_s,
+            t0_s=self._leg_s,
             segment_kind=segment_kind,
         )
 
@@ -872,7 +881,7 @@ class MissionExecutor:
 
     def _commanded_state(self) -> LegState:
         assert self._leg is not None
-        return self._leg.sample(self._now_s)
+        return self._leg.sample(self._leg_s)
 
     def _current_resume_point(self) -> ResumePoint:
         plan, leg = self._plan, self._leg
@@ -882,7 +891,7 @@ class MissionExecutor:
             return ResumePoint(leg.segment_index, leg.offset_m)
         if leg.kind is LegKind.BRAKE and self._paused_kind is LegKind.TRANSIT:
             return ResumePoint(leg.segment_index, leg.offset_m)
-        ref = leg.sample(self._now_s)
+        ref = leg.sample(self._leg_s)
         return ResumePoint(leg.segment_index, plan.offset_of(leg.segment_index, ref.xy_m))
 
     def _remember_resume_point(self) -> None:
@@ -936,6 +945,7 @@ class MissionExecutor:
 
     def _begin(self, now_s: float, vehicle: VehicleSnapshot) -> None:
         self._now_s = now_s
+        self._leg_s = self.reference_clock.reference_time_s(now_s)
         self._wall_s = vehicle.wall_time_s
         self._pending = _Pending()
 
@@ -946,12 +956,14 @@ class MissionExecutor:
         at_measurement = None
         if reference is not None and leg is not None and vehicle.t_s < self._now_s:
             # The leg's reference when the position was measured, which was before now.
-            at_measurement = leg.sample(vehicle.t_s).position_ned_m
+            at_measurement = leg.sample(
+                self.reference_clock.reference_time_s(vehicle.t_s)
+            ).position_ned_m
         progress = measure_progress(
             self._plan,
             leg,
             self._resume,
-            self._now_s,
+            self._leg_s,
             None if reference is None else reference.position_ned_m,
             vehicle.position_ned_m,
             reference_at_measurement_ned_m=at_measurement,
@@ -972,7 +984,7 @@ class MissionExecutor:
 
     def _reference(self, vehicle: VehicleSnapshot) -> Reference | None:
         if self._phase in AIRBORNE_COMMANDING and self._leg is not None:
-            state = self._leg.sample(self._now_s)
+            state = self._leg.sample(self._leg_s)
             plan = self._plan
             fence = None if plan is None else plan.fence
             if self._fence_armed and fence is not None and not fence.reference_ok(state.xy_m):

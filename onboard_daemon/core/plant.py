@@ -6,6 +6,10 @@ and linear drag acts on the velocity relative to the air. The air moves with a c
 gusts, a seeded Ornstein-Uhlenbeck process per horizontal axis (exactly discretised, so a run is
 the same for the same seed and time step). Gravity is already balanced: a zero setpoint hovers.
 Time steps come in as arguments; each step is split into substeps of at most ``max_substep_s``.
+
+:meth:`PlantParams.px4_sih` is PX4 v1.16's SIH quadrotor as the daemon flies it: offboard
+acceleration is fed forward open loop (no velocity loop in PX4), drag ``SIH_KDV / SIH_MASS`` =
+1 /s, and the commanded tilt capped at ``MPC_TILTMAX_AIR`` = 45 degrees.
 """
 
 from __future__ import annotations
@@ -16,7 +20,13 @@ from typing import Protocol
 
 import numpy as np
 
-from onboard_daemon.core.tracker import Measurement, Reference, Tracker
+from onboard_daemon.core.timescale import (
+    ReferenceClock,
+    TimeScaling,
+    advance,
+    allowed_speed_m_s,
+)
+from onboard_daemon.core.tracker import GRAVITY_M_S2, Measurement, Reference, Tracker
 
 __all__ = ["Plant", "PlantError", "PlantParams", "PlantState", "TrackingRun", "fly"]
 
@@ -70,6 +80,37 @@ class PlantParams:
     max_substep_s: float = 0.005
     position_noise_m: float = 0.0
     velocity_noise_m_s: float = 0.0
+    #: The autopilot's tilt limit: the horizontal command is cut to ``g tan(tilt)``; None: no cut.
+    tilt_max_deg: float | None = None
+
+    @classmethod
+    def px4_sih(
+        cls, *, response_lag_s: float = 0.1, wind_ned_m_s: Vec3 = (0.0, 0.0, 0.0), seed: int = 0
+    ) -> PlantParams:
+        """PX4 v1.16 SIH quadrotor: drag 1 /s (KDV 1 N s/m on 1 kg), 45 degree tilt limit.
+
+        The lag is the vehicle's; measure it (``onboard_daemon/core/calibration.py``) rather than
+        trust the default.
+
+        Examples
+        --------
+        >>> PlantParams.px4_sih().drag_per_s, PlantParams.px4_sih().tilt_max_deg
+        (1.0, 45.0)
+        """
+        return cls(
+            response_lag_s=response_lag_s,
+            drag_per_s=1.0,
+            wind_ned_m_s=wind_ned_m_s,
+            seed=seed,
+            tilt_max_deg=45.0,
+        )
+
+    @property
+    def horizontal_max_m_s2(self) -> float:
+        """The horizontal acceleration the tilt limit allows (infinite without one)."""
+        if self.tilt_max_deg is None:
+            return math.inf
+        return GRAVITY_M_S2 * math.tan(math.radians(self.tilt_max_deg))
 
     def __post_init__(self) -> None:
         for name in (
@@ -86,6 +127,8 @@ class PlantParams:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise PlantError(f"{name} must be a finite number > 0, got {value!r}")
+        if self.tilt_max_deg is not None and not (0.0 < self.tilt_max_deg < 90.0):
+            raise PlantError(f"tilt_max_deg must be in (0, 90), got {self.tilt_max_deg!r}")
         if len(self.wind_ned_m_s) != 3 or not all(math.isfinite(w) for w in self.wind_ned_m_s):
             raise PlantError(f"wind_ned_m_s must be three finite numbers, got {self.wind_ned_m_s}")
 
@@ -164,6 +207,12 @@ class Plant:
                 f"acceleration command must be finite, got {acceleration_cmd_ned_m_s2}"
             )
         prm = self.params
+        cn, ce, cd = acceleration_cmd_ned_m_s2
+        h_max = prm.horizontal_max_m_s2
+        if math.hypot(cn, ce) > h_max:  # the autopilot's tilt limit keeps the direction
+            cut = h_max / math.hypot(cn, ce)
+            cn, ce = cn * cut, ce * cut
+        command = (cn, ce, cd)
         n = max(1, math.ceil(dt_s / prm.max_substep_s - 1e-9))
         h = dt_s / n
         lag = 1.0 if prm.response_lag_s == 0.0 else -math.expm1(-h / prm.response_lag_s)
@@ -182,7 +231,7 @@ class Plant:
                 prm.wind_ned_m_s[2],
             )
             for i in range(3):
-                a[i] += lag * (acceleration_cmd_ned_m_s2[i] - a[i])
+                a[i] += lag * (command[i] - a[i])
                 v[i] += h * (a[i] - k * (v[i] - wind[i]))
                 p[i] += h * v[i]
         self._t += dt_s
@@ -191,11 +240,21 @@ class Plant:
 
 @dataclass(frozen=True, slots=True)
 class TrackingRun:
-    """Horizontal position errors of one closed-loop run, one per control tick."""
+    """One closed-loop run, one entry per control tick.
+
+    ``error_m`` is the horizontal distance to the reference being flown, ``position_ne_m`` and
+    ``speed_m_s`` the true horizontal position and ground speed, ``rate`` the reference clock's
+    rate (1 throughout without time scaling), ``reference_end_s`` the reference time reached at
+    the end of the last tick.
+    """
 
     t_s: tuple[float, ...]
     error_m: tuple[float, ...]
     saturated_ticks: int
+    position_ne_m: tuple[tuple[float, float], ...] = ()
+    speed_m_s: tuple[float, ...] = ()
+    rate: tuple[float, ...] = ()
+    reference_end_s: float = 0.0
 
     @property
     def rms_error_m(self) -> float:
@@ -209,6 +268,10 @@ class TrackingRun:
     def mean_error_m(self) -> float:
         return sum(self.error_m) / len(self.error_m)
 
+    @property
+    def max_speed_m_s(self) -> float:
+        return max(self.speed_m_s, default=0.0)
+
 
 def fly(
     trajectory: SupportsSample,
@@ -218,12 +281,21 @@ def fly(
     dt_s: float,
     down_m: float = 0.0,
     extra_s: float = 0.0,
+    time_scaling: TimeScaling | None = None,
+    speed_max_m_s: float | None = None,
+    max_duration_s: float | None = None,
 ) -> TrackingRun:
     """Fly a planar trajectory ``(north, east)`` at ``down_m`` with ``tracker`` on ``plant``.
 
     The control loop samples the reference at ``k dt_s`` (absolute times, no accumulated steps),
     runs the tracker on the measured state and steps the plant by ``dt_s``; ``extra_s`` keeps
     holding the end point after the trajectory finishes. Errors are of the true position.
+
+    With ``time_scaling`` the reference is sampled on a :class:`ReferenceClock` advanced as the
+    daemon's control loop does it (the wind allowance from the tracker's disturbance estimate and
+    the plant's tilt limit), and the run lasts until the reference time has covered the
+    trajectory plus ``extra_s``, or ``max_duration_s`` of wall time (default 4x the trajectory).
+    ``speed_max_m_s`` goes to the tracker's velocity-aware saturation.
 
     Examples
     --------
@@ -234,27 +306,52 @@ def fly(
     >>> run.max_error_m < 0.2
     True
     """
-    ticks = math.ceil((trajectory.duration_s + extra_s) / dt_s) + 1
+    end_s = trajectory.duration_s + extra_s
+    if time_scaling is None:
+        ticks = math.ceil(end_s / dt_s) + 1
+    else:
+        ticks = math.ceil((max_duration_s or 4.0 * end_s + 10.0) / dt_s) + 1
+    h_max = min(tracker.limits.horizontal_m_s2, plant.params.horizontal_max_m_s2)
+    clock = ReferenceClock()
     times: list[float] = []
     errors: list[float] = []
+    positions: list[tuple[float, float]] = []
+    speeds: list[float] = []
+    rates: list[float] = []
     saturated = 0
     state = plant.state
     for k in range(ticks):
         t = k * dt_s
-        ref = trajectory.sample(t)
+        tau = clock.reference_time_s(t)
+        if time_scaling is not None and tau > end_s:
+            break
+        ref = trajectory.sample(tau)
         (rn, re), (vn, ve), (an, ae), (jn, je) = (
             ref.position_xy_m,
             ref.velocity_xy_m_s,
             ref.acceleration_xy_m_s2,
             ref.jerk_xy_m_s3,
         )
-        out = tracker.update(
-            Reference((rn, re, down_m), (vn, ve, 0.0), (an, ae, 0.0), (jn, je, 0.0)),
-            plant.measure(),
-            dt_s,
-        )
+        nominal = Reference((rn, re, down_m), (vn, ve, 0.0), (an, ae, 0.0), (jn, je, 0.0))
+        measurement = plant.measure()
+        out = tracker.update(clock.scale(nominal), measurement, dt_s, speed_max_m_s=speed_max_m_s)
+        if time_scaling is not None:
+            d = tracker.disturbance_ned_m_s2
+            allowed = allowed_speed_m_s((vn, ve), tracker.gains.drag_per_s, (d[0], d[1]), h_max)
+            clock = advance(clock, time_scaling, t, dt_s, nominal, measurement, allowed)
         saturated += out.saturated
         times.append(t)
         errors.append(math.hypot(state.position_ned_m[0] - rn, state.position_ned_m[1] - re))
+        positions.append((state.position_ned_m[0], state.position_ned_m[1]))
+        speeds.append(math.hypot(state.velocity_ned_m_s[0], state.velocity_ned_m_s[1]))
+        rates.append(clock.rate)
         state = plant.step(out.acceleration_ned_m_s2, dt_s)
-    return TrackingRun(tuple(times), tuple(errors), saturated)
+    return TrackingRun(
+        tuple(times),
+        tuple(errors),
+        saturated,
+        tuple(positions),
+        tuple(speeds),
+        tuple(rates),
+        clock.reference_time_s(times[-1] + dt_s) if times else 0.0,
+    )

@@ -28,7 +28,14 @@ It has no integral action: a steady disturbance ``d`` (drag, wind) leaves a stea
   estimate does not wind up while the output saturates; it is also clamped to
   ``disturbance_max_m_s2``;
 * an optional integral of the position error (``ki_per_s3``) for biases the velocity does not show,
-  integrated only while the output is not saturated (conditional integration) and clamped.
+  integrated only while the output is not saturated (conditional integration) and clamped;
+* a velocity-aware saturation: given ``speed_max_m_s`` (the mission's v_max), the acceleration
+  the vehicle will feel along its velocity, ``a_sp - drag_per_s v + d_hat`` by the observer's
+  model, is capped at ``speed_gain_per_s (v_max - |v|)``. An acceleration clamp alone does not
+  bound the speed: in a tailwind, or catching up with a reference it fell behind, the vehicle
+  would otherwise fly well past v_max. The component across the velocity is left alone, so
+  cross-track corrections still go through. (A reference that runs away is the time scaling's
+  business, :mod:`onboard_daemon.core.timescale`.)
 
 The observer alone removes steady errors; the feed-forward removes most of the transient ones,
 and works best with the vehicle's true drag (a wrong value costs some transient accuracy, never
@@ -134,6 +141,7 @@ class TrackerGains:
     disturbance_max_m_s2: float = 6.0
     ki_per_s3: float = 0.0
     integral_max_m_s2: float = 2.0
+    speed_gain_per_s: float = 2.0
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
@@ -279,8 +287,18 @@ class Tracker:
         calibration, self.calibration = self.calibration, DragCalibration()
         return calibration
 
-    def update(self, reference: Reference, measurement: Measurement, dt_s: float) -> TrackerOutput:
-        """One control tick: the setpoint for now, then the state update for the next tick."""
+    def update(
+        self,
+        reference: Reference,
+        measurement: Measurement,
+        dt_s: float,
+        *,
+        speed_max_m_s: float | None = None,
+    ) -> TrackerOutput:
+        """One control tick: the setpoint for now, then the state update for the next tick.
+
+        ``speed_max_m_s`` (improved tracker) caps the horizontal ground speed it commands.
+        """
         p_ref, v_ref, a_ref = (
             reference.position_ned_m,
             reference.velocity_ned_m_s,
@@ -303,7 +321,11 @@ class Tracker:
             lead = g.response_lag_s
             an += lead * j_ref[0] + g.drag_per_s * v_ref[0] - self._dist_n + self._int_n
             ae += lead * j_ref[1] + g.drag_per_s * v_ref[1] - self._dist_e + self._int_e
+        speed_capped = False
+        if improved and speed_max_m_s is not None and math.isfinite(speed_max_m_s):
+            an, ae, speed_capped = self._cap_speed(an, ae, v, speed_max_m_s)
         (an, ae, az), saturated = self._clamp(an, ae, az)
+        saturated = saturated or speed_capped
         if not math.isfinite(an + ae + az):  # overflow of huge but finite inputs
             return _FAULT
         if improved and step and g.ki_per_s3 > 0.0 and not saturated:
@@ -312,6 +334,26 @@ class Tracker:
             self._calibrate(reference, v, dt_s, saturated=saturated)
         self._last_cmd = (an, ae)
         return TrackerOutput((an, ae, az), saturated)
+
+    def _cap_speed(
+        self, an: float, ae: float, v: Vec3, speed_max_m_s: float
+    ) -> tuple[float, float, bool]:
+        """Cap the acceleration felt along the velocity so the speed settles at most at v_max."""
+        vn, ve = v[0], v[1]
+        speed = math.hypot(vn, ve)
+        if speed < 1e-3:
+            return an, ae, False
+        un, ue = vn / speed, ve / speed
+        g = self.gains
+        # What the vehicle will feel, by the observer's model (drag and the estimated wind).
+        felt_along = (an - g.drag_per_s * vn + self._dist_n) * un + (
+            ae - g.drag_per_s * ve + self._dist_e
+        ) * ue
+        allowed = g.speed_gain_per_s * (max(speed_max_m_s, 0.0) - speed)
+        if felt_along <= allowed:
+            return an, ae, False
+        cut = felt_along - allowed
+        return an - cut * un, ae - cut * ue, True
 
     def _clamp(self, an: float, ae: float, az: float) -> tuple[Vec3, bool]:
         lim = self.limits

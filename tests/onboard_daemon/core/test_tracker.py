@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from onboard_daemon.core.plant import Plant, PlantParams, fly
+from onboard_daemon.core.plant import Plant, PlantParams, TrackingRun, fly
+from onboard_daemon.core.timescale import TimeScaling
 from onboard_daemon.core.tracker import (
     GRAVITY_M_S2,
     Measurement,
@@ -20,7 +22,13 @@ from onboard_daemon.core.tracker import (
     fit_drag,
     make_tracker,
 )
-from shared.trajectory import Limits, LineSegment, MissionTrajectory, TrajectorySample
+from shared.trajectory import (
+    Limits,
+    LineSegment,
+    MissionSample,
+    MissionTrajectory,
+    TrajectorySample,
+)
 
 DT = 0.02
 HOVER = Reference((0.0, 0.0, -10.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
@@ -378,3 +386,125 @@ def test_improved_is_robust_to_a_wrong_response_lag(true_lag_s: float) -> None:
     paper = fly(_lawn(), make_tracker("paper", gains), Plant(params), dt_s=DT, extra_s=20.0)
     assert improved.error_m[-1] < 1e-3
     assert improved.max_error_m < paper.max_error_m
+
+
+# --- PX4 SIH-like plant: drag 1 /s, open-loop acceleration feed-forward, 45 degree tilt ----------
+
+PX4_V_MAX = 5.0
+#: A margin for the speed bound: the vehicle's response lag lets it overshoot a little.
+SPEED_MARGIN_M_S = 0.1
+PX4_LIMITS = TrackerLimits(9.0, 3.0, 3.0)
+PX4_LINES = [(0.0, 0.0), (40.0, 0.0), (40.0, 10.0), (0.0, 10.0)]
+
+
+class _AfterHover:
+    """A trajectory that first holds its start for ``hover_s``: the observer settles on the wind
+    there, as it does during the daemon's transit before coverage."""
+
+    def __init__(self, inner: MissionTrajectory, hover_s: float) -> None:
+        self.inner, self.hover_s = inner, hover_s
+
+    @property
+    def duration_s(self) -> float:
+        return self.inner.duration_s + self.hover_s
+
+    def sample(self, t_s: float) -> MissionSample:
+        return self.inner.sample(max(t_s - self.hover_s, 0.0))
+
+
+def _distance_to_polyline(p: tuple[float, float], path: list[tuple[float, float]]) -> float:
+    best = math.inf
+    for (ax, ay), (bx, by) in itertools.pairwise(path):
+        dx, dy = bx - ax, by - ay
+        u = max(0.0, min(1.0, ((p[0] - ax) * dx + (p[1] - ay) * dy) / (dx * dx + dy * dy)))
+        best = min(best, math.hypot(p[0] - ax - u * dx, p[1] - ay - u * dy))
+    return best
+
+
+def _px4_run(
+    kind: str, wind_ne: tuple[float, float], *, lag_s: float = 0.1
+) -> tuple[TrackingRun, list[float], _AfterHover]:
+    hover_s = 6.0
+    trajectory = _AfterHover(
+        MissionTrajectory.from_waypoints(PX4_LINES, Limits(PX4_V_MAX, 2.5)), hover_s
+    )
+    tracker = make_tracker(kind, TrackerGains(drag_per_s=1.0, response_lag_s=lag_s), PX4_LIMITS)
+    plant = Plant(PlantParams.px4_sih(wind_ned_m_s=(*wind_ne, 0.0), response_lag_s=lag_s))
+    improved = kind == "improved"
+    run = fly(
+        trajectory,
+        tracker,
+        plant,
+        dt_s=DT,
+        time_scaling=TimeScaling() if improved else None,
+        speed_max_m_s=PX4_V_MAX if improved else None,
+        max_duration_s=200.0,
+    )
+    start = int(hover_s / DT)
+    deviation = [_distance_to_polyline(p, PX4_LINES) for p in run.position_ne_m[start:]]
+    return run, deviation, trajectory
+
+
+def test_px4_plant_tilt_limit_cuts_the_horizontal_command() -> None:
+    plant = Plant(PlantParams.px4_sih(response_lag_s=0.0))
+    state = plant.step((30.0, 0.0, 0.0), DT)
+    assert state.acceleration_ned_m_s2[0] == pytest.approx(GRAVITY_M_S2, rel=1e-9)  # tan 45 = 1
+
+
+@pytest.mark.parametrize("wind", [0.0, 3.0, 5.0])
+def test_px4_plant_improved_stays_on_the_path_and_under_v_max(wind: float) -> None:
+    w = wind / math.sqrt(2.0)
+    run, deviation, _ = _px4_run("improved", (w, w))
+    assert run.max_speed_m_s <= PX4_V_MAX + SPEED_MARGIN_M_S
+    assert max(deviation) < (0.25 if wind <= 3.0 else 0.5)
+    assert sum(deviation) / len(deviation) < 0.05
+
+
+def test_px4_plant_paper_tracker_is_the_baseline_it_was() -> None:
+    w = 3.0 / math.sqrt(2.0)
+    paper, paper_dev, _ = _px4_run("paper", (w, w))
+    _, improved_dev, _ = _px4_run("improved", (w, w))
+    # No drag feed-forward, no wind estimate: a steady error of ~ drag * (v + w) / kp.
+    assert max(paper_dev) > 1.0 > 10.0 * max(improved_dev)
+    assert paper.rate == () or set(paper.rate) == {1.0}
+
+
+def test_px4_plant_headwind_it_cannot_beat_slows_the_reference() -> None:
+    # 5 m/s into a 6 m/s headwind needs 11 m/s^2 of a 9 m/s^2 limit: the plan cannot be flown;
+    # 3 m/s can, and 0.85 of that is what the reference slows to.
+    run, deviation, trajectory = _px4_run("improved", (-6.0, 0.0))
+    assert min(run.rate) == pytest.approx(0.85 * 3.0 / PX4_V_MAX, abs=0.05)
+    assert max(deviation) < 0.5  # ... so the vehicle stayed on the path
+    assert run.max_speed_m_s <= PX4_V_MAX + SPEED_MARGIN_M_S
+    assert run.reference_end_s >= trajectory.duration_s  # and still finished it
+    assert run.t_s[-1] > trajectory.duration_s + 5.0  # later than planned: it slowed down
+
+
+@settings(max_examples=12, deadline=None, derandomize=True)
+@given(
+    wind=st.floats(0.0, 5.5),
+    bearing=st.floats(0.0, 2.0 * math.pi),
+    lag=st.floats(0.05, 0.2),
+)
+def test_px4_plant_improved_never_exceeds_v_max_and_cross_track_is_bounded(
+    wind: float, bearing: float, lag: float
+) -> None:
+    run, deviation, trajectory = _px4_run(
+        "improved", (wind * math.cos(bearing), wind * math.sin(bearing)), lag_s=lag
+    )
+    assert run.max_speed_m_s <= PX4_V_MAX + SPEED_MARGIN_M_S
+    assert max(deviation) < 0.5
+    assert run.reference_end_s >= trajectory.duration_s
+
+
+def test_speed_cap_brakes_a_vehicle_above_v_max_and_leaves_the_cross_axis() -> None:
+    tracker = make_tracker("improved", TrackerGains(drag_per_s=1.0), PX4_LIMITS)
+    ref = Reference((20.0, 1.0, -10.0), (5.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    fast = Measurement((0.0, 0.0, -10.0), (6.0, 0.0, -0.0))
+    capped = tracker.update(ref, fast, DT, speed_max_m_s=5.0)
+    free = make_tracker("improved", TrackerGains(drag_per_s=1.0), PX4_LIMITS).update(ref, fast, DT)
+    # Felt along the velocity: a - drag v <= gain (v_max - v) = -2, so a_n <= 6 - 2 = 4.
+    assert capped.acceleration_ned_m_s2[0] == pytest.approx(4.0)
+    assert capped.saturated
+    assert math.hypot(*free.acceleration_ned_m_s2[:2]) == pytest.approx(9.0)  # at the limit
+    assert capped.acceleration_ned_m_s2[1] == pytest.approx(1.5)  # kp * 1 m across: untouched
