@@ -15,6 +15,10 @@ calibration, as the demo flies it; ``--drag-per-s 0`` leaves all drag to the obs
 
 Targets (improved tracker): mean < 0.10 m and max < 0.25 m at Beaufort 3, max < 0.40 m at
 Beaufort 5-6; loop period jitter p99 <= 2 ms. The paper's real flights: mean < 0.2 m, max ~0.4 m.
+
+``--vehicle px4`` flies real PX4 v1.16 SITL (the headless SIH quadrotor, see
+benchmarks/flight_px4.py) in calm air and steady 3 and 5 m/s wind, both trackers, and the same
+field, wind and limits through the project simulator in the same run, side by side.
 """
 
 from __future__ import annotations
@@ -280,7 +284,20 @@ async def main_async(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--vehicle", choices=["sim", "px4"], default="sim")
+    chosen, rest = pre.parse_known_args(argv)
+    if chosen.vehicle == "px4":
+        from benchmarks.flight_px4 import main as px4_main  # its own options: --vehicle px4 -h
+
+        return px4_main(rest)
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "--vehicle",
+        choices=["sim", "px4"],
+        default="sim",
+        help="sim (this benchmark) or px4: PX4 SITL beside the simulator (see --vehicle px4 -h)",
+    )
     parser.add_argument(
         "--conditions", nargs="+", default=list(CONDITIONS), choices=list(CONDITIONS)
     )

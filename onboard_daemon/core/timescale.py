@@ -56,20 +56,20 @@ class TimeScaling:
     Examples
     --------
     >>> TimeScaling().cross_track_stop_m
-    0.3
+    1.0
     >>> TimeScaling(cross_track_start_m=0.5, cross_track_stop_m=0.2)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
     onboard_daemon.core.timescale.TimeScalingError: cross_track_stop_m 0.2 must exceed ...
     """
 
-    cross_track_start_m: float = 0.08
-    cross_track_stop_m: float = 0.3
-    along_track_start_m: float = 0.4
-    along_track_stop_m: float = 1.5
+    cross_track_start_m: float = 0.3
+    cross_track_stop_m: float = 1.0
+    along_track_start_m: float = 1.0
+    along_track_stop_m: float = 3.0
     speed_margin: float = 0.85
-    slow_down_per_s: float = 1.5
-    speed_up_per_s: float = 0.4
+    slow_down_per_s: float = 0.6
+    speed_up_per_s: float = 0.3
     #: The rate below which the daemon tells the operator the plan's speed cannot be flown.
     notice_rate: float = 0.8
 
@@ -214,7 +214,7 @@ def rate_target(
     >>> on_path = Measurement((10.0, 0.05, -5.0), (5.0, 0.0, 0.0))
     >>> rate_target(TimeScaling(), ref, on_path)
     1.0
-    >>> off_path = Measurement((10.0, 0.3, -5.0), (5.0, 0.0, 0.0))
+    >>> off_path = Measurement((10.0, 1.0, -5.0), (5.0, 0.0, 0.0))
     >>> rate_target(TimeScaling(), ref, off_path)
     0.0
     >>> round(rate_target(TimeScaling(), ref, on_path, allowed_m_s=2.0), 3)  # 0.85 * 2 / 5
@@ -259,10 +259,10 @@ def advance(  # noqa: PLR0917 (all are needed, in their natural order)
     >>> ref = Reference((10.0, 0.0, -5.0), (5.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     >>> far_behind = Measurement((7.0, 0.0, -5.0), (2.0, 0.0, 0.0))
     >>> clock = ReferenceClock(t_s=0.0, reference_s=0.0)
-    >>> for k in range(1, 51):
+    >>> for k in range(1, 101):
     ...     clock = advance(clock, TimeScaling(), 0.02 * k, 0.02, ref, far_behind)
-    >>> clock.rate, clock.slowed, round(clock.reference_time_s(1.0), 2)
-    (0.0, True, 0.34)
+    >>> round(clock.rate, 6), clock.slowed, round(clock.reference_time_s(2.0), 2)
+    (0.0, True, 0.84)
     """
     if not (math.isfinite(dt_s) and dt_s > 0.0):
         return clock.with_rate(now_s, clock.rate)

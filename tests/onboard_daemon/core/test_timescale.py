@@ -67,8 +67,8 @@ def test_rate_stays_in_unit_interval_and_time_never_runs_backwards(  # noqa: PLR
 
 def test_cross_track_error_stops_the_reference_sooner_than_along_track_lag() -> None:
     s = TimeScaling()
-    beside = Measurement((10.0, 0.25, -5.0), (5.0, 0.0, 0.0))
-    behind = Measurement((9.75, 0.0, -5.0), (5.0, 0.0, 0.0))
+    beside = Measurement((10.0, 0.8, -5.0), (5.0, 0.0, 0.0))
+    behind = Measurement((9.2, 0.0, -5.0), (5.0, 0.0, 0.0))
     ahead = Measurement((12.0, 0.0, -5.0), (5.0, 0.0, 0.0))
     assert rate_target(s, REF, beside) < 0.5
     assert rate_target(s, REF, behind) == 1.0

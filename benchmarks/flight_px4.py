@@ -1,0 +1,503 @@
+"""``flight.py --vehicle px4``: the same field on real PX4 SITL and on the project simulator.
+
+PX4 column: PX4 v1.16 SITL, the headless SIH quadrotor (drag 1 /s, offboard acceleration fed
+forward open loop, 45 degree tilt limit), one fresh PX4 per flight, steady wind through
+``SIH_WIND_N`` / ``SIH_WIND_E``. The home (``SIH_LOC_LAT0`` / ``LON0``) is the field piece's.
+Simulator column: the same field piece, mission, limits and steady wind (no turbulence, no
+gusts, estimate = truth) through ``onboard_daemon.sim``. Both are flown by the whole onboard
+chain (daemon, executor, tracker, 50 Hz loop, real MAVSDK, a websocket ground end).
+
+Figures are of the coverage phase only: path deviation is the distance of the vehicle's
+position estimate (SIH's EKF2 on PX4, the truth in the simulator) from the planned path; tracking
+error is the daemon's own figure (the distance to the reference it flies); the top ground speed
+is of the velocity estimate.
+
+The daemon's vehicle model for PX4 comes from a step flight first (``--no-step-fit`` skips it
+and uses ``--drag-per-s`` / ``--lag-s``): acceleration steps in offboard, and
+:func:`fit_step_response` fits the response lag and the linear drag to the measured velocity.
+
+    PX4_SITL_DIR=/root/px4-sitl .venv/bin/python benchmarks/flight.py --vehicle px4 --start-px4
+
+Without ``--start-px4`` a PX4 must already be running on UDP 14540 with its home at the field
+(only one flight per PX4 run is reliable, so pass one condition and one tracker); its wind is set
+at run time with ``px4-param``.
+
+Targets on PX4 (improved tracker, v 5 m/s, a 2.5 m/s^2): path deviation mean < 0.10 m and
+max < 0.25 m in calm air and in 3 m/s wind; within 0.5 m and never above v_max in 5 m/s wind.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import dataclasses
+import logging
+import math
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import AsyncIterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, cast
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from ground_web.demo_stack import SIM_VEHICLE_DRAG_PER_S, SIM_VEHICLE_RESPONSE_LAG_S  # noqa: E402
+from onboard_daemon.adapters.mavsdk_vehicle import MavsdkVehicle  # noqa: E402
+from onboard_daemon.core.phases import Phase  # noqa: E402
+from shared.messages import AckResult  # noqa: E402
+from tests.onboard_daemon.adapters.daemon_harness import (  # noqa: E402
+    TOKEN,
+    FieldPiece,
+    Harness,
+    daemon_running,
+    distance_to_path_m,
+    field_piece,
+    flying_chain,
+)
+from tests.onboard_daemon.adapters.ground_server import TestGround  # noqa: E402
+from tests.support.sim import RunningSim  # noqa: E402
+
+PX4_URL = "udpin://0.0.0.0:14540"
+ALTITUDE_M = 10.0
+WIND_FROM_DEG = 225.0  # from the south-west: the air moves north-east, SIH_WIND_N = SIH_WIND_E
+#: The SIH quad: 4 x SIH_T_MAX 5 N on SIH_MASS 1 kg; MPC_TILTMAX_AIR 45 deg allows g tan 45.
+PX4_THRUST_WEIGHT = 2.0
+PX4_MAX_ACCELERATION_M_S2 = 9.0
+#: PX4 targets, improved tracker: (mean, max) path deviation in m; speed never above v_max.
+TARGETS = {"0": (0.10, 0.25), "3": (0.10, 0.25), "5": (None, 0.5)}
+SPEED_MARGIN_M_S = 0.1  # what "never exceeds v_max" allows for estimate noise
+DUMP: list[tuple[float, ...]] | None = [] if os.environ.get("FLIGHT_DUMP") else None
+
+
+@dataclass(frozen=True)
+class StepFit:
+    response_lag_s: float
+    drag_per_s: float
+    rms_m_s: float
+
+
+def fit_step_response(
+    t_s: Sequence[float], a_cmd_m_s2: Sequence[float], v_m_s: Sequence[float]
+) -> StepFit:
+    """Fit ``dv/dt = a - k v + c``, ``da/dt = (a_cmd - a) / lag`` to a recorded step flight.
+
+    For each lag on a 5 ms grid the lagged command is computed, then ``k`` and ``c`` by least
+    squares on the velocity increments; the lag with the smallest residual wins. The lag found
+    includes the telemetry's delay: it is the lag the tracker sees.
+
+    Examples
+    --------
+    >>> dt, lag, k = 0.02, 0.12, 1.0
+    >>> t = [i * dt for i in range(300)]
+    >>> cmd = [2.0 if 1.0 <= x < 3.0 else (-2.0 if 3.0 <= x < 5.0 else 0.0) for x in t]
+    >>> a = v = 0.0
+    >>> vs = []
+    >>> for c in cmd:
+    ...     vs.append(v)
+    ...     for _ in range(20):
+    ...         a += (c - a) * (dt / 20) / lag
+    ...         v += (a - k * v) * dt / 20
+    >>> fit = fit_step_response(t, cmd, vs)
+    >>> round(fit.response_lag_s, 2), round(fit.drag_per_s, 1)
+    (0.12, 1.0)
+    """
+    t = np.asarray(t_s, dtype=float)
+    cmd = np.asarray(a_cmd_m_s2, dtype=float)
+    v = np.asarray(v_m_s, dtype=float)
+    if len(t) < 20 or not (len(t) == len(cmd) == len(v)):
+        raise ValueError(f"need >= 20 equal-length samples, got {len(t)}, {len(cmd)}, {len(v)}")
+    dt = np.diff(t)
+    best: StepFit | None = None
+    for lag in np.arange(0.0, 0.5001, 0.005):
+        a = np.zeros_like(cmd)
+        for i in range(1, len(cmd)):
+            k = 1.0 if lag == 0.0 else -math.expm1(-dt[i - 1] / lag)
+            a[i] = a[i - 1] + k * (cmd[i - 1] - a[i - 1])
+        # v[i+1] - v[i] = dt (a[i] - k v[i] + c): linear in (k, c).
+        y = np.diff(v) / dt - a[:-1]
+        design = np.column_stack([-v[:-1], np.ones_like(dt)])
+        coef, *_ = np.linalg.lstsq(design, y, rcond=None)
+        rms = float(np.sqrt(np.mean((design @ coef - y) ** 2)))
+        if best is None or rms < best.rms_m_s:
+            best = StepFit(float(lag), float(coef[0]), rms)
+    assert best is not None
+    return best
+
+
+# --- PX4 SITL --------------------------------------------------------------------------------
+
+
+def _sitl_dir() -> Path:
+    return Path(os.environ.get("PX4_SITL_DIR", Path.home() / "px4-sitl"))
+
+
+def _wind_ne(speed_m_s: float) -> tuple[float, float]:
+    to = math.radians(WIND_FROM_DEG + 180.0)
+    return (round(speed_m_s * math.cos(to), 3), round(speed_m_s * math.sin(to), 3))
+
+
+@contextlib.contextmanager
+def px4_running(piece: FieldPiece, wind_m_s: float, *, start: bool) -> Any:
+    """A PX4 SITL for one flight: started here (and stopped after) or the one already running."""
+    wn, we = _wind_ne(wind_m_s)
+    d = _sitl_dir()
+    if not start:
+        param = d / "px4" / "build" / "px4_sitl_default" / "bin" / "px4-param"
+        for name, value in (("SIH_WIND_N", wn), ("SIH_WIND_E", we)):
+            subprocess.run(
+                [str(param), "--instance", "0", "set", name, str(value)], check=True, timeout=10
+            )
+        yield None
+        return
+    home = piece.home
+    cmd = [
+        str(d / "start_sitl.sh"),
+        "--wait-ready",
+        "--param",
+        "COM_OBL_RC_ACT=5",
+        "--param",
+        f"SIH_LOC_LAT0={home.lat_deg:.7f}",
+        "--param",
+        f"SIH_LOC_LON0={home.lon_deg:.7f}",
+        "--wind-n",
+        str(wn),
+        "--wind-e",
+        str(we),
+    ]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)
+    if done.returncode != 0:
+        raise RuntimeError(f"start_sitl.sh failed: {done.stderr[-800:]}")
+    pid = done.stdout.strip()
+    try:
+        yield pid
+    finally:
+        subprocess.run(
+            [str(d / "stop_sitl.sh"), pid, "--clean"], capture_output=True, timeout=30, check=False
+        )
+
+
+@dataclass
+class _Px4Link:
+    """What the daemon harness reads from a simulator: only where to connect."""
+
+    mavlink_url: str
+
+
+@contextlib.asynccontextmanager
+async def px4_chain(tmp: Path, piece: FieldPiece, **settings: Any) -> AsyncIterator[Harness]:
+    """Daemon (real MAVSDK) + test ground against the PX4 on UDP 14540."""
+    link = cast(RunningSim, _Px4Link(PX4_URL))
+    async with (
+        TestGround(token=TOKEN) as ground,
+        daemon_running(link, ground, tmp / "state", **settings) as (daemon, task),
+    ):
+        yield Harness(link, ground, daemon, task, piece)
+
+
+async def step_flight(piece: FieldPiece, *, start: bool, step_m_s2: float = 2.0) -> StepFit:
+    """Take off, then fly acceleration steps north in offboard; fit lag and drag to them."""
+    with px4_running(piece, 0.0, start=start):
+        vehicle = MavsdkVehicle(PX4_URL, connect_timeout_s=30.0, position_rate_hz=50.0)
+        await vehicle.connect()
+        try:
+            await vehicle.arm()
+            await vehicle.takeoff(ALTITUDE_M)
+            deadline = time.monotonic() + 40.0
+            while time.monotonic() < deadline:
+                tel = vehicle.telemetry.snapshot()
+                if tel.position_ned_m is not None and -tel.position_ned_m[2] > ALTITUDE_M - 0.5:
+                    break
+                await asyncio.sleep(0.1)
+            await asyncio.sleep(3.0)
+            tel = vehicle.telemetry.snapshot()
+            assert tel.position_ned_m is not None
+            hold = tel.position_ned_m
+            plan = [(2.0, 0.0), (2.0, step_m_s2), (2.0, -step_m_s2), (2.0, 0.0)]
+            times, cmds, vels = [], [], []
+            await vehicle.set_acceleration_ned(0.0, 0.0, 0.0)
+            await vehicle.start_offboard()
+            t0 = time.monotonic()
+            last_t: float | None = None
+            for duration, a_n in plan:
+                end = time.monotonic() + duration
+                while time.monotonic() < end:
+                    tel = vehicle.telemetry.snapshot()
+                    p, v = tel.position_ned_m, tel.velocity_ned_m_s
+                    assert p is not None and v is not None
+                    # East and down held by a PD; north is the open-loop step being measured.
+                    a_e = 2.0 * (hold[1] - p[1]) - 2.5 * v[1]
+                    a_d = 1.0 * (hold[2] - p[2]) - 2.0 * v[2]
+                    await vehicle.set_acceleration_ned(a_n, a_e, a_d)
+                    if tel.position_t_s is not None and tel.position_t_s != last_t:
+                        # Each estimate once, at its own time, with the command then in force.
+                        last_t = tel.position_t_s
+                        times.append(tel.position_t_s - t0)
+                        cmds.append(a_n)
+                        vels.append(v[0])
+                    await asyncio.sleep(0.02)
+            await vehicle.hold()
+        finally:
+            await vehicle.close()
+    return fit_step_response(times, cmds, vels)
+
+
+# --- one flight ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Figures:
+    column: str  # "PX4 SITL" or "simulator"
+    wind_m_s: str
+    tracker: str
+    path_mean_m: float
+    path_max_m: float
+    tracking_mean_m: float
+    tracking_max_m: float
+    top_speed_m_s: float
+    coverage_s: float
+    slowed_events: int
+
+
+async def _measure(h: Harness, mission: Any, column: str, wind: str, tracker: str) -> Figures:
+    ack = await h.send_mission(mission)
+    if ack.result is not AckResult.ACCEPTED:
+        raise RuntimeError(f"mission refused: {ack.error}")
+    await h.wait_phase(Phase.COVERAGE, timeout_s=180)
+    path = h.path_ned_m(mission)
+    deviation: list[float] = []
+    tracking: list[float] = []
+    speeds: list[float] = []
+    t0 = time.monotonic()
+    last_t: float | None = None
+    while h.phase is Phase.COVERAGE:
+        tel = h.daemon.vehicle.telemetry.snapshot()
+        out = h.daemon.loop.last_output
+        if tel.position_t_s != last_t and tel.position_ned_m is not None:
+            last_t = tel.position_t_s
+            p, v = tel.position_ned_m, tel.velocity_ned_m_s
+            deviation.append(distance_to_path_m((p[0], p[1]), path))
+            if v is not None:
+                speeds.append(math.hypot(v[0], v[1]))
+            if out is not None and out.progress.tracking_error_m is not None:
+                tracking.append(out.progress.tracking_error_m)
+            if DUMP is not None and out is not None and v is not None:
+                ref = out.reference
+                sp = h.daemon.loop.last_setpoint_ned_m_s2 or (0.0, 0.0, 0.0)
+                DUMP.append(
+                    (
+                        time.monotonic() - t0,
+                        p[0],
+                        p[1],
+                        v[0],
+                        v[1],
+                        *(ref.position_ned_m[:2] if ref else (math.nan, math.nan)),
+                        *(ref.velocity_ned_m_s[:2] if ref else (math.nan, math.nan)),
+                        h.daemon.executor.reference_clock.rate,
+                        deviation[-1],
+                        sp[0],
+                        sp[1],
+                        *h.daemon.loop.tracker.disturbance_ned_m_s2[:2],
+                    )
+                )
+        if time.monotonic() - t0 > 400:
+            raise TimeoutError("coverage did not end within 400 s")
+        await asyncio.sleep(0.02)
+    elapsed = time.monotonic() - t0
+    await h.wait_phase(Phase.DONE, Phase.FAILSAFE_HOLD, Phase.PILOT_CONTROL, timeout_s=60)
+    if h.phase is not Phase.DONE or not deviation:
+        raise RuntimeError(f"flight ended in phase {h.phase.value}: {h.event_codes()[-8:]}")
+    return Figures(
+        column,
+        wind,
+        tracker,
+        statistics.fmean(deviation),
+        max(deviation),
+        statistics.fmean(tracking) if tracking else math.nan,
+        max(tracking, default=math.nan),
+        max(speeds, default=math.nan),
+        elapsed,
+        h.event_codes().count("tracker.slowed"),
+    )
+
+
+async def fly_px4(
+    wind: str, tracker: str, piece: FieldPiece, args: argparse.Namespace, fit: StepFit
+) -> Figures:
+    mission = piece.mission(
+        mission_id=f"px4w{wind}{tracker}",
+        tracker=tracker,
+        v_max_m_s=args.v_max,
+        a_max_m_s2=args.a_max,
+        altitude_m=ALTITUDE_M,
+    )
+    with (
+        px4_running(piece, float(wind), start=args.start_px4),
+        tempfile.TemporaryDirectory(prefix="flight-px4-") as tmp,
+    ):
+        async with px4_chain(
+            Path(tmp),
+            piece,
+            vehicle_drag_per_s=fit.drag_per_s,
+            vehicle_response_lag_s=fit.response_lag_s,
+            thrust_weight=PX4_THRUST_WEIGHT,
+            max_acceleration_m_s2=PX4_MAX_ACCELERATION_M_S2,
+        ) as h:
+            if args.ki > 0.0:
+                # No daemon setting for it: the loop's config is swapped before the flight.
+                cfg = h.daemon.loop.config
+                gains = dataclasses.replace(cfg.tracker_gains, ki_per_s3=args.ki)
+                h.daemon.loop.config = dataclasses.replace(cfg, tracker_gains=gains)
+            return await _measure(h, mission, "PX4 SITL", wind, tracker)
+
+
+async def fly_sim(wind: str, tracker: str, piece: FieldPiece, args: argparse.Namespace) -> Figures:
+    mission = piece.mission(
+        mission_id=f"simw{wind}{tracker}",
+        tracker=tracker,
+        v_max_m_s=args.v_max,
+        a_max_m_s2=args.a_max,
+        altitude_m=ALTITUDE_M,
+    )
+    wind_args = (
+        ("--wind-m-s", wind, "--wind-from-deg", str(WIND_FROM_DEG)) if float(wind) > 0 else ()
+    )
+    with tempfile.TemporaryDirectory(prefix="flight-sim-") as tmp:
+        async with flying_chain(
+            Path(tmp),
+            *wind_args,
+            piece=piece,
+            sensor_noise=False,
+            seed=args.seed,
+            vehicle_drag_per_s=SIM_VEHICLE_DRAG_PER_S,
+            vehicle_response_lag_s=SIM_VEHICLE_RESPONSE_LAG_S,
+        ) as h:
+            return await _measure(h, mission, "simulator", wind, tracker)
+
+
+def _verdict(px4: Figures | None, v_max: float) -> str:
+    if px4 is None or px4.tracker != "improved":
+        return ""
+    mean_t, max_t = TARGETS[px4.wind_m_s]
+    ok = px4.path_max_m < max_t and (mean_t is None or px4.path_mean_m < mean_t)
+    ok = ok and px4.top_speed_m_s <= v_max + SPEED_MARGIN_M_S
+    want = f"max<{max_t}" + ("" if mean_t is None else f", mean<{mean_t}") + f", v<={v_max:g}"
+    return f"{'PASS' if ok else 'FAIL'} ({want})"
+
+
+def print_table(
+    results: dict[tuple[str, str, str], Figures | None], args: argparse.Namespace
+) -> None:
+    def cell(f: Figures | None) -> str:
+        if f is None:
+            return f"{'failed':>40}"
+        return (
+            f"{f.path_mean_m:5.3f} {f.path_max_m:5.3f} | {f.tracking_mean_m:5.2f} "
+            f"{f.tracking_max_m:5.2f} | {f.top_speed_m_s:4.1f} {f.coverage_s:5.1f} {f.slowed_events:2d}"
+        )
+
+    print(
+        "\nCoverage phase only. Per column: path deviation mean / max (m) | tracking error mean /"
+        " max (m) | top ground speed (m/s), coverage time (s), tracker.slowed events"
+    )
+    head = f"{'wind':>5} {'tracker':>9}  {'PX4 SITL (SIH quad)':^40}  {'project simulator':^40}  PX4 target"
+    print(head)
+    print("-" * len(head))
+    for wind in args.winds:
+        for tracker in args.trackers:
+            px4 = results.get(("px4", wind, tracker))
+            sim = results.get(("sim", wind, tracker))
+            print(
+                f"{wind + ' m/s':>5} {tracker:>9}  {cell(px4)}  {cell(sim)}  {_verdict(px4, args.v_max)}"
+            )
+
+
+async def main_async(args: argparse.Namespace) -> int:
+    piece = field_piece(width_m=args.width_m, size_m=(args.length_m, args.depth_m))
+    if args.no_step_fit:
+        fit = StepFit(args.lag_s, args.drag_per_s, math.nan)
+        print(f"PX4 vehicle model (given): lag {fit.response_lag_s} s, drag {fit.drag_per_s} /s")
+    else:
+        print("step flight on PX4 SITL (acceleration steps of 2 m/s^2 north) ...", flush=True)
+        fit = await step_flight(piece, start=args.start_px4)
+        print(
+            f"  fitted response lag {fit.response_lag_s:.3f} s, drag {fit.drag_per_s:.3f} /s"
+            f" (rms {fit.rms_m_s:.3f} m/s^2); the PX4 flights use them",
+            flush=True,
+        )
+    results: dict[tuple[str, str, str], Figures | None] = {}
+    for wind in args.winds:
+        for tracker in args.trackers:
+            for column in args.columns:
+                print(f"flying {column}, wind {wind} m/s, {tracker} tracker ...", flush=True)
+                try:
+                    if column == "px4":
+                        f = await fly_px4(wind, tracker, piece, args, fit)
+                    else:
+                        f = await fly_sim(wind, tracker, piece, args)
+                except (RuntimeError, TimeoutError, AssertionError, OSError) as exc:
+                    print(f"  failed: {exc}", flush=True)
+                    results[(column, wind, tracker)] = None
+                    continue
+                results[(column, wind, tracker)] = f
+                print(
+                    f"  path mean {f.path_mean_m:.3f} max {f.path_max_m:.3f} m, tracking mean"
+                    f" {f.tracking_mean_m:.2f} max {f.tracking_max_m:.2f} m, top speed"
+                    f" {f.top_speed_m_s:.2f} m/s, {f.coverage_s:.0f} s",
+                    flush=True,
+                )
+    print_table(results, args)
+    if DUMP is not None:
+        np.savetxt(os.environ["FLIGHT_DUMP"], np.array(DUMP), fmt="%.4f", delimiter=",")
+    n = len(piece.turning_points)
+    print(
+        f"\nField: Fields2Cover test1 parcel, a {args.length_m:g} x {args.depth_m:g} m piece"
+        f" ({n - 1} segments, width {args.width_m:g} m); v_max {args.v_max:g} m/s, a_max"
+        f" {args.a_max:g} m/s^2, {ALTITUDE_M:g} m altitude; steady wind from {WIND_FROM_DEG:g} deg."
+    )
+    print(
+        f"PX4 column: daemon drag {fit.drag_per_s:.3f} /s, lag {fit.response_lag_s:.3f} s,"
+        f" clamp {PX4_MAX_ACCELERATION_M_S2} m/s^2; simulator column: drag"
+        f" {SIM_VEHICLE_DRAG_PER_S} /s, lag {SIM_VEHICLE_RESPONSE_LAG_S} s, no turbulence."
+    )
+    return 0 if all(r is not None for r in results.values()) else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="flight.py --vehicle px4", description=__doc__.split("\n\n")[0]
+    )
+    parser.add_argument("--start-px4", action="store_true", help="start a PX4 per flight")
+    parser.add_argument("--winds", nargs="+", default=["0", "3", "5"], choices=["0", "3", "5"])
+    parser.add_argument(
+        "--trackers", nargs="+", default=["paper", "improved"], choices=["paper", "improved"]
+    )
+    parser.add_argument("--columns", nargs="+", default=["px4", "sim"], choices=["px4", "sim"])
+    parser.add_argument("--v-max", type=float, default=5.0)
+    parser.add_argument("--a-max", type=float, default=2.5)
+    parser.add_argument("--width-m", type=float, default=5.0)
+    parser.add_argument("--length-m", type=float, default=40.0)
+    parser.add_argument("--depth-m", type=float, default=20.0)
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--no-step-fit", action="store_true", help="use --lag-s / --drag-per-s")
+    parser.add_argument("--lag-s", type=float, default=0.1)
+    parser.add_argument("--drag-per-s", type=float, default=1.0)
+    parser.add_argument(
+        "--ki", type=float, default=0.0, help="improved tracker's position integral (1/s^3)"
+    )
+    parser.add_argument("-v", "--verbose", action="store_true")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.ERROR)
+    return asyncio.run(main_async(args))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
