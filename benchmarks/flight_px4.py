@@ -7,10 +7,13 @@ Simulator column: the same field piece, mission, limits and steady wind (no turb
 gusts, estimate = truth) through ``onboard_daemon.sim``. Both are flown by the whole onboard
 chain (daemon, executor, tracker, 50 Hz loop, real MAVSDK, a websocket ground end).
 
-Figures are of the coverage phase only: path deviation is the distance of the vehicle's
-position estimate (SIH's EKF2 on PX4, the truth in the simulator) from the planned path; tracking
-error is the daemon's own figure (the distance to the reference it flies); the top ground speed
-is of the velocity estimate.
+Figures are of the coverage phase only: path deviation is the distance of the vehicle's position
+estimate from the planned path (PX4: EKF2's, which the daemon flies on; the simulator: its truth,
+which is the estimate there with sensor noise off); tracking error is the daemon's own figure
+(the distance of the estimate from the reference it flies); the top ground speed is the true one
+on PX4 (SIH's ground-truth velocity, streamed as MAVLink HIL_STATE_QUATERNION on an extra link to
+a recorder process) and the simulator's truth. SIH's ground-truth *positions* are not used: their
+lat/lon disagree with SIH's own velocity by ~15 % in scale.
 
 The daemon's vehicle model for PX4 comes from a step flight first (``--no-step-fit`` skips it
 and uses ``--drag-per-s`` / ``--lag-s``): acceleration steps in offboard, and
@@ -145,18 +148,83 @@ def _wind_ne(speed_m_s: float) -> tuple[float, float]:
     return (round(speed_m_s * math.cos(to), 3), round(speed_m_s * math.sin(to), 3))
 
 
+TRUTH_UDP_PORT, TRUTH_REMOTE_PORT = 14590, 14591
+_RECORDER = """
+import sys, time
+from pymavlink import mavutil
+link = mavutil.mavlink_connection(sys.argv[1], source_system=250)
+with open(sys.argv[2], "w", buffering=1) as out:
+    while True:
+        msg = link.recv_match(type="HIL_STATE_QUATERNION", blocking=True, timeout=1.0)
+        if msg is not None:
+            out.write(f"{time.monotonic():.4f},{msg.lat},{msg.lon},{msg.vx},{msg.vy}\\n")
+"""
+
+
+@contextlib.contextmanager
+def truth_recorder(csv_path: Path) -> Any:
+    """SIH's ground truth at 50 Hz on an extra MAVLink link, written to ``csv_path``.
+
+    Rows: monotonic time, lat and lon (1e-7 deg), north and east velocity (cm/s). The time is
+    this machine's monotonic clock, the one the daemon's loop runs on.
+    """
+    d = _sitl_dir()
+    bin_dir = d / "px4" / "build" / "px4_sitl_default" / "bin"
+    for cmd in (
+        [
+            *("start", "-u", str(TRUTH_UDP_PORT), "-o", str(TRUTH_REMOTE_PORT)),
+            *("-t", "127.0.0.1", "-m", "custom", "-r", "100000"),
+        ],
+        ["stream", "-u", str(TRUTH_UDP_PORT), "-s", "HIL_STATE_QUATERNION", "-r", "50"],
+    ):
+        subprocess.run(
+            [str(bin_dir / "px4-mavlink"), "--instance", "0", *cmd],
+            capture_output=True,
+            timeout=10,
+            check=False,
+        )
+    proc = subprocess.Popen(
+        [
+            *(str(d / "venv" / "bin" / "python"), "-c", _RECORDER),
+            *(f"udpin:127.0.0.1:{TRUTH_REMOTE_PORT}", str(csv_path)),
+        ]
+    )
+    try:
+        yield csv_path
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+
+
+def read_truth(csv_path: Path, t0_s: float, t1_s: float, origin: Any) -> np.ndarray:
+    """Truth rows in ``[t0_s, t1_s]`` as columns (t, north, east, vn, ve) in the daemon's frame."""
+    from shared.geo import LocalFrame
+
+    if not csv_path.exists() or csv_path.stat().st_size == 0:
+        return np.empty((0, 5))
+    rows = np.loadtxt(csv_path, delimiter=",", ndmin=2)
+    rows = rows[(rows[:, 0] >= t0_s) & (rows[:, 0] <= t1_s)]
+    if len(rows) == 0:
+        return np.empty((0, 5))
+    east, north = LocalFrame(origin).to_enu(list(rows[:, 1] * 1e-7), list(rows[:, 2] * 1e-7))
+    return np.column_stack([rows[:, 0], north, east, rows[:, 3] / 100.0, rows[:, 4] / 100.0])
+
+
 @contextlib.contextmanager
 def px4_running(piece: FieldPiece, wind_m_s: float, *, start: bool) -> Any:
-    """A PX4 SITL for one flight: started here (and stopped after) or the one already running."""
+    """A PX4 SITL for one flight (started here and stopped after, or the one already running),
+    with its ground truth recorded; yields the truth CSV's path."""
     wn, we = _wind_ne(wind_m_s)
     d = _sitl_dir()
+    csv_dir = Path(tempfile.mkdtemp(prefix="px4-truth-"))
     if not start:
         param = d / "px4" / "build" / "px4_sitl_default" / "bin" / "px4-param"
         for name, value in (("SIH_WIND_N", wn), ("SIH_WIND_E", we)):
             subprocess.run(
                 [str(param), "--instance", "0", "set", name, str(value)], check=True, timeout=10
             )
-        yield None
+        with truth_recorder(csv_dir / "truth.csv") as csv_path:
+            yield csv_path
         return
     home = piece.home
     cmd = [
@@ -178,7 +246,8 @@ def px4_running(piece: FieldPiece, wind_m_s: float, *, start: bool) -> Any:
         raise RuntimeError(f"start_sitl.sh failed: {done.stderr[-800:]}")
     pid = done.stdout.strip()
     try:
-        yield pid
+        with truth_recorder(csv_dir / "truth.csv") as csv_path:
+            yield csv_path
     finally:
         subprocess.run(
             [str(d / "stop_sitl.sh"), pid, "--clean"], capture_output=True, timeout=30, check=False
@@ -267,7 +336,9 @@ class Figures:
     slowed_events: int
 
 
-async def _measure(h: Harness, mission: Any, column: str, wind: str, tracker: str) -> Figures:
+async def _measure(  # noqa: PLR0917 (the flight's description, in its natural order)
+    h: Harness, mission: Any, column: str, wind: str, tracker: str, truth: Path | None = None
+) -> Figures:
     ack = await h.send_mission(mission)
     if ack.result is not AckResult.ACCEPTED:
         raise RuntimeError(f"mission refused: {ack.error}")
@@ -315,6 +386,19 @@ async def _measure(h: Harness, mission: Any, column: str, wind: str, tracker: st
     await h.wait_phase(Phase.DONE, Phase.FAILSAFE_HOLD, Phase.PILOT_CONTROL, timeout_s=60)
     if h.phase is not Phase.DONE or not deviation:
         raise RuntimeError(f"flight ended in phase {h.phase.value}: {h.event_codes()[-8:]}")
+    if truth is not None:
+        origin = h.daemon.vehicle.telemetry.snapshot().origin
+        rows = read_truth(truth, t0, t0 + elapsed, origin)
+        if len(rows) < 10:
+            raise RuntimeError(f"no ground truth recorded in {truth}")
+        # SIH's truth lat/lon disagree with its own truth velocity by ~15 % in scale (PX4 v1.16's
+        # SIH projection), so the deviation stays on EKF2's estimate; the truth velocity is sound.
+        print(
+            f"  top ground speed: true {max(math.hypot(r[3], r[4]) for r in rows):.2f} m/s,"
+            f" EKF2 estimate {max(speeds):.2f} m/s",
+            flush=True,
+        )
+        speeds = [float(math.hypot(r[3], r[4])) for r in rows]
     return Figures(
         column,
         wind,
@@ -340,7 +424,7 @@ async def fly_px4(
         altitude_m=ALTITUDE_M,
     )
     with (
-        px4_running(piece, float(wind), start=args.start_px4),
+        px4_running(piece, float(wind), start=args.start_px4) as truth,
         tempfile.TemporaryDirectory(prefix="flight-px4-") as tmp,
     ):
         async with px4_chain(
@@ -356,7 +440,7 @@ async def fly_px4(
                 cfg = h.daemon.loop.config
                 gains = dataclasses.replace(cfg.tracker_gains, ki_per_s3=args.ki)
                 h.daemon.loop.config = dataclasses.replace(cfg, tracker_gains=gains)
-            return await _measure(h, mission, "PX4 SITL", wind, tracker)
+            return await _measure(h, mission, "PX4 SITL", wind, tracker, truth)
 
 
 async def fly_sim(wind: str, tracker: str, piece: FieldPiece, args: argparse.Namespace) -> Figures:

@@ -101,3 +101,18 @@ def test_timing_window_keeps_the_latest_samples() -> None:
     assert s.lateness_max_ms == pytest.approx(0.5)
     stats.reset()
     assert stats.summary().ticks == 0
+
+
+def test_the_mission_speed_limit_reaches_the_improved_tracker() -> None:
+    # 6 m/s against a 5 m/s limit: the improved tracker brakes although the reference is ahead.
+    ref = Reference((20.0, 0.0, -5.0), (5.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    tel = VehicleTelemetry(
+        position_ned_m=(0.0, 0.0, -5.0), velocity_ned_m_s=(6.0, 0.0, 0.0), position_t_s=1.0
+    )
+    config = ControlLoopConfig(max_horizontal_m_s2=9.0)
+    free = compute_setpoint(make_tracker("improved"), ref, tel, 1.0, dt_s=0.02, config=config)
+    capped = compute_setpoint(
+        make_tracker("improved"), ref, tel, 1.0, dt_s=0.02, config=config, speed_max_m_s=5.0
+    )
+    assert free[0] > 0.0
+    assert capped[0] < 0.0  # the felt acceleration along v is -2 (5 - 6) m/s^2, drag 0 here
