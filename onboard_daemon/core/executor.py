@@ -49,6 +49,11 @@ is its nearest start). Commands that make no sense in the current phase are refu
 phase named. A mission restored after a restart is reported in phase idle and flown only after a
 ``resume`` command, from the stored progress.
 
+Time. Timeouts run on the wall time passed to :meth:`MissionExecutor.tick`; legs (and so the
+reference, progress and ETA) run on ``reference_clock``
+(:class:`onboard_daemon.core.timescale.ReferenceClock`), which equals the wall time unless the
+control loop slows the reference for a vehicle that cannot follow it.
+
 Event codes (:data:`EVENT_CODES`; ``phase.<phase>`` and ``command.<kind>`` besides): a person reads
 the text, a program switches on the code.
 """
@@ -85,6 +90,7 @@ from onboard_daemon.core.safety import (
     check_mission_start,
     link_loss_due,
 )
+from onboard_daemon.core.timescale import ReferenceClock
 from onboard_daemon.core.tracker import Reference
 from shared.messages import (
     Ack,
@@ -183,6 +189,9 @@ class MissionExecutor:
         self._wall_s: float | None = None
         self._last_estimate: EstimateSample | None = None
         self._area: tuple[MissionPlan, MissionArea] | None = None  # the plan's, built once
+        # Legs run on the reference clock (onboard_daemon.core.timescale), timeouts on _now_s.
+        self.reference_clock = ReferenceClock()
+        self._leg_s = 0.0
 
     # --- read-only state -------------------------------------------------------------------
 
@@ -447,7 +456,7 @@ class MissionExecutor:
     def _advance_legs(self) -> None:
         plan, leg = self._plan, self._leg
         assert plan is not None and leg is not None
-        while leg.finished(self._now_s) and leg.kind is not LegKind.BRAKE:
+        while leg.finished(self._leg_s) and leg.kind is not LegKind.BRAKE:
             i = leg.segment_index
             if leg.kind is LegKind.TRANSIT:
                 start = plan.point_at(i, leg.offset_m) if i < plan.segment_count else leg.end_xy_m
@@ -702,12 +711,13 @@ class MissionExecutor:
     def _flight_trip(self, plan: MissionPlan, vehicle: VehicleSnapshot) -> GuardTrip | None:
         leg = self._leg
         assert leg is not None
-        reference_now = leg.sample(self._now_s)
+        reference_now = leg.sample(self._leg_s)
         # Tracking is judged only once PX4 flies the setpoints; the reference when the estimate
         # was measured, since it arrives some tens of milliseconds later.
         at_measurement = None
         if self._offboard_confirmed:
-            at_measurement = leg.sample(min(vehicle.t_s, self._now_s)).position_ned_m
+            measured_s = self.reference_clock.reference_time_s(min(vehicle.t_s, self._now_s))
+            at_measurement = leg.sample(measured_s).position_ned_m
         return check_flight(
             _sample(vehicle),
             area=self._mission_area(plan),
@@ -874,7 +884,7 @@ class MissionExecutor:
             target_down_m=plan.down_m if target_down_m is None else target_down_m,
             limits=plan.limits,
             vertical_limits=self.config.vertical_limits,
-            t0_s=self._now_s,
+            t0_s=self._leg_s,
             segment_kind=segment_kind,
         )
 
@@ -981,7 +991,7 @@ class MissionExecutor:
 
     def _commanded_state(self) -> LegState:
         assert self._leg is not None
-        return self._leg.sample(self._now_s)
+        return self._leg.sample(self._leg_s)
 
     def _current_resume_point(self) -> ResumePoint:
         plan, leg = self._plan, self._leg
@@ -991,7 +1001,7 @@ class MissionExecutor:
             return ResumePoint(leg.segment_index, leg.offset_m)
         if leg.kind is LegKind.BRAKE and self._paused_kind is LegKind.TRANSIT:
             return ResumePoint(leg.segment_index, leg.offset_m)
-        ref = leg.sample(self._now_s)
+        ref = leg.sample(self._leg_s)
         return ResumePoint(leg.segment_index, plan.offset_of(leg.segment_index, ref.xy_m))
 
     def _remember_resume_point(self) -> None:
@@ -1045,6 +1055,7 @@ class MissionExecutor:
 
     def _begin(self, now_s: float, vehicle: VehicleSnapshot) -> None:
         self._now_s = now_s
+        self._leg_s = self.reference_clock.reference_time_s(now_s)
         self._wall_s = vehicle.wall_time_s
         self._pending = _Pending()
 
@@ -1055,12 +1066,14 @@ class MissionExecutor:
         at_measurement = None
         if reference is not None and leg is not None and vehicle.t_s < self._now_s:
             # The leg's reference when the position was measured, which was before now.
-            at_measurement = leg.sample(vehicle.t_s).position_ned_m
+            at_measurement = leg.sample(
+                self.reference_clock.reference_time_s(vehicle.t_s)
+            ).position_ned_m
         progress = measure_progress(
             self._plan,
             leg,
             self._resume,
-            self._now_s,
+            self._leg_s,
             None if reference is None else reference.position_ned_m,
             vehicle.position_ned_m,
             reference_at_measurement_ned_m=at_measurement,
@@ -1082,7 +1095,7 @@ class MissionExecutor:
 
     def _reference(self, vehicle: VehicleSnapshot) -> Reference | None:
         if self._phase in AIRBORNE_COMMANDING and self._leg is not None:
-            state = self._leg.sample(self._now_s)
+            state = self._leg.sample(self._leg_s)
             plan = self._plan
             fence = None if plan is None else plan.fence
             values = (*state.position_ned_m, *state.velocity_ned_m_s, *state.acceleration_ned_m_s2)
