@@ -5,13 +5,16 @@ fewest lines across a convex field) and a coarse sweep every 10 degrees. Each ca
 scored cheaply from its clipped, shortened line pieces: with limits, the paper's closed-form
 rest-to-rest durations of every piece plus one spacing-long hop between pieces; without limits,
 the number of pieces. The best few (up to three, within 5 % of the best score) are then planned in
-full, connections routed, and the plan with the least predicted flight time wins (fewest lines,
-then shortest connections, without limits).
+full, connections routed, and of those that reach the coverage target
+(:data:`.model.COVERAGE_TARGET`, square footprint) the plan with the least predicted flight time
+wins (fewest lines, then shortest connections, without limits). If none reaches it, the one that
+covers most wins and the plan says so in a warning.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 from shapely.geometry import Polygon
@@ -20,8 +23,9 @@ from shared.geo import enu_from_bearing_deg
 
 from .errors import CoverageError
 from .lines import FloatArray, LineFrame, line_family, scan_intervals
-from .model import CoverageParams, CoveragePlan
+from .model import COVERAGE_TARGET, CoverageParams, CoveragePlan
 from .pieces import END_REACH, min_line_m
+from .placement import Placement, block_placement
 from .planner import Draft, draft_in_direction
 from .swaths import rings_of
 from .timing import estimate_durations_s
@@ -82,13 +86,18 @@ def _score(rings_xy: list[FloatArray], bearing_deg: float, params: CoverageParam
     return float(estimate_durations_s(lengths, v, a).sum() + hop * (lengths.size - 1))
 
 
-def _draft_key(draft: Draft) -> tuple[float, float, float]:
+def _draft_key(draft: Draft, coverage: float) -> tuple[float, float, float, float]:
+    """Plans that reach the coverage target first, the quickest of them; if none does, the
+    one that covers most."""
     m = draft.plan.metrics
     time_s = draft.estimated_time_s()
-    return (math.inf if time_s is None else time_s, float(m.lines), m.connection_length_m)
+    short_of = max(0.0, COVERAGE_TARGET - coverage)
+    return (short_of, math.inf if time_s is None else time_s, float(m.lines), m.connection_length_m)
 
 
-def plan_auto(field: Polygon, params: CoverageParams) -> CoveragePlan:
+def plan_auto(
+    field: Polygon, params: CoverageParams, placement: Placement = block_placement
+) -> CoveragePlan:
     """Plan the best direction found by the search; ``field`` already checked.
 
     Examples
@@ -103,18 +112,30 @@ def plan_auto(field: Polygon, params: CoverageParams) -> CoveragePlan:
     scores = [_score(rings_xy, b, params) for b in cands]
     ranked = sorted(range(len(cands)), key=lambda i: (scores[i], cands[i]))
     best: Draft | None = None
+    best_key: tuple[float, float, float, float] | None = None
+    best_coverage = math.nan
     errors: list[str] = []
     for i in ranked[:FULL_PLANS]:
         if scores[i] > scores[ranked[0]] * (1.0 + CLOSE_SCORE):
             break
         ux, uy = enu_from_bearing_deg(cands[i])
         try:
-            draft = draft_in_direction(field, params, ux, uy)
+            draft = draft_in_direction(field, params, ux, uy, placement)
         except CoverageError as exc:
             errors.append(str(exc))
             continue
-        if best is None or _draft_key(draft) < _draft_key(best):
-            best = draft
+        coverage = draft.coverage()[0]
+        key = _draft_key(draft, coverage)
+        if best_key is None or key < best_key:
+            best, best_key, best_coverage = draft, key, coverage
     if best is None:
         raise CoverageError(f"no direction gives a plan: {errors[0] if errors else 'no lines'}")
-    return best.finished()
+    plan = best.finished()
+    if params.mode == "default" and best_coverage < COVERAGE_TARGET:
+        warning = (
+            f"no direction tried covers {100 * COVERAGE_TARGET:g} % of the field "
+            f"(d x d footprint); bearing {plan.direction_bearing_deg:.1f} deg covers most, "
+            f"{100 * best_coverage:.1f} %"
+        )
+        plan = replace(plan, warnings=(*plan.warnings, warning))
+    return plan

@@ -12,6 +12,7 @@ from shared.geo import bearing_deg_from_enu, enu_from_bearing_deg
 from .errors import CoverageError
 
 __all__ = [
+    "COVERAGE_TARGET",
     "CoverageParams",
     "CoveragePlan",
     "Direction",
@@ -23,6 +24,9 @@ __all__ = [
 
 SegmentKind = Literal["line", "connection"]
 Mode = Literal["default", "paper"]
+
+# The square-footprint coverage a default-mode plan aims for (and ``auto`` ranks directions by).
+COVERAGE_TARGET = 0.99
 
 # Beyond this many parallel lines the request is almost certainly a unit slip (cm for m).
 MAX_LINES = 20_000

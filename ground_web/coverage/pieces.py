@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -14,8 +14,10 @@ __all__ = [
     "MIN_LINE_M",
     "Pieces",
     "default_pieces",
+    "grid_pieces",
     "intersect_intervals",
     "min_line_m",
+    "reflex_corners_tq",
 ]
 
 # Line ends stay this fraction of the spacing from the fence, along the line (the paper: 1/2).
@@ -37,17 +39,26 @@ def min_line_m(spacing_m: float) -> float:
 
 @dataclass(frozen=True)
 class Pieces:
-    """Line pieces to fly, sorted by line then ``t``: ``t0 < t1`` on line ``q``."""
+    """Line pieces to fly, sorted by line then ``t``: ``t0 < t1`` on line ``q``.
+
+    Lines ``0 .. family.n - 1`` are the family's; line ``family.n + j`` lies at
+    ``extra_q[j]`` (pieces placed on their own offset, off the family's grid).
+    """
 
     line: IntArray
     t0: FloatArray
     t1: FloatArray
     family: LineFamily
+    extra_q: FloatArray = field(default_factory=lambda: np.empty(0, dtype=np.float64))
 
     @property
     def q(self) -> FloatArray:
         """Each piece's line offset across the direction."""
-        return self.family.offsets_q[self.line]
+        offsets = self.family.offsets_q
+        if self.extra_q.size:
+            offsets = np.concatenate((offsets, self.extra_q))
+        result: FloatArray = offsets[self.line]
+        return result
 
     @property
     def count(self) -> int:
@@ -102,9 +113,10 @@ def intersect_intervals(
     )
 
 
-def _convex_corners_tq(rings_tq: tuple[FloatArray, ...]) -> FloatArray:
+def _convex_corners_tq(rings_tq: tuple[FloatArray, ...], reflex: bool = False) -> FloatArray:
     """Vertices where the field bulges outwards: the only places, besides a strip's edges,
-    where the field's extent along ``t`` within a strip can peak."""
+    where the field's extent along ``t`` within a strip can peak (with ``reflex``: the others,
+    where it bulges inwards)."""
     corners = []
     for n, ring in enumerate(rings_tq):
         a = ring - np.roll(ring, 1, axis=0)
@@ -116,19 +128,34 @@ def _convex_corners_tq(rings_tq: tuple[FloatArray, ...]) -> FloatArray:
         # Interior on the left (exterior counter-clockwise, holes clockwise): convex = left turn.
         ccw = area2 > 0.0
         interior_left = ccw if n == 0 else not ccw
-        corners.append(ring[(cross > 0.0) if interior_left else (cross < 0.0)])
+        convex = (cross > 0.0) if interior_left else (cross < 0.0)
+        corners.append(ring[(cross != 0.0) & ~convex] if reflex else ring[convex])
     return np.concatenate(corners) if corners else np.empty((0, 2))
 
 
+def reflex_corners_tq(rings_tq: tuple[FloatArray, ...]) -> FloatArray:
+    """Vertices of the rings where the region bulges inwards (none on a convex field).
+
+    Examples
+    --------
+    >>> ell = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 2.0], [2.0, 2.0], [2.0, 4.0], [0.0, 4.0]])
+    >>> reflex_corners_tq((ell,)).tolist()
+    [[2.0, 2.0]]
+    """
+    return _convex_corners_tq(rings_tq, reflex=True)
+
+
 def _strip_extents(
-    geom: FieldGeometry, family: LineFamily, pieces: tuple[IntArray, FloatArray, FloatArray]
+    rings_tq: tuple[FloatArray, ...],
+    family: LineFamily,
+    pieces: tuple[IntArray, FloatArray, FloatArray],
 ) -> tuple[FloatArray, FloatArray]:
-    """How far the field reaches along ``t`` in each piece's strip (its line +- spacing / 2)."""
+    """How far the region reaches along ``t`` in each piece's strip (its line +- spacing / 2)."""
     k, a, b = pieces
     lo, hi = a.copy(), b.copy()
     s = family.spacing_m
     edges_q = family.q_min + s * np.arange(family.n + 1, dtype=np.float64)
-    ek, e0, e1 = scan_intervals(geom.field_rings_tq, edges_q)
+    ek, e0, e1 = scan_intervals(rings_tq, edges_q)
     by_line: dict[int, list[int]] = {}
     for i, line in enumerate(k.tolist()):
         by_line.setdefault(line, []).append(i)
@@ -141,7 +168,7 @@ def _strip_extents(
                 if e0[j] < b[i] and a[i] < e1[j]:
                     lo[i] = min(lo[i], e0[j])
                     hi[i] = max(hi[i], e1[j])
-    corners = _convex_corners_tq(geom.field_rings_tq)
+    corners = _convex_corners_tq(rings_tq)
     band = np.floor((corners[:, 1] - family.q_min) / s).astype(np.intp)
     inside = (band >= 0) & (band < family.n)
     for (t_v, _), line in zip(corners[inside].tolist(), band[inside].tolist(), strict=True):
@@ -179,14 +206,43 @@ def default_pieces(geom: FieldGeometry, width_m: float) -> Pieces:
     >>> p.count, p.lengths_m.round(2).tolist()[0], p.family.spacing_m
     (6, 51.0, 4.0)
     """
-    exterior = geom.field_rings_tq[0]
-    family = line_family(exterior[:, 1], width_m, "ceil")
+    return grid_pieces(geom.field_rings_tq, None, geom.clip_rings_tq, width_m, 0.5 * width_m)
+
+
+def grid_pieces(
+    field_rings_tq: tuple[FloatArray, ...],
+    room_rings_tq: tuple[FloatArray, ...] | None,
+    clip_rings_tq: tuple[FloatArray, ...],
+    width_m: float,
+    end_inset_m: float,
+) -> Pieces:
+    """Lines across ``field_rings_tq``, ended ``end_inset_m`` before its reach in their strip.
+
+    :func:`default_pieces` is this with no room (lines run in the field, a tenth of the spacing
+    clear of the fence) and half a width for the inset. Headland passes give the area inside the
+    headland as the field, the region inside the last pass's centre line as the room (where a
+    line may run, so that a flat-ended swath still meets a slanted inner edge) and no inset.
+
+    Examples
+    --------
+    >>> rect = np.array([[0.0, 0.0], [55.0, 0.0], [55.0, 24.0], [0.0, 24.0]])
+    >>> p = grid_pieces((rect,), None, (rect,), 4.0, 0.0)
+    >>> p.count, p.lengths_m.round(2).tolist()[0]
+    (6, 54.2)
+    """
+    q_all = np.concatenate([r[:, 1] for r in field_rings_tq])
+    family = line_family(q_all, width_m, "ceil")
     q_lines = family.offsets_q
-    k, a, b = scan_intervals(geom.field_rings_tq, q_lines)
-    lo, hi = _strip_extents(geom, family, (k, a, b))
-    half = 0.5 * width_m
+    k, lo_f, hi_f = scan_intervals(field_rings_tq, q_lines)
+    lo, hi = _strip_extents(field_rings_tq, family, (k, lo_f, hi_f))
+    if room_rings_tq is None:
+        a, b = lo_f, hi_f
+    else:
+        # Each field piece runs on within the room up to where the room's piece ends.
+        a, b = _widen_into((k, lo_f, hi_f), scan_intervals(room_rings_tq, q_lines))
+    half = end_inset_m
     shortest = min_line_m(family.spacing_m)
-    keep_off = END_REACH * family.spacing_m
+    keep_off = END_REACH * family.spacing_m if room_rings_tq is None else 0.0
     first, last = a + keep_off, b - keep_off
     # Field pieces too short to hold the shortest line clear of the fence are not flown.
     roomy = (last - first) >= shortest
@@ -198,6 +254,34 @@ def default_pieces(geom: FieldGeometry, width_m: float) -> Pieces:
     short = (t1 - t0) < shortest
     t0 = np.where(short, centre - 0.5 * shortest, t0)
     t1 = np.where(short, centre + 0.5 * shortest, t1)
-    k, t0, t1 = intersect_intervals((k, t0, t1), scan_intervals(geom.clip_rings_tq, q_lines))
+    k, t0, t1 = intersect_intervals((k, t0, t1), scan_intervals(clip_rings_tq, q_lines))
     keep = (t1 - t0) >= shortest * (1.0 - 1e-9)
     return Pieces(k[keep], t0[keep], t1[keep], family)
+
+
+def _widen_into(
+    field: tuple[IntArray, FloatArray, FloatArray], room: tuple[IntArray, FloatArray, FloatArray]
+) -> tuple[FloatArray, FloatArray]:
+    """For each field piece, the room piece on its line that holds it (the room contains the
+    field); field pieces sharing one room piece each get it, and later pieces overlap-trimmed
+    by the clip step."""
+    k, f0, f1 = field
+    rk, r0, r1 = room
+    a = f0.copy()
+    b = f1.copy()
+    by_line: dict[int, list[int]] = {}
+    for j, line in enumerate(rk.tolist()):
+        by_line.setdefault(line, []).append(j)
+    for i, line in enumerate(k.tolist()):
+        for j in by_line.get(line, []):
+            if r0[j] <= f0[i] + 1e-9 and f1[i] <= r1[j] + 1e-9:
+                a[i], b[i] = r0[j], r1[j]
+                break
+    # A room piece holding several field pieces (the field split by a narrow neck): each keeps
+    # only its own part of the room, up to the middle of the gap to its neighbour.
+    for i in range(1, k.size):
+        if k[i] == k[i - 1] and a[i] < b[i - 1]:
+            mid = 0.5 * (f1[i - 1] + f0[i])
+            b[i - 1] = min(b[i - 1], mid)
+            a[i] = max(a[i], mid)
+    return a, b

@@ -6,12 +6,15 @@ from shapely.geometry import Polygon
 
 from .direction import plan_auto
 from .model import CoverageParams, CoveragePlan, DirectionKind
+from .placement import Placement, block_placement
 from .planner import check_field, plan_in_direction
 
 __all__ = ["plan_coverage"]
 
 
-def plan_coverage(field_enu: Polygon, params: CoverageParams) -> CoveragePlan:
+def plan_coverage(
+    field_enu: Polygon, params: CoverageParams, placement: Placement = block_placement
+) -> CoveragePlan:
     """Plan a complete-coverage path over a field.
 
     Parameters
@@ -20,6 +23,8 @@ def plan_coverage(field_enu: Polygon, params: CoverageParams) -> CoveragePlan:
         The fence in local east/north metres, holes allowed.
     params
         Width, direction (bearing, vector or auto), margin, mode, UAV position, limits.
+    placement
+        Where the lines lie in the default mode (:mod:`.placement`); the paper's mode ignores it.
 
     Examples
     --------
@@ -33,6 +38,6 @@ def plan_coverage(field_enu: Polygon, params: CoverageParams) -> CoveragePlan:
     """
     field = check_field(field_enu)
     if params.direction.kind is DirectionKind.AUTO:
-        return plan_auto(field, params)
+        return plan_auto(field, params, placement)
     ux, uy = params.direction.unit_enu()
-    return plan_in_direction(field, params, ux, uy)
+    return plan_in_direction(field, params, ux, uy, placement)

@@ -18,7 +18,8 @@ from .metrics import coverage_fractions, plan_metrics
 from .model import CoverageParams, CoveragePlan, PathSegment, SegmentKind, clean_bearing_deg
 from .order import Visit, blocks_of, order_blocks, paper_order
 from .paper import paper_pieces
-from .pieces import Pieces, default_pieces
+from .pieces import Pieces
+from .placement import Placement, block_placement
 from .routing import Connector
 from .swaths import FieldGeometry, prepare_field
 from .timing import durations_s, estimate_durations_s
@@ -68,6 +69,10 @@ class Draft:
         lengths = np.array([seg.length_m for seg in self.plan.segments], dtype=np.float64)
         return float(estimate_durations_s(lengths, v, a).sum())
 
+    def coverage(self) -> tuple[float, float]:
+        """Footprint coverage (square, flat-ended swath) of the draft's line pieces."""
+        return coverage_fractions(self.geom.field_rings_tq, self.pieces, self.params.width_m)
+
     def finished(self) -> CoveragePlan:
         """The plan with segment durations, flight time, rate and footprint coverage."""
         p = self.params
@@ -77,12 +82,18 @@ class Draft:
             segments = tuple(
                 replace(seg, duration_s=t) for seg, t in zip(segments, times, strict=True)
             )
-        coverage = coverage_fractions(self.geom.field_rings_tq, self.pieces, p.width_m)
+        coverage = self.coverage()
         metrics = plan_metrics(segments, self.geom.field_tq.area, coverage)
         return replace(self.plan, segments=segments, metrics=metrics)
 
 
-def plan_in_direction(field: Polygon, params: CoverageParams, ux: float, uy: float) -> CoveragePlan:
+def plan_in_direction(
+    field: Polygon,
+    params: CoverageParams,
+    ux: float,
+    uy: float,
+    placement: Placement = block_placement,
+) -> CoveragePlan:
     """Plan with lines along the unit ENU vector ``(ux, uy)``; ``field`` already checked.
 
     Examples
@@ -93,17 +104,26 @@ def plan_in_direction(field: Polygon, params: CoverageParams, ux: float, uy: flo
     >>> plan.metrics.lines, plan.direction_bearing_deg, plan.metrics.coverage_fraction
     (8, 0.0, 1.0)
     """
-    return draft_in_direction(field, params, ux, uy).finished()
+    return draft_in_direction(field, params, ux, uy, placement).finished()
 
 
-def draft_in_direction(field: Polygon, params: CoverageParams, ux: float, uy: float) -> Draft:
-    """Everything of :func:`plan_in_direction` but the coverage fractions."""
+def draft_in_direction(
+    field: Polygon,
+    params: CoverageParams,
+    ux: float,
+    uy: float,
+    placement: Placement = block_placement,
+) -> Draft:
+    """Everything of :func:`plan_in_direction` but the coverage fractions.
+
+    ``placement`` places the lines in the default mode; the paper's mode has its own.
+    """
     frame = LineFrame.from_direction(ux, uy)
     geom = prepare_field(field, frame, params.margin_m)
     if params.mode == "paper":
         pieces = paper_pieces(geom, params.width_m)
     else:
-        pieces = default_pieces(geom, params.width_m)
+        pieces = placement(geom, params.width_m)
     if pieces.count == 0:
         raise CoverageError(
             f"no line fits: the field is narrower than the spacing along bearing "

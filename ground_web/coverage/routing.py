@@ -244,8 +244,9 @@ class Connector:
             levels += [self.margin_m / 2.0, self.margin_m / 4.0, 0.0]
         for clearance in levels:
             route = None
-            # The few simplified nodes first; every corner if a narrow gap needs one.
-            for simplify_m in (NODE_SIMPLIFY_M, 0.0):
+            # The few simplified nodes first, then finer ones; every corner if a narrow gap
+            # needs one (a ragged fence then makes a connection stop at every one of them).
+            for simplify_m in (NODE_SIMPLIFY_M, 0.4 * NODE_SIMPLIFY_M, 0.0):
                 router = self._router(clearance, simplify_m)
                 route = None if router is None else router.route(a, b)
                 if route is not None:
