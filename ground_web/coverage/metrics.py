@@ -5,12 +5,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+import shapely
+from shapely.geometry import Polygon
 
 from .lines import FloatArray, IntArray, scan_intervals
 from .model import PathSegment, PlanMetrics
 from .pieces import Pieces
 
-__all__ = ["coverage_fractions", "plan_metrics"]
+__all__ = ["coverage_fractions", "path_coverage_fractions", "plan_metrics"]
 
 
 def coverage_fractions(
@@ -68,6 +70,41 @@ def coverage_fractions(
     square = covered(pieces.t0 - half, pieces.t1 + half)
     swath = covered(pieces.t0, pieces.t1)
     return min(1.0, square), min(1.0, swath)
+
+
+def path_coverage_fractions(
+    field: Polygon, points: FloatArray, kinds: Sequence[str], width_m: float
+) -> tuple[float, float]:
+    """Covered fraction of ``field`` by the ``"line"`` segments of a path, any directions.
+
+    The same two footprint models as :func:`coverage_fractions`, built as polygons and united
+    (for paths with headland laps, whose segments are not all parallel).
+
+    Examples
+    --------
+    >>> rect = Polygon([(0, 0), (10, 0), (10, 4), (0, 4)])
+    >>> pts = np.array([[2.0, 2.0], [8.0, 2.0]])
+    >>> [round(f, 6) for f in path_coverage_fractions(rect, pts, ["line"], 4.0)]
+    [1.0, 0.6]
+    """
+    half = 0.5 * width_m
+    a, b = points[:-1], points[1:]
+    line = np.array([k == "line" for k in kinds], dtype=bool)
+    d = b - a
+    length = np.hypot(d[:, 0], d[:, 1])
+    line &= length > 0.0
+    a, b, d, length = a[line], b[line], d[line], length[line]
+    if a.shape[0] == 0:
+        return 0.0, 0.0
+    u = d / length[:, None]
+    n = np.column_stack((-u[:, 1], u[:, 0])) * half
+    out = []
+    for ext in (half, 0.0):
+        p0, p1 = a - u * ext, b + u * ext
+        corners = np.stack((p0 + n, p1 + n, p1 - n, p0 - n), axis=1)
+        rects = shapely.polygons(corners)
+        out.append(shapely.union_all(rects).intersection(field).area / field.area)
+    return min(1.0, out[0]), min(1.0, out[1])
 
 
 def _overlap_area(

@@ -134,6 +134,9 @@ class CoverageParams:
         The UAV's position; the plan starts at the line end nearest to it.
     v_max_m_s, a_max_m_s2
         Limits for the predicted flight time (both or neither).
+    headland_passes
+        Laps along the fence and around holes, at the working width, flown before the lines;
+        the lines then cover the area inside them (default mode only).
 
     Examples
     --------
@@ -148,6 +151,7 @@ class CoverageParams:
     start_enu_m: tuple[float, float] | None = None
     v_max_m_s: float | None = None
     a_max_m_s2: float | None = None
+    headland_passes: int = 0
 
     def __post_init__(self) -> None:
         if _finite("width_m", self.width_m) <= 0.0:
@@ -167,6 +171,16 @@ class CoverageParams:
                 raise CoverageError(f"start_enu_m must be (east, north), got {self.start_enu_m!r}")
             _finite("start east_m", self.start_enu_m[0])
             _finite("start north_m", self.start_enu_m[1])
+        passes = self.headland_passes
+        if isinstance(passes, bool) or not isinstance(passes, int) or not 0 <= passes <= 20:
+            raise CoverageError(
+                f"headland_passes must be a whole number from 0 to 20, got {passes!r}"
+            )
+        if self.mode == "paper" and passes:
+            raise CoverageError(
+                f"headland_passes={passes!r}: the paper's method has no headland; use mode "
+                "'default'"
+            )
         if (self.v_max_m_s is None) != (self.a_max_m_s2 is None):
             raise CoverageError(
                 "give both v_max_m_s and a_max_m_s2 or neither, got "

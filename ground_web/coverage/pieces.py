@@ -116,20 +116,14 @@ def intersect_intervals(
 def _convex_corners_tq(rings_tq: tuple[FloatArray, ...], reflex: bool = False) -> FloatArray:
     """Vertices where the field bulges outwards: the only places, besides a strip's edges,
     where the field's extent along ``t`` within a strip can peak (with ``reflex``: the others,
-    where it bulges inwards)."""
+    where it bulges inwards). The rings have the field on their left (:func:`.swaths.rings_of`)."""
     corners = []
-    for n, ring in enumerate(rings_tq):
+    for ring in rings_tq:
         a = ring - np.roll(ring, 1, axis=0)
         b = np.roll(ring, -1, axis=0) - ring
         cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-        area2 = float(
-            np.sum(ring[:, 0] * np.roll(ring[:, 1], -1) - np.roll(ring[:, 0], -1) * ring[:, 1])
-        )
-        # Interior on the left (exterior counter-clockwise, holes clockwise): convex = left turn.
-        ccw = area2 > 0.0
-        interior_left = ccw if n == 0 else not ccw
-        convex = (cross > 0.0) if interior_left else (cross < 0.0)
-        corners.append(ring[(cross != 0.0) & ~convex] if reflex else ring[convex])
+        # Interior on the left: a left turn is a convex corner.
+        corners.append(ring[cross < 0.0] if reflex else ring[cross > 0.0])
     return np.concatenate(corners) if corners else np.empty((0, 2))
 
 
@@ -193,7 +187,8 @@ def default_pieces(geom: FieldGeometry, width_m: float) -> Pieces:
     paper's half-spacing shortening (with ``d`` for the spacing); where it is slanted the line
     runs on into the corner that the paper's rule leaves uncovered. A piece shorter than
     :func:`min_line_m` grows to that length if it fits, else it is dropped. Finally each piece
-    is kept only where it lies in the free region.
+    is kept only where it lies in the free region. With ``geom.flat_ends`` (headland passes)
+    the lines cover ``geom.cover_rings`` instead and end where their flat swath reaches its edge.
 
     Examples
     --------
@@ -206,6 +201,8 @@ def default_pieces(geom: FieldGeometry, width_m: float) -> Pieces:
     >>> p.count, p.lengths_m.round(2).tolist()[0], p.family.spacing_m
     (6, 51.0, 4.0)
     """
+    if geom.flat_ends:
+        return grid_pieces(geom.cover_rings, geom.field_rings_tq, geom.clip_rings_tq, width_m, 0.0)
     return grid_pieces(geom.field_rings_tq, None, geom.clip_rings_tq, width_m, 0.5 * width_m)
 
 
@@ -219,9 +216,9 @@ def grid_pieces(
     """Lines across ``field_rings_tq``, ended ``end_inset_m`` before its reach in their strip.
 
     :func:`default_pieces` is this with no room (lines run in the field, a tenth of the spacing
-    clear of the fence) and half a width for the inset. Headland passes give the area inside the
-    headland as the field, the region inside the last pass's centre line as the room (where a
-    line may run, so that a flat-ended swath still meets a slanted inner edge) and no inset.
+    clear of the fence) and half a width for the inset. Headland passes give what the laps
+    leave as the field, the whole field as the room (where a line may run on, so that a
+    flat-ended swath still meets a slanted edge of that area) and no inset.
 
     Examples
     --------

@@ -113,9 +113,14 @@ def _gaps(
 
 
 def uncovered_parts(
-    field_rings_tq: Sequence[FloatArray], pieces: Pieces, width_m: float
+    field_rings_tq: Sequence[FloatArray],
+    pieces: Pieces,
+    width_m: float,
+    reach_m: float | None = None,
 ) -> list[MissedPart]:
-    """The connected parts of the field outside every piece's square footprint.
+    """The connected parts of the field outside every piece's footprint: the square footprint,
+    or with ``reach_m=0`` the flat-ended swath (the footprint reaches ``reach_m`` beyond a
+    piece's ends; half a width by default).
 
     Examples
     --------
@@ -126,6 +131,7 @@ def uncovered_parts(
     [80.0]
     """
     half = 0.5 * width_m
+    reach = half if reach_m is None else reach_m
     q_lines = pieces.q
     q_s, step = _samples(field_rings_tq, q_lines, width_m)
     field = scan_intervals(field_rings_tq, q_s)
@@ -134,7 +140,7 @@ def uncovered_parts(
     counts = last - first
     owner = np.repeat(np.arange(pieces.count), counts)
     ck = first[owner] + np.arange(owner.size) - np.repeat(np.cumsum(counts) - counts, counts)
-    cover = (ck.astype(np.intp), (pieces.t0 - half)[owner], (pieces.t1 + half)[owner])
+    cover = (ck.astype(np.intp), (pieces.t0 - reach)[owner], (pieces.t1 + reach)[owner])
     gk, g0, g1 = _gaps(field, cover)
     keep = (g1 - g0) > 1e-3 * width_m
     gk, g0, g1 = gk[keep], g0[keep], g1[keep]
@@ -173,7 +179,7 @@ def uncovered_parts(
 def _fill_parts(
     geom: FieldGeometry, parts: list[MissedPart], width_m: float, shortest: float
 ) -> list[tuple[float, float, float]]:
-    """Line pieces ``(q, t0, t1)`` whose square footprints cover the ``parts``.
+    """Line pieces ``(q, t0, t1)`` whose footprints cover the ``parts``.
 
     A part is cut across the lines into bands no higher than the width; any line within half a
     width of both edges of a band covers it across the lines, and of a few such lines the one
@@ -210,8 +216,9 @@ def _fill_parts(
             continue
         cand = n * _CANDIDATES + int(best[n])
         q = float(flat[cand])
-        if tmax[n] - tmin[n] > width_m + shortest:
-            d0, d1 = float(tmin[n]) + half, float(tmax[n]) - half
+        reach = 0.0 if geom.flat_ends else half
+        if tmax[n] - tmin[n] > 2 * reach + shortest:
+            d0, d1 = float(tmin[n]) + reach, float(tmax[n]) - reach
         else:
             mid = 0.5 * float(tmin[n] + tmax[n])
             d0, d1 = mid - 0.5 * shortest, mid + 0.5 * shortest
@@ -277,8 +284,8 @@ def _worth_flying(
     """
     small = FILL_MIN_AREA * width_m * width_m
     # The plan's own figure decides whether the target is met; the parts' areas say by how much.
-    missed = (1.0 - coverage) * geom.field_tq.area
-    allowed = (1.0 - COVERAGE_TARGET) * geom.field_tq.area
+    missed = (1.0 - coverage) * geom.cover_area
+    allowed = (1.0 - COVERAGE_TARGET) * geom.cover_area
     # Below target, a part worth a quarter of the shortfall allowed is flown however small.
     below_target = min(small, 0.25 * allowed)
     chosen: list[MissedPart] = []
@@ -295,14 +302,13 @@ def _worth_flying(
 def fill_leftovers(geom: FieldGeometry, pieces: Pieces, width_m: float) -> Pieces:
     """``pieces`` with the parts of the field their footprints miss flown by extra pieces."""
     shortest = min_line_m(pieces.family.spacing_m)
-    reflex = reflex_corners_tq(geom.field_rings_tq)
+    reflex = reflex_corners_tq(geom.cover_rings)
+    reach = 0.0 if geom.flat_ends else None
     for _ in range(FILL_ROUNDS):
-        if pieces.count == 0:
-            break
-        parts = uncovered_parts(geom.field_rings_tq, pieces, width_m)
+        parts = uncovered_parts(geom.cover_rings, pieces, width_m, reach)
         if not parts:
             break
-        coverage = coverage_fractions(geom.field_rings_tq, pieces, width_m)[0]
+        coverage = coverage_fractions(geom.cover_rings, pieces, width_m)[1 if geom.flat_ends else 0]
         chosen = _worth_flying(parts, geom, reflex, width_m, coverage)
         extra = _fill_parts(geom, chosen, width_m, shortest)
         if not extra:

@@ -13,8 +13,9 @@ from shapely.validation import explain_validity
 from shared.geo import bearing_deg_from_enu
 
 from .errors import CoverageError
-from .lines import FloatArray, LineFrame
-from .metrics import coverage_fractions, plan_metrics
+from .headland import headland, order_laps
+from .lines import FloatArray, LineFamily, LineFrame
+from .metrics import coverage_fractions, path_coverage_fractions, plan_metrics
 from .model import CoverageParams, CoveragePlan, PathSegment, SegmentKind, clean_bearing_deg
 from .order import Visit, blocks_of, order_blocks, paper_order
 from .paper import paper_pieces
@@ -60,6 +61,8 @@ class Draft:
     pieces: Pieces
     plan: CoveragePlan
     params: CoverageParams
+    # Headland laps are flown too: coverage then comes from every line segment of the path.
+    has_laps: bool = False
 
     def estimated_time_s(self) -> float | None:
         """Flight time from the closed-form profile, for ranking drafts cheaply."""
@@ -70,7 +73,11 @@ class Draft:
         return float(estimate_durations_s(lengths, v, a).sum())
 
     def coverage(self) -> tuple[float, float]:
-        """Footprint coverage (square, flat-ended swath) of the draft's line pieces."""
+        """Footprint coverage (square, flat-ended swath) of the draft's line segments."""
+        if self.has_laps:
+            pts = self.geom.frame.to_tq(np.asarray(self.plan.turning_points_enu_m))
+            kinds = [seg.kind for seg in self.plan.segments]
+            return path_coverage_fractions(self.geom.field_tq, pts, kinds, self.params.width_m)
         return coverage_fractions(self.geom.field_rings_tq, self.pieces, self.params.width_m)
 
     def finished(self) -> CoveragePlan:
@@ -120,11 +127,18 @@ def draft_in_direction(
     """
     frame = LineFrame.from_direction(ux, uy)
     geom = prepare_field(field, frame, params.margin_m)
+    laps: tuple[FloatArray, ...] = ()
+    line_geom: FieldGeometry | None = geom
+    if params.headland_passes:
+        band = headland(geom, params.width_m, params.headland_passes)
+        laps, line_geom = band.laps_tq, band.lines
     if params.mode == "paper":
         pieces = paper_pieces(geom, params.width_m)
+    elif line_geom is not None:
+        pieces = placement(line_geom, params.width_m)
     else:
-        pieces = placement(geom, params.width_m)
-    if pieces.count == 0:
+        pieces = _no_pieces(params.width_m)
+    if pieces.count == 0 and not laps:
         raise CoverageError(
             f"no line fits: the field is narrower than the spacing along bearing "
             f"{bearing_deg_from_enu(ux, uy):.1f} deg with width_m={params.width_m!r}"
@@ -134,30 +148,50 @@ def draft_in_direction(
     if params.start_enu_m is not None:
         st = frame.to_tq(np.array([params.start_enu_m], dtype=np.float64))[0]
         start_tq = (float(st[0]), float(st[1]))
-    if params.mode == "paper":
+    runs = order_laps(laps, start_tq)
+    if runs:
+        start_tq = (float(runs[-1][-1, 0]), float(runs[-1][-1, 1]))
+    if pieces.count == 0:
+        visits: list[Visit] = []
+    elif params.mode == "paper":
         visits = paper_order(pieces, start_tq)
     else:
         visits = order_blocks(pieces, blocks_of(pieces, pieces.family.spacing_m), start_tq)
-    points_tq, kinds, warnings = _path(geom, pieces, visits, routed=params.mode != "paper")
+    runs += _line_runs(pieces, visits)
+    points_tq, kinds, warnings = _path(geom, runs, routed=params.mode != "paper")
     plan = _assemble(geom, pieces, params, (points_tq, kinds), (ux, uy))
     if warnings:
         plan = replace(plan, warnings=warnings)
-    return Draft(geom, pieces, plan, params)
+    return Draft(geom, pieces, plan, params, bool(laps))
+
+
+def _no_pieces(width_m: float) -> Pieces:
+    empty = np.empty(0, dtype=np.float64)
+    return Pieces(np.empty(0, dtype=np.intp), empty, empty, LineFamily(0.0, 0.0, 1, width_m))
+
+
+def _line_runs(pieces: Pieces, visits: list[Visit]) -> list[FloatArray]:
+    """Each visited piece as a two-point run, from its entry to its exit."""
+    q = pieces.q
+    runs: list[FloatArray] = []
+    for v in visits:
+        a, b = pieces.t0[v.index], pieces.t1[v.index]
+        if not v.forward:
+            a, b = b, a
+        runs.append(np.array([[a, q[v.index]], [b, q[v.index]]], dtype=np.float64))
+    return runs
 
 
 def _path(
-    geom: FieldGeometry, pieces: Pieces, visits: list[Visit], *, routed: bool
+    geom: FieldGeometry, runs: list[FloatArray], *, routed: bool
 ) -> tuple[FloatArray, list[SegmentKind], tuple[str, ...]]:
-    q = pieces.q
-    idx = np.array([v.index for v in visits], dtype=np.intp)
-    fwd = np.array([v.forward for v in visits], dtype=bool)
-    a_t = np.where(fwd, pieces.t0[idx], pieces.t1[idx])
-    b_t = np.where(fwd, pieces.t1[idx], pieces.t0[idx])
-    starts = np.column_stack((a_t, q[idx]))
-    ends = np.column_stack((b_t, q[idx]))
-    bends: list[list[tuple[float, float]]] = [[] for _ in range(len(visits) - 1)]
+    """Turning points and segment kinds: each run flown as line segments, runs joined by
+    connections (routed inside the free region unless ``routed`` is false)."""
+    starts = np.array([r[0] for r in runs])
+    ends = np.array([r[-1] for r in runs])
+    bends: list[list[tuple[float, float]]] = [[] for _ in range(len(runs) - 1)]
     warnings: list[str] = []
-    if routed and len(visits) > 1:
+    if routed and len(runs) > 1:
         free = geom.free_tq
         shapely.prepare(free)
         segs = shapely.linestrings(np.stack((ends[:-1], starts[1:]), axis=1))
@@ -182,14 +216,15 @@ def _path(
                 )
     points: list[tuple[float, float]] = []
     kinds: list[SegmentKind] = []
-    for n in range(len(visits)):
+    for n, run in enumerate(runs):
         if n > 0:
             for bend in bends[n - 1]:
                 _append(points, kinds, bend, "connection")
-            _append(points, kinds, (float(starts[n, 0]), float(starts[n, 1])), "connection")
+            _append(points, kinds, (float(run[0, 0]), float(run[0, 1])), "connection")
         else:
-            points.append((float(starts[n, 0]), float(starts[n, 1])))
-        _append(points, kinds, (float(ends[n, 0]), float(ends[n, 1])), "line")
+            points.append((float(run[0, 0]), float(run[0, 1])))
+        for x, y in run[1:].tolist():
+            _append(points, kinds, (x, y), "line")
     return np.asarray(points, dtype=np.float64), kinds, tuple(warnings)
 
 

@@ -26,11 +26,12 @@ ENDPOINT_CLEAR_M = 2e-3
 
 
 def rings_of(region: Polygon | MultiPolygon) -> list[FloatArray]:
-    """Exterior and hole rings of every part, as open ``(N, 2)`` arrays.
+    """Exterior and hole rings of every part, as open ``(N, 2)`` arrays, the region on their
+    left (exteriors counter-clockwise, holes clockwise).
 
     Examples
     --------
-    >>> ring = rings_of(Polygon([(0, 0), (1, 0), (0, 1)]))[0]
+    >>> ring = rings_of(Polygon([(0, 0), (0, 1), (1, 0)]))[0]
     >>> ring.tolist()
     [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]
     """
@@ -39,9 +40,21 @@ def rings_of(region: Polygon | MultiPolygon) -> list[FloatArray]:
     for poly in polys:
         if poly.is_empty:
             continue
-        rings.append(np.asarray(poly.exterior.coords, dtype=np.float64)[:-1])
-        rings.extend(np.asarray(r.coords, dtype=np.float64)[:-1] for r in poly.interiors)
+        rings.append(_oriented(np.asarray(poly.exterior.coords, dtype=np.float64)[:-1], True))
+        rings.extend(
+            _oriented(np.asarray(r.coords, dtype=np.float64)[:-1], False) for r in poly.interiors
+        )
     return rings
+
+
+def _oriented(ring: FloatArray, ccw: bool) -> FloatArray:
+    x, y = ring[:, 0], ring[:, 1]
+    area2 = float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+    if (area2 > 0.0) == ccw:
+        return ring
+    # Reversed, keeping the first vertex first.
+    out: FloatArray = np.concatenate((ring[:1], ring[:0:-1]))
+    return out
 
 
 def _spike_tips(ring: FloatArray) -> npt.NDArray[np.bool_]:
@@ -111,7 +124,13 @@ def inset(
 
 @dataclass(frozen=True)
 class FieldGeometry:
-    """The field and the free region (field minus holes minus margin) in the line frame."""
+    """The field and the free region (field minus holes minus margin) in the line frame.
+
+    The lines' footprints must cover ``cover_rings_tq`` (area ``cover_area_m2``): the field,
+    unless headland passes take its edge (see :mod:`.headland`). With ``flat_ends`` they cover
+    it with flat-ended swaths (line ends where the swath reaches the area's edge), otherwise
+    with the square footprint (half a width before).
+    """
 
     frame: LineFrame
     field_tq: Polygon
@@ -121,6 +140,19 @@ class FieldGeometry:
     margin_m: float
     # Where line pieces may lie: the free region, ENDPOINT_CLEAR_M further in.
     clip_rings_tq: tuple[FloatArray, ...]
+    cover_rings_tq: tuple[FloatArray, ...] | None = None
+    cover_area_m2: float | None = None
+    flat_ends: bool = False
+
+    @property
+    def cover_rings(self) -> tuple[FloatArray, ...]:
+        """The area the lines must cover."""
+        return self.field_rings_tq if self.cover_rings_tq is None else self.cover_rings_tq
+
+    @property
+    def cover_area(self) -> float:
+        """Its area in square metres."""
+        return self.field_tq.area if self.cover_area_m2 is None else self.cover_area_m2
 
 
 def prepare_field(field_enu: Polygon, frame: LineFrame, margin_m: float) -> FieldGeometry:
