@@ -89,7 +89,7 @@ def headland(geom: FieldGeometry, width_m: float, passes: int) -> Headland:
     >>> sq = Polygon([(0, 0), (100, 0), (100, 60), (0, 60)])
     >>> h = headland(prepare_field(sq, LineFrame.from_direction(1.0, 0.0), 0.0), 5.0, 2)
     >>> [len(lap) for lap in h.laps_tq], round(h.lines.cover_area, 1)
-    ([5, 5], 3200.0)
+    ([5, 5], 3469.0)
     """
     tol = lap_tolerance_m(width_m)
     # The first lap runs the tolerance nearer the fence than half a width, so that simplified

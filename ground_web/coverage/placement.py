@@ -20,7 +20,7 @@ import numpy as np
 from .lines import FloatArray, IntArray, scan_intervals
 from .metrics import coverage_fractions
 from .model import COVERAGE_TARGET
-from .pieces import Pieces, default_pieces, min_line_m, reflex_corners_tq
+from .pieces import END_REACH, Pieces, default_pieces, min_line_m, reflex_corners_tq
 from .swaths import FieldGeometry
 
 __all__ = ["Placement", "block_placement", "grid_placement", "uncovered_parts"]
@@ -210,6 +210,7 @@ def _fill_parts(
     score = np.bincount(ck, weights=held, minlength=flat.size).reshape(qs.shape)
     centre = 0.5 * (b_lo + b_hi)
     best = np.argmax(score - 1e-9 * np.abs(qs - centre[:, None]), axis=1)
+    keep_off = 0.0 if geom.flat_ends else END_REACH * width_m
     out: list[tuple[float, float, float]] = []
     for n in range(len(bands)):
         if score[n, best[n]] <= 0.0:
@@ -223,7 +224,8 @@ def _fill_parts(
             mid = 0.5 * float(tmin[n] + tmax[n])
             d0, d1 = mid - 0.5 * shortest, mid + 0.5 * shortest
         for j in np.flatnonzero((ck == cand) & (held > 0.0)).tolist():
-            a, b = float(c0[j]), float(c1[j])
+            # Clear of the fence along the line as the grid's lines are.
+            a, b = float(c0[j]) + keep_off, float(c1[j]) - keep_off
             if b - a < shortest:
                 continue
             p0, p1 = max(d0, a), min(d1, b)
