@@ -63,6 +63,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--margin-m", type=float, default=0.0, help="clearance from fence and holes"
     )
     parser.add_argument("--mode", choices=("default", "paper"), default="default")
+    parser.add_argument(
+        "--headland-passes",
+        type=int,
+        default=0,
+        metavar="N",
+        help="laps along the fence and around holes, flown before the lines (default 0)",
+    )
     parser.add_argument("--v-max", type=float, default=8.0, help="m/s, for the flight time")
     parser.add_argument("--a-max", type=float, default=3.0, help="m/s^2, for the flight time")
     parser.add_argument(
@@ -129,6 +136,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             start=start,
             v_max_m_s=args.v_max,
             a_max_m_s2=args.a_max,
+            headland_passes=args.headland_passes,
         )
         plan = plan_fence(fence, request)
     except (FenceError, CoverageError, GeoError) as exc:

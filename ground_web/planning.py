@@ -28,7 +28,8 @@ class PlanRequest:
     """What the operator asks for; give one of ``bearing_deg``, ``direction_xy`` or ``auto``.
 
     With none of them the direction is ``auto``. ``direction_xy`` is the paper's vector w in
-    (east, north). ``start`` is the UAV's position; limits feed the predicted flight time.
+    (east, north). ``start`` is the UAV's position; limits feed the predicted flight time;
+    ``headland_passes`` laps along the fence are flown before the lines.
 
     Examples
     --------
@@ -47,6 +48,7 @@ class PlanRequest:
     start: GeoPoint | None = None
     v_max_m_s: float = 8.0
     a_max_m_s2: float = 3.0
+    headland_passes: int = 0
 
     def direction(self) -> Direction:
         """The direction asked for; :class:`CoverageError` if more than one was given."""
@@ -160,6 +162,7 @@ def plan_fence(fence: Fence, request: PlanRequest) -> GeoPlan:
         start_enu_m=start_enu,
         v_max_m_s=request.v_max_m_s,
         a_max_m_s2=request.a_max_m_s2,
+        headland_passes=request.headland_passes,
     )
     plan = plan_coverage(fence.polygon_enu(), params)
     if plan.turning_points_enu_m:

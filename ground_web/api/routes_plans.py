@@ -53,6 +53,7 @@ def make_plan(
             auto=bearing in (None, "auto"),
             margin_m=float(params.get("margin_m", 0.0)),
             mode=params.get("mode", "default"),
+            headland_passes=int(params.get("headland_passes", 0)),
             start=GeoPoint(float(start["lat"]), float(start["lon"])) if start else None,
             v_max_m_s=float(params.get("v_max_m_s", 8.0)),
             a_max_m_s2=float(params.get("a_max_m_s2", 3.0)),

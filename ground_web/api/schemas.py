@@ -62,6 +62,9 @@ class PlanCreate(_Strict):
     a_max_m_s2: AccelMS2 = 3.0
     altitude_m: AltitudeM = 20.0
     mode: Literal["default", "paper"] = "default"
+    headland_passes: Annotated[int, Field(strict=True, ge=0, le=20)] = Field(
+        default=0, description="laps along the fence and around holes, flown before the lines"
+    )
     start: LatLonIn | None = Field(
         default=None, description="start position; default: the vehicle's position, if known"
     )

@@ -109,7 +109,8 @@ def headland(geom: FieldGeometry, width_m: float, passes: int) -> Headland:
                 if len(ring) >= 3:
                     laps.append(np.vstack((ring, ring[:1])))
     if not laps:
-        return Headland((), geom)
+        # No room for a lap anywhere: the lines cover the field with flat-ended swaths alone.
+        return Headland((), replace(geom, flat_ends=True))
     # What the laps' flat-ended swaths leave: the area inside the band, and wherever the band
     # found no room for a lap (an arm or a spike narrower than the passes), less slivers.
     # Segment by segment, as the flat-ended swath is measured: a lap's turn leaves the corner.

@@ -103,7 +103,10 @@ def path_coverage_fractions(
         p0, p1 = a - u * ext, b + u * ext
         corners = np.stack((p0 + n, p1 + n, p1 - n, p0 - n), axis=1)
         rects = shapely.polygons(corners)
-        out.append(shapely.union_all(rects).intersection(field).area / field.area)
+        # On a micrometre grid: exact union can drop one of many rectangles whose edges differ
+        # by rounding noise (GEOS 3.14).
+        union = shapely.union_all(rects, grid_size=1e-6)
+        out.append(union.intersection(field).area / field.area)
     return min(1.0, out[0]), min(1.0, out[1])
 
 

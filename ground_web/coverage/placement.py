@@ -33,6 +33,8 @@ Placement = Callable[[FieldGeometry, float], Pieces]
 FILL_MIN_AREA = 0.3
 # Rounds of filling: the pieces of a round can themselves be cut short by the fence.
 FILL_ROUNDS = 2
+# Filling aims this much above the target: the plan's figure is sampled, and may be that high.
+FILL_AIM = COVERAGE_TARGET + 1e-3
 _CANDIDATES = 7
 
 
@@ -287,7 +289,7 @@ def _worth_flying(
     small = FILL_MIN_AREA * width_m * width_m
     # The plan's own figure decides whether the target is met; the parts' areas say by how much.
     missed = (1.0 - coverage) * geom.cover_area
-    allowed = (1.0 - COVERAGE_TARGET) * geom.cover_area
+    allowed = (1.0 - FILL_AIM) * geom.cover_area
     # Below target, a part worth a quarter of the shortfall allowed is flown however small.
     below_target = min(small, 0.25 * allowed)
     chosen: list[MissedPart] = []

@@ -70,6 +70,7 @@ export class PlanPanel {
       width_m: num("p-width"),
       bearing_deg: bearingMode === "auto" ? "auto" : num("p-bearing"),
       margin_m: num("p-margin") ?? 0,
+      headland_passes: num("p-headland") ?? 0,
       v_max_m_s: num("p-vmax"),
       a_max_m_s2: num("p-amax"),
       altitude_m: num("p-alt"),

@@ -119,3 +119,16 @@ def test_bad_usage_exits_2() -> None:
     out = _run("plan", "x.geojson", "--width-m", "4", "--auto", "--bearing-deg", "3")
     assert out.returncode == 2
     assert "not allowed with argument" in out.stderr
+
+
+def test_headland_passes_close_the_flat_ended_swath() -> None:
+    args = ("plan", str(FIELDS_DIR / "fiboa_cli.geojson"), "--feature", "fiboa_at_48",
+            "--width-m", "6", "--json")  # fmt: skip
+    plain = json.loads(_run(*args).stdout)["metrics"]
+    out = _run(*args, "--headland-passes", "1")
+    assert out.returncode == 0, out.stderr
+    laps = json.loads(out.stdout)["metrics"]
+    assert plain["coverage_fraction_swath"] < 0.97 <= laps["coverage_fraction_swath"]
+    assert laps["coverage_fraction"] >= 0.99
+    bad = _run(*args, "--headland-passes", "-1")
+    assert bad.returncode == 1 and "headland_passes" in bad.stderr
