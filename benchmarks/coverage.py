@@ -8,7 +8,10 @@ then lines, connection length, path length outside the field or over holes, cove
 ``d x d`` footprint and flat-ended swath, both from exact polygon unions), predicted flight time
 (rest to rest on every segment, v 8 m/s, a 3 m/s^2) and working rate. Then a synthetic 500 ha
 field with 2000 vertices and 10 ponds. Targets: <= 20 ms per real field, <= 200 ms for the 500 ha
-field, ``auto`` <= 50 ms on a real field. Nothing is asserted: timings depend on the machine.
+field, ``auto`` <= 50 ms on a real field. Then line placement before and after in the same run:
+the one-grid placement (``grid_placement``, the baseline) against the default that flies the
+strips it leaves (``block_placement``), on four concave shapes and on the real fields, and the
+default with one headland pass. Nothing is asserted: timings depend on the machine.
 """
 
 from __future__ import annotations
@@ -34,6 +37,11 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from paper_baseline import paper_plan  # noqa: E402
 
 from ground_web.coverage import CoverageParams, Direction, plan_coverage  # noqa: E402
+from ground_web.coverage.placement import (  # noqa: E402
+    Placement,
+    block_placement,
+    grid_placement,
+)
 from ground_web.fences import load_fence  # noqa: E402
 from shared.geo import enu_from_bearing_deg  # noqa: E402
 from shared.trajectory import Limits, rest_to_rest_duration_s  # noqa: E402
@@ -92,8 +100,9 @@ def figures(
             ]
             bucket.append(Polygon(corners))
     area = field.area
-    cov = shapely.union_all(squares).intersection(field).area / area
-    sw = shapely.union_all(swaths).intersection(field).area / area
+    # On a micrometre grid: GEOS's exact union can drop a rectangle among many near-coincident.
+    cov = shapely.union_all(squares, grid_size=1e-6).intersection(field).area / area
+    sw = shapely.union_all(swaths, grid_size=1e-6).intersection(field).area / area
     path = LineString(points)
     outside = path.difference(field).length
     flight = sum(rest_to_rest_duration_s(length, LIMITS) for length in lengths)
@@ -110,11 +119,19 @@ def figures(
 
 
 def ours(
-    field: Polygon, width_m: float, direction: Direction, repeats: int
+    field: Polygon,
+    width_m: float,
+    direction: Direction,
+    repeats: int,
+    *,
+    placement: Placement = block_placement,
+    headland_passes: int = 0,
 ) -> tuple[Figures, float]:
-    params = CoverageParams(width_m, direction, v_max_m_s=8.0, a_max_m_s2=3.0)
-    plan = plan_coverage(field, params)
-    ms = median_ms(lambda: plan_coverage(field, params), repeats)
+    params = CoverageParams(
+        width_m, direction, v_max_m_s=8.0, a_max_m_s2=3.0, headland_passes=headland_passes
+    )
+    plan = plan_coverage(field, params, placement)
+    ms = median_ms(lambda: plan_coverage(field, params, placement), repeats)
     kinds = [s.kind for s in plan.segments]
     fig = figures(field, plan.turning_points_enu_m, kinds, width_m, ms)
     return fig, plan.direction_bearing_deg
@@ -159,6 +176,77 @@ def synthetic_field(seed: int = 7) -> Polygon:
     field = Polygon(outer, holes)
     scale = math.sqrt(5e6 / field.area)
     return shapely.affinity.scale(field, scale, scale, origin=(0, 0))
+
+
+def concave_shapes() -> dict[str, Polygon]:
+    """The shapes whose arms, teeth and spikes the one-grid placement left strips of."""
+    teeth = [shapely.box(10 + 40 * i, 60, 35 + 40 * i, 200) for i in range(5)]
+    comb = shapely.union_all([shapely.box(0, 0, 210, 60), *teeth])
+    assert isinstance(comb, Polygon)
+    return {
+        "U, two 45 m arms": Polygon(
+            [(0, 0), (150, 0), (150, 250), (100, 250), (100, 40), (45, 40), (45, 250), (0, 250)]
+        ),
+        "comb, 25 m teeth": comb,
+        "16 m spike": Polygon(
+            [(0, 0), (120, 0), (120, 100), (70, 100), (62, 260), (54, 100), (0, 100)]
+        ),
+        "thin triangle 400x60": Polygon([(0, 0), (400, 0), (0, 60)]),
+    }
+
+
+def placement_tables(repeats: int, quick: bool) -> None:
+    """Coverage before (one grid) and after (strips flown), and with one headland pass."""
+    widths = (5.0, 10.0, 15.0, 25.0)
+    print("\nconcave shapes, auto direction: square-footprint coverage (flat-ended swath)")
+    print(f"{'shape':22} " + " ".join(f"{f'{w:g} m before -> after':>31}" for w in widths))
+    for name, field in concave_shapes().items():
+        cells = []
+        for w in widths:
+            a, _ = ours(field, w, Direction.auto(), 1, placement=grid_placement)
+            b, _ = ours(field, w, Direction.auto(), 1)
+            cells.append(f"{a.coverage:.3f} ({a.swath:.2f}) -> {b.coverage:.3f} ({b.swath:.2f})")
+        print(f"{name:22} " + " ".join(f"{c:>31}" for c in cells))
+    print("with one headland pass: flat-ended swath (square)")
+    for name, field in concave_shapes().items():
+        cells = []
+        for w in widths:
+            h, _ = ours(field, w, Direction.auto(), 1, headland_passes=1)
+            cells.append(f"{h.swath:.3f} ({h.coverage:.3f})")
+        print(f"{name:22} " + " ".join(f"{c:>31}" for c in cells))
+    fields = real_fields()
+    for width in (5.0,) if quick else (5.0, 15.0):
+        print(
+            f"\nreal fields, auto, width {width:g} m: grid placement (before) | strips flown "
+            "(after) | after, one headland pass"
+        )
+        print(
+            f"{'field':30} {'ms':>6} {'ln':>4} {'cov %':>6} {'swath':>6} {'time s':>7} | "
+            f"{'ms':>6} {'ln':>4} {'cov %':>6} {'swath':>6} {'time s':>7} | "
+            f"{'ms':>6} {'cov %':>6} {'swath':>6}"
+        )
+        worst = [1.0, 1.0, 1.0, 1.0]
+        ms: list[list[float]] = [[], [], []]
+        for name, field, _ in fields:
+            a, _ = ours(field, width, Direction.auto(), repeats, placement=grid_placement)
+            b, _ = ours(field, width, Direction.auto(), repeats)
+            h, _ = ours(field, width, Direction.auto(), repeats, headland_passes=1)
+            print(
+                f"{name[:30]:30} {a.ms:6.1f} {a.lines:4d} {100 * a.coverage:6.2f} "
+                f"{100 * a.swath:6.2f} {a.time_s:7.0f} | {b.ms:6.1f} {b.lines:4d} "
+                f"{100 * b.coverage:6.2f} {100 * b.swath:6.2f} {b.time_s:7.0f} | "
+                f"{h.ms:6.1f} {100 * h.coverage:6.2f} {100 * h.swath:6.2f}"
+            )
+            worst = [min(worst[0], a.coverage), min(worst[1], b.coverage),
+                     min(worst[2], h.coverage), min(worst[3], h.swath)]  # fmt: skip
+            for k, fig in enumerate((a, b, h)):
+                ms[k].append(fig.ms)
+        print(
+            f"worst square coverage: before {100 * worst[0]:.2f} %, after {100 * worst[1]:.2f} %; "
+            f"one headland pass: square {100 * worst[2]:.2f} %, swath {100 * worst[3]:.2f} %; "
+            f"median ms before {statistics.median(ms[0]):.1f}, after "
+            f"{statistics.median(ms[1]):.1f}, headland {statistics.median(ms[2]):.1f}"
+        )
 
 
 def row(name: str, a: Figures, b: Figures) -> str:
@@ -206,6 +294,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{totals[3] / 3600:.2f} h; mean coverage ours {100 * totals[4] / n:.2f} %, "
             f"paper {100 * totals[5] / n:.2f} %"
         )
+    placement_tables(repeats, args.quick)
     if not args.quick:
         field = synthetic_field()
         nv = len(field.exterior.coords) - 1 + sum(len(r.coords) - 1 for r in field.interiors)
@@ -219,6 +308,15 @@ def main(argv: list[str] | None = None) -> int:
         a, chosen = ours(field, width, Direction.auto(), max(3, repeats // 2))
         b = paper(field, width, chosen, max(3, repeats // 2))
         print(row(f"500 ha, auto ({chosen:.0f} deg)", a, b))
+        g, _ = ours(
+            field, width, Direction.bearing(90.0), max(3, repeats // 2), placement=grid_placement
+        )
+        a, _ = ours(field, width, Direction.bearing(90.0), max(3, repeats // 2))
+        print(
+            f"500 ha, bearing 90, grid placement (before): {g.ms:.1f} ms, {g.lines} lines, "
+            f"coverage {100 * g.coverage:.2f} %; strips flown (after): {a.ms:.1f} ms, "
+            f"{a.lines} lines, coverage {100 * a.coverage:.2f} %"
+        )
     return 0
 
 
