@@ -15,6 +15,8 @@ from typing import Annotated
 from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
+from shared.messages import StartBehaviour
+
 __all__ = ["GroundSettings"]
 
 
@@ -41,6 +43,9 @@ class GroundSettings(BaseSettings):
     # Vehicle id -> link token. Registered (hashed) at start-up; more can be added over REST.
     vehicle_tokens: Annotated[dict[str, str], NoDecode] = Field(default_factory=dict)
     tile_url: str | None = None
+    # What the UI preselects for "At start". Waiting for the pilot's takeoff is the safe default
+    # for a real vehicle; the demo's simulated vehicle has no pilot and sets arm_and_takeoff.
+    default_start_behaviour: StartBehaviour = StartBehaviour.WAIT_FOR_PILOT
     max_upload_bytes: int = Field(default=5 * 2**20, gt=0)
     ack_timeout_s: float = Field(default=10.0, gt=0)
     resend_interval_s: float = Field(default=2.0, gt=0)

@@ -368,6 +368,11 @@ class Store:
             created_s=row["created_s"],
         )
 
+    def latest_plans(self, limit: int) -> list[PlanRecord]:
+        """The ``limit`` newest plans, newest first."""
+        rows = self._query("SELECT id FROM plans ORDER BY created_s DESC LIMIT ?", (limit,))
+        return [p for p in (self.get_plan(row["id"]) for row in rows) if p is not None]
+
     def count(self, table: str) -> int:
         """Rows in a table (for health checks and tests)."""
         if table not in {"fences", "plans", "missions", "flights", "telemetry", "events"}:

@@ -190,7 +190,11 @@ def create_app(
 
     @app.get("/api/config", tags=["meta"], summary="UI configuration (no auth)")
     async def config() -> dict[str, Any]:
-        return {"tile_url": settings.tile_url, "version": _version()}
+        return {
+            "tile_url": settings.tile_url,
+            "version": _version(),
+            "default_start_behaviour": settings.default_start_behaviour.value,
+        }
 
     @app.get("/healthz", tags=["meta"], summary="Liveness and schema version (no auth)")
     async def healthz(request: Request) -> dict[str, Any]:

@@ -5,9 +5,9 @@ from __future__ import annotations
 import json
 import time
 import uuid
-from typing import Any
+from typing import Annotated, Any
 
-from fastapi import APIRouter, HTTPException, Request, Response
+from fastapi import APIRouter, HTTPException, Query, Request, Response
 from starlette.concurrency import run_in_threadpool
 
 from ground_web.api.deps import Operator, hub_of, iso_utc, not_found, store_of
@@ -100,6 +100,26 @@ def _plan(request: Request, plan_id: str) -> PlanRecord:
     if record is None:
         raise not_found("plan", plan_id)
     return record
+
+
+@router.get("", summary="The newest plans first, without their paths")
+async def list_plans(
+    request: Request, limit: Annotated[int, Query(ge=1, le=100)] = 20
+) -> list[dict[str, Any]]:
+    # The UI opens on the newest plan (the one ``demo`` preloads, or the operator's last one).
+    unknown = sorted(set(request.query_params) - {"limit"})
+    if unknown:
+        raise HTTPException(422, f"unknown query parameter(s) {unknown}; only 'limit' is taken")
+    return [
+        {
+            "id": r.id,
+            "fence_id": r.fence_id,
+            "params": r.params,
+            "metrics": r.result.get("metrics", {}),
+            "created_at": iso_utc(r.created_s),
+        }
+        for r in store_of(request).latest_plans(limit)
+    ]
 
 
 @router.get("/{plan_id}", summary="One plan")

@@ -113,3 +113,19 @@ def test_missing_plan_and_bad_json(ground: Ground) -> None:
     assert response.status_code == 422
     assert isinstance(response.json()["detail"], str)
     json.dumps(response.json())
+
+
+def test_plans_are_listed_newest_first_without_their_paths(ground: Ground) -> None:
+    client = ground.client()
+    assert client.get("/api/plans").json() == []
+    first = _plan(ground, altitude_m=20.0)
+    second = _plan(ground, altitude_m=25.0)
+    listed = client.get("/api/plans", params={"limit": 1}).json()
+    assert [p["id"] for p in listed] == [second["id"]]
+    assert listed[0]["params"]["altitude_m"] == 25.0
+    assert listed[0]["metrics"] == second["metrics"] and "turning_points" not in listed[0]
+    assert [p["id"] for p in client.get("/api/plans").json()] == [second["id"], first["id"]]
+    refused = client.get("/api/plans", params={"limit": 0})
+    assert refused.status_code == 422 and "limit" in refused.text
+    unknown = client.get("/api/plans", params={"newest": "yes"})
+    assert unknown.status_code == 422 and "newest" in unknown.text

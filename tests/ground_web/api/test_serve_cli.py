@@ -59,7 +59,9 @@ def test_first_start_prints_a_token_that_works_and_second_start_does_not(tmp_pat
         token = match.group(1)
         with httpx.Client(base_url=f"http://127.0.0.1:{port}", trust_env=False) as client:
             assert client.get("/healthz").json()["status"] == "ok"
-            assert client.get("/api/config").json()["tile_url"] is None
+            config = client.get("/api/config").json()
+            assert config["tile_url"] is None
+            assert config["default_start_behaviour"] == "wait_for_pilot"
             assert client.get("/api/fences").status_code == 401
             ok = client.get("/api/fences", headers={"Authorization": f"Bearer {token}"})
             assert ok.status_code == 200

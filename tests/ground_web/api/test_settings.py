@@ -48,3 +48,12 @@ def test_other_settings_from_environment(monkeypatch: pytest.MonkeyPatch) -> Non
     monkeypatch.setenv("FIELD_GROUND_OPERATOR_TOKEN", "x" * 20)
     settings = GroundSettings()
     assert settings.port == 9001 and settings.tile_url.startswith("http://tiles.local")  # type: ignore[union-attr]
+
+
+def test_default_start_behaviour_is_the_pilots_unless_set(monkeypatch: pytest.MonkeyPatch) -> None:
+    assert GroundSettings().default_start_behaviour.value == "wait_for_pilot"
+    monkeypatch.setenv("FIELD_GROUND_DEFAULT_START_BEHAVIOUR", "arm_and_takeoff")
+    assert GroundSettings().default_start_behaviour.value == "arm_and_takeoff"
+    monkeypatch.setenv("FIELD_GROUND_DEFAULT_START_BEHAVIOUR", "jump")
+    with pytest.raises(ValidationError, match="default_start_behaviour"):
+        GroundSettings()
