@@ -286,11 +286,13 @@ def build_fence(
             )
         else:
             kept = simplified
-            after = sum(len(k) for k in kept)
-            warnings.append(
-                f"{raw.where}: simplified with a {simplify_m:g} m tolerance: "
-                f"{before} -> {after} vertices ({before - after} near-collinear vertices removed)"
-            )
+            removed = before - sum(len(k) for k in kept)
+            # Nothing removed is not news: the summary shows the vertex count anyway.
+            if removed:
+                warnings.append(
+                    f"{raw.where}: simplified with a {simplify_m:g} m tolerance: {before} ->"
+                    f" {before - removed} vertices ({removed} near-collinear vertices removed)"
+                )
     geo_rings = [
         tuple(GeoPoint(*ring.points[i]) for i in keep)
         for ring, keep in zip(rings, kept, strict=True)

@@ -83,6 +83,13 @@ def test_simplify_never_removes_a_small_hole() -> None:
     assert len(fence.holes) == 1
 
 
+def test_simplify_that_removes_nothing_says_nothing() -> None:
+    # A square has no near-collinear vertex: no "4 -> 4 vertices" line.
+    fence = load_fence(collection(feature(polygon(SQUARE))), "f.geojson", simplify_m=0.3)
+    assert len(fence.exterior) == 4
+    assert not [w for w in fence.warnings if "simplif" in w], fence.warnings
+
+
 def test_simplify_zero_changes_nothing() -> None:
     field = REAL_FIELDS[1]
     a = load_fence(field.data(), field.file, feature=field.name)
