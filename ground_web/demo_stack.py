@@ -153,6 +153,7 @@ class StackConfig:
     seed: int = 1
     extra_sim_args: tuple[str, ...] = ()
     extra_daemon_env: Mapping[str, str] = field(default_factory=dict)
+    extra_ground_env: Mapping[str, str] = field(default_factory=dict)
 
 
 def _secret(path: Path) -> str:
@@ -220,6 +221,7 @@ class Stack:
         env = {
             "FIELD_GROUND_OPERATOR_TOKEN": self.operator_token,
             "FIELD_GROUND_VEHICLE_TOKENS": json.dumps({self.config.vehicle_id: self.vehicle_token}),
+            **self.config.extra_ground_env,
         }
         argv = [
             "-m", "ground_web", "serve",
