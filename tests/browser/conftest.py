@@ -86,7 +86,12 @@ def _wait_healthy(base_url: str, proc: subprocess.Popen[bytes], log_path: Path) 
 
 
 def start_server(
-    data_dir: Path, log_path: Path, *, tile_url: str | None = None, port: int | None = None
+    data_dir: Path,
+    log_path: Path,
+    *,
+    tile_url: str | None = None,
+    port: int | None = None,
+    extra_env: dict[str, str] | None = None,
 ) -> tuple[GroundServer, subprocess.Popen[bytes]]:
     """Start ``python -m ground_web serve`` and wait until ``/healthz`` answers."""
     port = port or _free_port()
@@ -101,6 +106,7 @@ def start_server(
     )
     if tile_url is not None:
         env["FIELD_GROUND_TILE_URL"] = tile_url
+    env.update(extra_env or {})
     log = log_path.open("ab")
     proc = subprocess.Popen(
         [
@@ -171,20 +177,34 @@ def playwright_instance() -> Iterator[object]:
         yield p
 
 
+#: The screens the UI is checked at: a laptop, a small laptop or tablet, a phone.
+VIEWPORTS = {"laptop": (1440, 900), "small": (1024, 768), "phone": (390, 844)}
+
+
+@pytest.fixture
+def viewport() -> tuple[int, int]:
+    """The page's size; parametrize ``viewport`` indirectly to check another screen."""
+    return VIEWPORTS["laptop"]
+
+
 @pytest.fixture
 def page(
-    playwright_instance: object, tmp_path: Path, request: pytest.FixtureRequest
+    playwright_instance: object,
+    tmp_path: Path,
+    request: pytest.FixtureRequest,
+    viewport: tuple[int, int],
 ) -> Iterator[object]:
     """A page in a fresh Chromium profile; its screenshot is kept, pass or fail."""
     from playwright.sync_api import Playwright, expect
 
     p: Playwright = playwright_instance  # type: ignore[assignment]
+    width, height = viewport
     context = p.chromium.launch_persistent_context(
         str(tmp_path / "chromium-profile"),
         executable_path=str(CHROMIUM),
         args=CHROMIUM_ARGS,
         headless=True,
-        viewport={"width": 1440, "height": 900},
+        viewport={"width": width, "height": height},
         accept_downloads=True,
     )
     context.set_default_timeout(UI_TIMEOUT_MS)

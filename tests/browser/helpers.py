@@ -116,7 +116,12 @@ def plan_via_api(ground: GroundServer, body: dict[str, Any]) -> dict[str, Any]:
 
 @contextmanager
 def scripted_vehicle(
-    ground: GroundServer, lat: float, lon: float, speed_m_s: float = 12.0
+    ground: GroundServer,
+    lat: float,
+    lon: float,
+    speed_m_s: float = 12.0,
+    *,
+    waits_for_pilot: bool = False,
 ) -> Iterator[subprocess.Popen[bytes]]:
     """The scripted vehicle as a process of its own, linked over the real websocket."""
     proc = subprocess.Popen(
@@ -138,6 +143,7 @@ def scripted_vehicle(
             str(lon),
             "--max-seconds",
             "240",
+            *(["--waits-for-pilot"] if waits_for_pilot else []),
         ],
         cwd=ROOT,
         stdout=subprocess.DEVNULL,

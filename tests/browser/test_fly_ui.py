@@ -38,6 +38,7 @@ def _send_plan(page: Page) -> None:
     send = page.get_by_role("button", name="Send to vehicle")
     expect(send).to_be_enabled()
     send.click()
+    _confirm(page, "Send mission", "Send mission")
     expect(page.locator("#send-state")).to_have_text(
         re.compile(r"^Mission \S+ v1 acknowledged by uav1\.$")
     )

@@ -110,8 +110,11 @@ def test_file_with_many_fields_offers_a_choice(ground: GroundServer, page: Page)
     collection = FIELDS / "fiboa_cli.geojson"
     names = [f["properties"]["name"] for f in json.loads(collection.read_text())["features"]]
     upload_fence(page, collection)
-    alert = page.locator("#fence-state[role=alert]")
-    expect(alert).to_contain_text(f"{len(names)} polygons")
+    # A choice to make, not an error: a plain status that names the file once.
+    state = page.locator("#fence-state")
+    expect(state).to_have_text(f"{collection.name} holds {len(names)} fields: choose one below.")
+    expect(state).to_have_attribute("role", "status")
+    expect(state).not_to_have_class(re.compile("error"))
     choice = page.get_by_label("Polygon in file")
     expect(choice).to_be_visible()
     assert choice.locator("option").all_inner_texts() == names
@@ -149,7 +152,9 @@ def test_broken_file_shows_the_servers_reason(
         response = client.post("/api/fences", files={"file": ("field.geojson", fh)})
     assert 400 <= response.status_code < 500
     upload_fence(page, broken)
-    expect(page.locator("#fence-state[role=alert]")).to_have_text(response.json()["detail"])
+    # The server's reason, under the file's name once (the API's message names it twice).
+    reason = response.json()["detail"].rsplit("field.geojson: ", 1)[-1]
+    expect(page.locator("#fence-state[role=alert]")).to_have_text(f"field.geojson: {reason}")
     assert _stored_fences(ground) == []
 
 

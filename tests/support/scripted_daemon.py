@@ -37,6 +37,7 @@ from shared.messages import (
     EventLevel,
     Hello,
     Mission,
+    StartBehaviour,
     Telemetry,
     Welcome,
     make_envelope,
@@ -59,6 +60,9 @@ class DaemonScript:
     refuse_commands: str | None = None
     offset_amplitude_m: float = 0.4
     finish: bool = True  # report phase "done" after the last turning point
+    # Honour start_behaviour "wait_for_pilot" as the daemon does (there is no pilot here): stay
+    # in phase "waiting_for_pilot", also when a new version arrives, until an abort.
+    waits_for_pilot: bool = False
 
 
 @dataclass
@@ -251,7 +255,10 @@ class ScriptedDaemon:
         self._route = _Route.through(points, len(mission.segment_kinds))
         self._s_m = 0.0
         self._paused = False
-        self.phase = "coverage"
+        waiting = self.phase == "waiting_for_pilot" or (
+            mission.start_behaviour is StartBehaviour.WAIT_FOR_PILOT
+        )
+        self.phase = "waiting_for_pilot" if self.script.waits_for_pilot and waiting else "coverage"
         await self._ack(seq, self._mission_ack(mission, AckResult.ACCEPTED))
 
     @staticmethod
@@ -352,7 +359,9 @@ class ScriptedDaemon:
 
 
 async def _main(args: argparse.Namespace) -> int:
-    script = DaemonScript(speed_m_s=args.speed, start=(args.lat, args.lon))
+    script = DaemonScript(
+        speed_m_s=args.speed, start=(args.lat, args.lon), waits_for_pilot=args.waits_for_pilot
+    )
     async with ScriptedDaemon(args.url, args.vehicle, args.token, script):
         with contextlib.suppress(TimeoutError):
             await asyncio.wait_for(asyncio.Event().wait(), args.max_seconds)
@@ -368,6 +377,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--lat", type=float, default=52.0)
     parser.add_argument("--lon", type=float, default=5.0)
     parser.add_argument("--max-seconds", type=float, default=120.0)
+    parser.add_argument("--waits-for-pilot", action="store_true")
     return asyncio.run(_main(parser.parse_args(argv)))
 
 

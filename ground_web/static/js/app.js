@@ -36,6 +36,7 @@ const planPanel = new PlanPanel(map, {
     showTab("fly");
   },
   isOnline: (vehicleId) => store.linkState(store.vehicles.get(vehicleId)) !== "offline",
+  vehicle: (vehicleId) => store.vehicles.get(vehicleId) || null,
 });
 planPanel.onStart = (point) => {
   layers.start.point = point;
@@ -70,6 +71,7 @@ const flightsPanel = new FlightsPanel({
 const TABS = ["plan", "fly", "flights"];
 function showTab(name) {
   activeTab = name;
+  if (name !== "fly") flyPanel.setFollow(false); // following belongs to the Fly view's map
   for (const tab of TABS) {
     $(`tab-${tab}`).setAttribute("aria-selected", String(tab === name));
     $(`tab-${tab}`).tabIndex = tab === name ? 0 : -1;
@@ -251,6 +253,27 @@ $("token-dialog").addEventListener("cancel", (e) => {
 });
 
 // ---------- start ----------
+let openedNewestPlan = false;
+
+/** Open on the newest stored plan (the demo's, or the operator's last one) with its field. */
+async function openNewestPlan() {
+  if (openedNewestPlan || fencePanel.fence) return;
+  openedNewestPlan = true;
+  const [newest] = await api.get("/api/plans?limit=1");
+  if (!newest) return;
+  const plan = await api.get(`/api/plans/${encodeURIComponent(newest.id)}`);
+  let fence;
+  try {
+    fence = await api.get(`/api/fences/${encodeURIComponent(plan.fence_id)}`);
+  } catch (err) {
+    if (err.status === 404) return; // its fence was deleted since: start empty
+    throw err;
+  }
+  if (fencePanel.fence) return; // the operator picked a field meanwhile
+  planPanel.showStored(plan);
+  await fencePanel.use(fence, true);
+}
+
 async function start() {
   try {
     const [vehicles] = await Promise.all([api.get("/api/vehicles"), fencePanel.refreshList()]);
@@ -260,6 +283,7 @@ async function start() {
     return;
   }
   link.reconnect();
+  openNewestPlan().catch((err) => toast(`Newest plan: ${err.message}`, "error"));
 }
 
 async function boot() {
@@ -272,6 +296,8 @@ async function boot() {
       toggle.setAttribute("aria-pressed", "true");
     }
     if (config.version) $("server-version").textContent = `v${config.version}`;
+    // "Wait for pilot" unless this station's vehicles have none (the demo's simulated one).
+    if (config.default_start_behaviour) $("send-start").value = config.default_start_behaviour;
   } catch (err) {
     toast(`Configuration: ${err.message}`, "error");
   }

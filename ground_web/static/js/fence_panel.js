@@ -93,21 +93,26 @@ export class FencePanel {
       $("fence-chooser").hidden = true;
       $("fence-feature").value = ""; // a feature name belongs to one file, not the next
     } catch (err) {
-      // the server's message usually names the file already
-      const text = err.message.startsWith(file.name) ? err.message : `${file.name}: ${err.message}`;
-      setStatus(this.status, text, "error");
-      this.offerFeatures(file, err.message);
+      const message = withoutFileName(err.message, file.name);
+      if (this.offerFeatures(file, message)) return;
+      setStatus(this.status, `${file.name}: ${message}`, "error");
     }
   }
 
-  /** A file with several polygons: the server's message lists them; offer them as a choice. */
+  /**
+   * A file with several polygons is not an error: the server's message lists them (as
+   * 'name' or '#index'); offer them as a choice. Returns whether it did.
+   */
   offerFeatures(file, message) {
-    const names = [...message.matchAll(/'([^']+)'/g)].map((m) => m[1]);
     const chooser = $("fence-chooser");
-    if (!/polygons/i.test(message) || names.length < 2) {
+    const many = message.match(/holds (\d+) polygons; choose one/);
+    const names = many ? [...message.slice(many.index).matchAll(/'([^']+)'/g)].map((m) => m[1]) : [];
+    if (!many || names.length < 2) {
       chooser.hidden = true;
-      return;
+      return false;
     }
+    const shown = names.length < Number(many[1]) ? ` (the first ${names.length} are listed; type another name or #index in Feature)` : "";
+    setStatus(this.status, `${file.name} holds ${many[1]} fields: choose one below${shown}.`);
     $("fence-choice").replaceChildren(...names.map((n) => new Option(n, n)));
     chooser.hidden = false;
     $("fence-choice").focus();
@@ -115,6 +120,7 @@ export class FencePanel {
       $("fence-feature").value = $("fence-choice").value;
       this.upload(file);
     };
+    return true;
   }
 
   async select(id) {
@@ -225,4 +231,11 @@ export class FencePanel {
       setStatus(this.status, `Drawn fence: ${err.message}`, "error");
     }
   }
+}
+
+/** The server's message without the file name it may carry (once or twice) in front. */
+function withoutFileName(message, fileName) {
+  let text = message;
+  while (text.startsWith(`${fileName}: `)) text = text.slice(fileName.length + 2);
+  return text;
 }

@@ -20,6 +20,7 @@ export class FlyPanel {
     this.getPlan = getPlan;
     this.follow = false;
     this.lastRender = 0;
+    this.context = null; // vehicle, mission and link the command results on show are about
     this.bind();
     store.subscribe((kind, id) => this.onStore(kind, id));
     setInterval(() => this.render(), 1000); // link state ages even when nothing arrives
@@ -89,10 +90,20 @@ export class FlyPanel {
     }
   }
 
+  /** Results of commands and changes speak of one mission on one link: clear them after. */
+  forgetOldResults(v) {
+    const context = v ? `${v.id}|${v.mission?.id ?? ""}|${v.connected ? "up" : "down"}` : "";
+    if (this.context !== null && context !== this.context) {
+      for (const id of ["command-state", "change-state"]) setStatus($(id), "");
+    }
+    this.context = context;
+  }
+
   render(force = false) {
     this.lastRender = performance.now();
     this.labelVehicles();
     const v = this.store.vehicles.get(this.vehicleId);
+    this.forgetOldResults(v);
     const dl = $("vehicle-status");
     if (!v) {
       fillKv(dl, [["Link", "no vehicle", "bad"]]);
@@ -108,7 +119,7 @@ export class FlyPanel {
     const m = v.mission;
     const missionText = m ? `${m.id} v${m.version} ${m.acked ? "(acknowledged)" : "(awaiting ack)"}` : "none";
     const flying = Number.isFinite(t.mission_version) ? `v${t.mission_version}` : "—";
-    const segment = Number.isFinite(t.segment_index) && Number.isFinite(t.segment_count) ? `${t.segment_index + 1} / ${t.segment_count}` : "—";
+    const segment = segmentText(t);
     // pairs per row; long values take a whole row ("wide")
     fillKv(dl, [
       ["Link", link === "online" ? `online${rtt}` : link === "stale" ? "stale" : "offline", link === "online" ? "ok" : link === "stale" ? "wait" : "bad"],
@@ -128,9 +139,10 @@ export class FlyPanel {
       ["Trail", `${v.trail.length} points`],
       ["Position", latLon(t.lat, t.lon), "wide"],
     ]);
-    const progress = Number.isFinite(t.progress_fraction) ? t.progress_fraction : 0;
+    const onPath = Boolean(t.mission_id) && t.segment_count > 0;
+    const progress = onPath && Number.isFinite(t.progress_fraction) ? t.progress_fraction : 0;
     $("vehicle-progress").value = progress;
-    $("vehicle-progress-text").textContent = Number.isFinite(t.progress_fraction) ? `${percent(progress, 0)} · ${metres(t.distance_along_m)}` : "";
+    $("vehicle-progress-text").textContent = onPath ? progressText(t, progress) : "";
     const offline = link === "offline";
     for (const btn of document.querySelectorAll("[data-command]")) btn.disabled = offline;
     $("change-apply").disabled = offline || !m;
@@ -230,6 +242,22 @@ export class FlyPanel {
       setStatus(state, `Change on ${id}: ${err.message}`, "error");
     }
   }
+}
+
+/**
+ * The segment flown, 1-based, of how many: "26 / 26" once the path is flown (the vehicle then
+ * reports index == count), "—" with no mission.
+ */
+export function segmentText(t) {
+  if (!t || !t.mission_id || !Number.isFinite(t.segment_count) || t.segment_count <= 0) return "—";
+  const index = Number.isFinite(t.segment_index) ? t.segment_index : 0;
+  return `${Math.min(index + 1, t.segment_count)} / ${t.segment_count}`;
+}
+
+function progressText(t, fraction) {
+  if (t.segment_index >= t.segment_count) return `${percent(fraction, 0)} of the path · path flown`;
+  const along = Number.isFinite(t.distance_along_m) ? ` · ${metres(t.distance_along_m)} into segment ${t.segment_index + 1}` : "";
+  return `${percent(fraction, 0)} of the path${along}`;
 }
 
 function batteryNode(fraction) {

@@ -4,9 +4,14 @@
 import { api, saveBlob } from "./api.js";
 import { PickPointTool } from "./draw_tool.js";
 import { duration, fixed, latLon, metres, percent } from "./format.js";
-import { $, debounce, fillTable, setStatus, toast } from "./ui.js";
+import { $, confirmAction, debounce, fillTable, setStatus, toast } from "./ui.js";
 
 const REPLAN_DELAY_MS = 350;
+const START_TEXT = {
+  wait_for_pilot: "waits for the pilot to take off and switch to offboard",
+  arm_and_takeoff: "arms and takes off by itself",
+};
+const END_TEXT = { hold: "holds position", return: "returns to launch", land: "lands" };
 
 /** Read a number input; null when empty, NaN when not a number. */
 function num(id) {
@@ -15,9 +20,10 @@ function num(id) {
 }
 
 export class PlanPanel {
-  constructor(map, { onPlan, onSent, isOnline }) {
+  constructor(map, { onPlan, onSent, isOnline, vehicle }) {
     this.map = map;
     this.isOnline = isOnline; // (vehicleId) => bool: sending needs an open link
+    this.vehicle = vehicle; // (vehicleId) => the live vehicle (phase, mission) or null
     this.onPlan = onPlan; // (plan | null) => void
     this.onSent = onSent; // (vehicleId) => void
     this.fence = null;
@@ -25,6 +31,8 @@ export class PlanPanel {
     this.start = null;
     this.seq = 0;
     this.inflight = null;
+    this.stored = null; // a stored plan to show as it is when its fence arrives
+    this.keepStored = false; // the plan shown is a stored one the operator has not edited
     this.status = $("plan-state");
     this.schedule = debounce(() => this.replan(), REPLAN_DELAY_MS);
     this.bind();
@@ -32,17 +40,18 @@ export class PlanPanel {
 
   bind() {
     const form = $("plan-form");
-    form.addEventListener("input", () => this.schedule());
+    form.addEventListener("input", () => this.edited());
     form.addEventListener("submit", (e) => e.preventDefault());
     $("p-direction-mode").addEventListener("change", () => {
       $("p-bearing").disabled = $("p-direction-mode").value === "auto";
-      this.schedule();
+      this.edited();
     });
     $("start-pick").addEventListener("click", () => this.pickStart());
     $("start-clear").addEventListener("click", () => this.setStart(null));
     $("send-vehicle").addEventListener("change", () => {
       this.updateSendButton();
-      if (!this.start) this.schedule(); // the default start is the vehicle's position
+      // the default start is the vehicle's position (a stored plan keeps the one it was made from)
+      if (!this.start && !this.keepStored) this.schedule();
     });
     for (const btn of document.querySelectorAll("[data-export]")) {
       btn.addEventListener("click", () => this.export(btn.dataset.export));
@@ -53,14 +62,53 @@ export class PlanPanel {
     });
   }
 
+  /** The operator changed a parameter: from now on the plan follows the form. */
+  edited() {
+    this.keepStored = false;
+    this.schedule();
+  }
+
   setFence(fence) {
     this.fence = fence;
+    const stored = this.stored;
+    this.stored = null;
+    this.keepStored = Boolean(fence && stored && stored.fence_id === fence.id);
     if (!fence) {
       this.setPlan(null);
       setStatus(this.status, "Load or draw a fence to plan.");
       return;
     }
+    if (stored && stored.fence_id === fence.id) {
+      // The plan already exists: show it as it was made, re-plan only when a field changes.
+      this.setPlan(stored);
+      setStatus(this.status, `Stored plan ${stored.id} (${new Date(stored.created_at).toLocaleString([], { hour12: false })}): ${stored.metrics.lines} lines at ${fixed(stored.direction_bearing_deg, 1)}°. Change a field to re-plan.`);
+      return;
+    }
     this.replan();
+  }
+
+  /** Fill the form from a stored plan's parameters; its fence is loaded next (see setFence). */
+  showStored(plan) {
+    const p = plan.params || {};
+    const set = (id, value) => {
+      if (value !== undefined && value !== null) $(id).value = String(value);
+    };
+    set("p-width", p.width_m);
+    set("p-margin", p.margin_m);
+    set("p-vmax", p.v_max_m_s);
+    set("p-amax", p.a_max_m_s2);
+    set("p-alt", p.altitude_m);
+    set("p-mode", p.mode);
+    const auto = p.bearing_deg === "auto" || p.bearing_deg === null || p.bearing_deg === undefined;
+    $("p-direction-mode").value = auto ? "auto" : "bearing";
+    $("p-bearing").disabled = auto;
+    if (!auto) set("p-bearing", p.bearing_deg);
+    // A start the server took from the vehicle's position is the vehicle's position again.
+    this.start = p.start && !p.vehicle_id ? { lat: p.start.lat, lon: p.start.lon } : null;
+    $("start-clear").disabled = !this.start;
+    this.labelStart();
+    this.onStart?.(this.start);
+    this.stored = plan;
   }
 
   params() {
@@ -86,7 +134,7 @@ export class PlanPanel {
   }
 
   async replan() {
-    if (!this.fence) return;
+    if (!this.fence || this.keepStored || this.stored) return;
     let body;
     try {
       body = this.params();
@@ -111,6 +159,7 @@ export class PlanPanel {
   }
 
   setPlan(plan) {
+    if (plan !== this.plan) this.clearSendResult(); // a send result is about the plan it sent
     this.plan = plan;
     const table = $("plan-metrics");
     table.hidden = !plan;
@@ -150,6 +199,7 @@ export class PlanPanel {
   }
 
   setStart(point) {
+    this.keepStored = false;
     this.start = point;
     $("start-clear").disabled = !point;
     this.labelStart();
@@ -188,19 +238,48 @@ export class PlanPanel {
     }
   }
 
+  clearSendResult() {
+    const state = $("send-state");
+    if (state.dataset.hint !== "1") {
+      setStatus(state, "");
+      this.updateSendButton();
+    }
+  }
+
   async send() {
     const vehicleId = $("send-vehicle").value;
-    if (!this.plan || !vehicleId) return;
+    const plan = this.plan;
+    if (!plan || !vehicleId) return;
+    const start = $("send-start").value;
+    const end = $("send-end").value;
+    const v = this.vehicle?.(vehicleId);
+    const phase = v?.telemetry?.phase;
+    const m = plan.metrics || {};
+    // A vehicle waiting for its pilot keeps waiting whatever a new version says: arming and
+    // taking off instead needs that mission ended first, so the send aborts it (on the ground).
+    const abortFirst = phase === "waiting_for_pilot" && start === "arm_and_takeoff" && Boolean(v?.mission);
+    const text = [
+      `Send plan ${plan.id} (${m.lines ?? "?"} lines, about ${duration(m.flight_time_s)}) to ${vehicleId}?`,
+      `At start it ${START_TEXT[start] || start}; at the end it ${END_TEXT[end] || end}.`,
+      abortFirst ? `${vehicleId} is waiting for a pilot under mission ${v.mission.id} v${v.mission.version}: that mission is aborted first.` : "",
+    ].filter(Boolean).join(" ");
+    const danger = start === "arm_and_takeoff";
+    if (!(await confirmAction("Send mission", text, abortFirst ? "Abort and send" : "Send mission", danger))) return;
     const state = $("send-state");
     const button = $("send-button");
     button.disabled = true;
     state.dataset.hint = "";
-    setStatus(state, `Sending to ${vehicleId}, waiting for its acknowledgement…`);
+    const path = `/api/vehicles/${encodeURIComponent(vehicleId)}`;
     try {
-      const r = await api.post(`/api/vehicles/${encodeURIComponent(vehicleId)}/mission`, {
-        plan_id: this.plan.id,
-        start_behaviour: $("send-start").value,
-        end_behaviour: $("send-end").value,
+      if (abortFirst) {
+        setStatus(state, `Aborting mission ${v.mission.id} on ${vehicleId}…`);
+        await api.post(`${path}/commands`, { kind: "abort" });
+      }
+      setStatus(state, `Sending to ${vehicleId}, waiting for its acknowledgement…`);
+      const r = await api.post(`${path}/mission`, {
+        plan_id: plan.id,
+        start_behaviour: start,
+        end_behaviour: end,
         tracker: $("send-tracker").value,
       });
       setStatus(state, `Mission ${r.mission_id} v${r.version} acknowledged by ${vehicleId}.`);
