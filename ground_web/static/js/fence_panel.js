@@ -116,6 +116,7 @@ export class FencePanel {
     $("fence-choice").replaceChildren(...names.map((n) => new Option(n, n)));
     chooser.hidden = false;
     $("fence-choice").focus();
+    $("fence-choice-load").scrollIntoView({ block: "nearest" });
     $("fence-choice-load").onclick = () => {
       $("fence-feature").value = $("fence-choice").value;
       this.upload(file);
