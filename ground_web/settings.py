@@ -15,6 +15,8 @@ from typing import Annotated
 from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
+from shared.messages import StartBehaviour
+
 __all__ = ["GroundSettings"]
 
 
@@ -44,6 +46,9 @@ class GroundSettings(BaseSettings):
     # Browser origins besides the station's own address that may open /ws/ui, for example
     # '["https://field.example.org"]' when a reverse proxy serves the UI under another name.
     ui_allowed_origins: Annotated[list[str], NoDecode] = Field(default_factory=list)
+    # What the UI preselects for "At start". Waiting for the pilot's takeoff is the safe default
+    # for a real vehicle; the demo's simulated vehicle has no pilot and sets arm_and_takeoff.
+    default_start_behaviour: StartBehaviour = StartBehaviour.WAIT_FOR_PILOT
     max_upload_bytes: int = Field(default=5 * 2**20, gt=0)
     # How long a REST call waits for the vehicle's ack before answering 504 (the request stays
     # queued until its lifetime ends).

@@ -121,6 +121,8 @@ def scripted_vehicle(
     lon: float,
     speed_m_s: float = 12.0,
     extra_args: tuple[str, ...] = (),
+    *,
+    waits_for_pilot: bool = False,
 ) -> Iterator[subprocess.Popen[bytes]]:
     """The scripted vehicle as a process of its own, linked over the real websocket."""
     proc = subprocess.Popen(
@@ -143,6 +145,7 @@ def scripted_vehicle(
             "--max-seconds",
             "240",
             *extra_args,
+            *(["--waits-for-pilot"] if waits_for_pilot else []),
         ],
         cwd=ROOT,
         stdout=subprocess.DEVNULL,

@@ -77,6 +77,9 @@ def test_first_start_writes_the_token_to_a_private_file_not_the_log(tmp_path: Pa
         token = token_file.read_text().strip()
         assert len(token) >= 24
         _token_works(port, token)
+        with httpx.Client(base_url=f"http://127.0.0.1:{port}", trust_env=False) as client:
+            config = client.get("/api/config").json()
+        assert config["default_start_behaviour"] == "wait_for_pilot"
     finally:
         log = _stop(process)
     log = "".join(lines) + log
