@@ -69,7 +69,8 @@ def _lagged_integral(t: np.ndarray, a: np.ndarray, lag_s: float) -> np.ndarray:
     dt = np.diff(t)
     out = np.empty((dt.size, a.shape[1]))
     if lag_s <= 0.0:
-        return a[:-1] * dt[:, None]
+        held: np.ndarray = a[:-1] * dt[:, None]
+        return held
     decay = np.exp(-dt / lag_s)
     f = a[0].copy()  # the lag starts settled on the first setpoint
     for k in range(dt.size):
