@@ -90,6 +90,8 @@ MAX_STEP_S = 0.5
 CALIBRATION_SETTLE_S = 1.5
 CALIBRATION_MIN_SPEED_M_S = 1.0
 _STEADY = 1e-6  # reference acceleration / jerk norms below this are cruise
+# A speed-cap cut below this is estimate noise around v_max in cruise, not braking.
+_CRUISE_CAP_NOISE_M_S2 = 0.2
 Vec3 = tuple[float, float, float]
 _ZERO3: Vec3 = (0.0, 0.0, 0.0)
 
@@ -321,28 +323,34 @@ class Tracker:
             lead = g.response_lag_s
             an += lead * j_ref[0] + g.drag_per_s * v_ref[0] - self._dist_n + self._int_n
             ae += lead * j_ref[1] + g.drag_per_s * v_ref[1] - self._dist_e + self._int_e
-        speed_capped = False
+        speed_cut = 0.0
         if improved and speed_max_m_s is not None and math.isfinite(speed_max_m_s):
-            an, ae, speed_capped = self._cap_speed(an, ae, v, speed_max_m_s)
-        (an, ae, az), saturated = self._clamp(an, ae, az)
-        saturated = saturated or speed_capped
+            an, ae, speed_cut = self._cap_speed(an, ae, v, speed_max_m_s)
+        (an, ae, az), clamped = self._clamp(an, ae, az)
+        saturated = clamped or speed_cut > 0.0
+        # Cruising at v_max the cap trims noise-sized amounts on and off; that is still steady
+        # cruise for the drag calibration, a real cut (braking a tailwind) is not.
+        steady_cap = not clamped and speed_cut < _CRUISE_CAP_NOISE_M_S2
         if not math.isfinite(an + ae + az):  # overflow of huge but finite inputs
             return _FAULT
         if improved and step and g.ki_per_s3 > 0.0 and not saturated:
             self._integrate(en, ee, dt_s)
         if improved and step:
-            self._calibrate(reference, v, dt_s, saturated=saturated)
+            self._calibrate(reference, v, dt_s, saturated=not steady_cap)
         self._last_cmd = (an, ae)
         return TrackerOutput((an, ae, az), saturated)
 
     def _cap_speed(
         self, an: float, ae: float, v: Vec3, speed_max_m_s: float
-    ) -> tuple[float, float, bool]:
-        """Cap the acceleration felt along the velocity so the speed settles at most at v_max."""
+    ) -> tuple[float, float, float]:
+        """Cap the acceleration felt along the velocity so the speed settles at most at v_max.
+
+        Returns the capped north and east components and how much was cut (0: not capped).
+        """
         vn, ve = v[0], v[1]
         speed = math.hypot(vn, ve)
         if speed < 1e-3:
-            return an, ae, False
+            return an, ae, 0.0
         un, ue = vn / speed, ve / speed
         g = self.gains
         # What the vehicle will feel, by the observer's model (drag and the estimated wind).
@@ -351,9 +359,9 @@ class Tracker:
         ) * ue
         allowed = g.speed_gain_per_s * (max(speed_max_m_s, 0.0) - speed)
         if felt_along <= allowed:
-            return an, ae, False
+            return an, ae, 0.0
         cut = felt_along - allowed
-        return an - cut * un, ae - cut * ue, True
+        return an - cut * un, ae - cut * ue, cut
 
     def _clamp(self, an: float, ae: float, az: float) -> tuple[Vec3, bool]:
         lim = self.limits

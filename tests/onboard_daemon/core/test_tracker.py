@@ -508,3 +508,20 @@ def test_speed_cap_brakes_a_vehicle_above_v_max_and_leaves_the_cross_axis() -> N
     assert capped.saturated
     assert math.hypot(*free.acceleration_ned_m_s2[:2]) == pytest.approx(9.0)  # at the limit
     assert capped.acceleration_ned_m_s2[1] == pytest.approx(1.5)  # kp * 1 m across: untouched
+
+
+def test_cruise_at_v_max_with_the_speed_cap_still_feeds_the_drag_calibration() -> None:
+    # Estimate noise around v_max makes the cap trim small amounts on and off; that is cruise.
+    tracker = make_tracker("improved")
+    cruise = Reference((0.0, 0.0, -10.0), (5.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    for k in range(100):  # 2 s of cruise, the speed 2 cm/s either side of v_max
+        moving = Measurement((0.0, 0.0, -10.0), (5.0 + (0.02 if k % 2 else -0.02), 0.0, 0.0))
+        tracker.update(cruise, moving, DT, speed_max_m_s=5.0)
+    assert tracker.calibration.samples == 26
+    # Fallen behind a reference 20 m ahead at 5.5 m/s: the cap cuts metres per second squared.
+    behind = Reference((20.0, 0.0, -10.0), (5.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    fast = Measurement((0.0, 0.0, -10.0), (5.5, 0.0, 0.0))
+    assert tracker.update(behind, fast, DT, speed_max_m_s=5.0).saturated
+    for _ in range(10):
+        tracker.update(behind, fast, DT, speed_max_m_s=5.0)
+    assert tracker.calibration.samples == 26  # braking is not cruise
