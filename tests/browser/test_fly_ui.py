@@ -86,7 +86,7 @@ def test_send_watch_change_pause_and_lose_the_vehicle(
         expect(follow).to_have_attribute("aria-pressed", "false")
 
         progress = page.get_by_role("progressbar", name="Mission progress")
-        page.wait_for_function("document.getElementById('vehicle-progress').value > 0")
+        page.wait_for_function("() => document.getElementById('vehicle-progress').value > 0")
         expect(progress).to_be_visible()
 
         # A new width in flight: a second version, re-planned from where the vehicle is.
@@ -151,7 +151,7 @@ def test_flight_history_shows_planned_versus_flown(
     with scripted_vehicle(ground, *_centroid(one_field_geojson), speed_m_s=20.0):
         expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
         _send_plan(page)
-        page.wait_for_function("document.getElementById('vehicle-progress').value > 0.15")
+        page.wait_for_function("() => document.getElementById('vehicle-progress').value > 0.15")
 
         # Opened again mid-flight (paused, so nothing new is flown): the trail is the stored one.
         page.get_by_role("button", name="Pause", exact=True).click()

@@ -165,7 +165,7 @@ def test_map_pans_and_zooms_with_mouse_and_keys(
     canvas = page.get_by_role("img", name=re.compile("^Map"))
     box = canvas.bounding_box()
     assert box is not None
-    page.wait_for_function("document.querySelector('#plan-metrics').hidden === false")
+    page.wait_for_function("() => document.querySelector('#plan-metrics').hidden === false")
     next_frame(page)
     x0, y0 = colour_centroid(page, LINE_RGB)
 
