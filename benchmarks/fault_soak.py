@@ -202,6 +202,16 @@ class Fault:
     note: str = ""
 
 
+# Phases of a resumed mission (it re-arms, climbs and flies back to the line), and its end.
+OVER = frozenset({"ending", "done"})
+RESUMED = frozenset({"arming", "taking_off", "transit", "coverage"}) | OVER
+
+
+# Station and daemon share this machine's clock: the daemon's skew allowance is set this small,
+# so "acted after its expiry" is measured to within it.
+STALE_SKEW_S = 0.5
+
+
 class TelemetryPoller:
     """Samples the station's view of the vehicle five times a second, in a thread of its own."""
 
@@ -248,6 +258,7 @@ class Soak:
     stale_acted: int = 0
     stale_sent: int = 0
     resumes: int = 0
+    flight_id: str = ""
 
     @property
     def vehicle(self) -> str:
@@ -268,6 +279,18 @@ class Soak:
     def phase(self) -> str:
         return str(self.poller.latest.get("phase", ""))
 
+    def known_phase(self) -> str:
+        """The vehicle's phase, waiting while the station has none to show (just restarted)."""
+        self.wait("a phase from the vehicle", lambda: self.phase() != "", 30)
+        return self.phase()
+
+    def pauses_acted(self) -> int:
+        """How many pause commands the daemon reported as accepted in this flight."""
+        with contextlib.suppress(httpx.HTTPError, ValueError):
+            flight = self.stack.client.get(f"/api/flights/{self.flight_id}", timeout=10.0).json()
+            return sum(1 for e in flight.get("events", []) if e.get("code") == "command.pause")
+        return -1
+
     def command(self, kind: str, timeout_s: float = 10.0) -> int:
         with contextlib.suppress(httpx.HTTPError):
             response = self.stack.client.post(
@@ -280,12 +303,13 @@ class Soak:
         """The operator's part after the daemon was stopped: resume until the phase moves on."""
         self.wait("the vehicle link", lambda: self.poller.connected, 60)
         for _ in range(10):
-            phase = self.phase()
-            if phase in {"transit", "coverage", "done", "landing", "end"}:
-                return
+            if self.phase() in RESUMED:
+                break
             if self.command("resume") == 200:
                 self.resumes += 1
             time.sleep(2.0)
+        # A resume re-arms and flies back to the line: the next fault is for the coverage.
+        self.wait("coverage again", lambda: self.phase() in {"coverage", "ending", "done"}, 120)
 
     def inject(self, kind: str) -> Fault:
         fault = Fault(kind, self.now_s())
@@ -315,6 +339,9 @@ class Soak:
             s.processes["daemon"].proc.wait(10)  # type: ignore[union-attr]
             s.processes.pop("daemon")
             s.start_daemon()
+            # The station shows the killed daemon's last telemetry (coverage) until the new one's
+            # arrives: judged too early, the restored mission would never be resumed.
+            self.wait("the restarted daemon's telemetry", lambda: self.phase() != "coverage", 10)
             self.resume_until_flying()
         elif kind == "daemon_freeze":
             self._signal("daemon", signal.SIGSTOP)
@@ -328,15 +355,20 @@ class Soak:
         return fault
 
     def _stale_pause(self, fault: Fault) -> None:
+        before = self.pauses_acted()
         self._signal("daemon", signal.SIGSTOP)
         self.stale_sent += 1
         status = self.command("pause", timeout_s=self.command_ttl_s + 10)
-        # Past the command's lifetime (the station's own timeout answers first).
-        time.sleep(2.0)
+        # Past the command's lifetime and the daemon's clock-skew allowance (the station's own
+        # timeout answers first); the pause frame waits in the frozen daemon's socket.
+        time.sleep(STALE_SKEW_S + 2.0)
         self._signal("daemon", signal.SIGCONT)
-        acted = self.wait("a stale pause (must not happen)", lambda: self.phase() == "paused", 6)
+        # Its events reach the station within a second or two; the phase alone could hide an
+        # acted pause behind the hold that the freeze itself causes.
+        time.sleep(6.0)
+        acted = self.pauses_acted() - before
         fault.note = f"REST {status}, acted={acted}"
-        if acted:
+        if acted != 0:
             self.stale_acted += 1
         self.resume_until_flying()
 
@@ -399,9 +431,14 @@ def main() -> int:
         beaufort=3,
         seed=args.seed,
         extra_sim_args=("--gnss", "rtk"),
-        extra_daemon_env={"FIELD_DAEMON_GROUND_URL": proxy.url},
+        extra_daemon_env={
+            "FIELD_DAEMON_GROUND_URL": proxy.url,
+            "FIELD_DAEMON_MAX_CLOCK_SKEW_S": str(STALE_SKEW_S),
+        },
     )
-    # The ground station's child process inherits this: commands wait this long for their ack.
+    # The ground station's child process inherits these: a command lives --command-ttl-s, and
+    # its REST call waits as long for the ack.
+    os.environ["FIELD_GROUND_COMMAND_TTL_S"] = str(args.command_ttl_s)
     os.environ["FIELD_GROUND_ACK_TIMEOUT_S"] = str(args.command_ttl_s)
     stack = Stack(config)
     poller = TelemetryPoller(stack.url, stack.operator_token, config.vehicle_id)
@@ -427,10 +464,10 @@ def main() -> int:
             json={"plan_id": plan["id"], "start_behaviour": "arm_and_takeoff",
                   "end_behaviour": "land"},
         )  # fmt: skip
-        flight_id = started["flight_id"]
+        flight_id = soak.flight_id = started["flight_id"]
         soak.wait("coverage", lambda: soak.phase() == "coverage", 120)
         kinds, weights = zip(*WEIGHTS.items(), strict=True)
-        while len(soak.faults) < args.faults and soak.phase() == "coverage":
+        while len(soak.faults) < args.faults and soak.known_phase() == "coverage":
             time.sleep(rng.uniform(*args.gap_s))
             kind = rng.choices(kinds, weights)[0]
             fault = soak.inject(kind)
@@ -440,7 +477,7 @@ def main() -> int:
                 f" {fault.note}",
                 flush=True,
             )
-        soak.wait("the end of coverage", lambda: soak.phase() not in {"coverage", "paused"}, 1800)
+        soak.wait("the end of coverage", lambda: soak.known_phase() not in RESUMED - OVER, 1800)
         end_of_coverage_s = soak.now_s()
         soak.wait("the end of the mission", lambda: soak.phase() == "done", 300)
         flight = stack.request("GET", f"/api/flights/{flight_id}")
