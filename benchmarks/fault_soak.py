@@ -430,7 +430,9 @@ def main() -> int:
         http_port=port,
         beaufort=3,
         seed=args.seed,
-        extra_sim_args=("--gnss", "rtk"),
+        # Resumes after kills and freezes fly parts again: the mission outlasts one 16-minute
+        # battery, and a low-battery return would end it (sorties are another matter).
+        extra_sim_args=("--gnss", "rtk", "--battery-ah", "30"),
         extra_daemon_env={
             "FIELD_DAEMON_GROUND_URL": proxy.url,
             "FIELD_DAEMON_MAX_CLOCK_SKEW_S": str(STALE_SKEW_S),

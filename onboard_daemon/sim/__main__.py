@@ -11,6 +11,7 @@ from pathlib import Path
 
 from onboard_daemon.sim import wind
 from onboard_daemon.sim.airframes import AIRFRAMES, DEFAULT_AIRFRAME
+from onboard_daemon.sim.battery import BatteryParams
 from onboard_daemon.sim.physics import PhysicsError
 from onboard_daemon.sim.sensors import SensorParams
 from onboard_daemon.sim.server import SimServer, parse_endpoint, parse_mavlink_url
@@ -124,6 +125,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="relative hover-thrust estimate error (light 0.01)",
     )
+    p.add_argument(
+        "--battery-ah",
+        type=float,
+        default=BatteryParams().capacity_ah,
+        help="battery capacity; hover draws 18 A (default %(default)s Ah: about 16 min)",
+    )
     p.add_argument("--no-sensor-noise", action="store_true", help="estimate = ground truth")
     p.add_argument(
         "--gnss",
@@ -211,6 +218,8 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
         raise ValueError(f"--system-id {args.system_id} must be within [1, 254]")
     if not 0.05 <= args.speed <= 20.0:
         raise ValueError(f"--speed {args.speed} must be within [0.05, 20]")
+    if not 0.1 <= args.battery_ah <= 100.0:
+        raise ValueError(f"--battery-ah {args.battery_ah} must be within [0.1, 100]")
     overrides = {
         "thrust_weight": args.thrust_weight,
         "tau_s": args.tau_s,
@@ -226,6 +235,7 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
         vehicle=vehicle,
         wind=wind_params,
         sensors=sensor_params(args),
+        battery=BatteryParams(capacity_ah=args.battery_ah),
         system_id=args.system_id,
     )
 

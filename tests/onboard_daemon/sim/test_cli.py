@@ -6,6 +6,7 @@ import pytest
 
 from onboard_daemon.sim.__main__ import build_parser, config_from_args
 from onboard_daemon.sim.airframes import AIRFRAMES
+from onboard_daemon.sim.battery import BatteryParams
 from onboard_daemon.sim.sensors import SensorParams
 from onboard_daemon.sim.vehicle import SimConfig
 from onboard_daemon.sim.wind import KNOT_M_S
@@ -58,11 +59,17 @@ def test_gnss_presets_and_overrides() -> None:
         (["--speed", "100"], "--speed 100.0"),
         (["--system-id", "0"], "--system-id 0"),
         (["--position-noise-m", "-1"], "--position-noise-m -1.0"),
+        (["--battery-ah", "0"], "--battery-ah 0.0"),
     ],
 )
 def test_out_of_range_flags_name_the_flag_and_value(argv: list[str], message: str) -> None:
     with pytest.raises(ValueError, match=message):
         config(*argv)
+
+
+def test_battery_capacity() -> None:
+    assert config().battery == BatteryParams()
+    assert config("--battery-ah", "20").battery.capacity_ah == 20.0
 
 
 def test_airframe_presets_and_overrides() -> None:
