@@ -788,8 +788,9 @@ class Hub:
             self._end_flight(vehicle, phase)
         elif phase == "idle":
             # Back to idle after flying it: aborted before take-off (the executor goes from
-            # waiting_for_pilot or arming straight to idle on abort).
-            if state.active_seen:
+            # waiting_for_pilot or arming straight to idle on abort). Idle with the mission
+            # resumable is a restarted daemon or a landing mid-mission: the flight goes on.
+            if state.active_seen and not telemetry.resumable:
                 self._end_flight(vehicle, "aborted before take-off")
         else:
             state.active_seen = True

@@ -407,6 +407,7 @@ class Daemon:
             link_rtt_ms=self.link.rtt_ms,
             reference_lat=ref_lat,
             reference_lon=ref_lon,
+            resumable=self.executor.resumable,
         )
 
     def _frame(self, origin: GeoPoint) -> LocalFrame:

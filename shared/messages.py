@@ -375,7 +375,9 @@ class Telemetry(_Informational):
 
     ``t_s`` is the vehicle's unix time of the sample; ``alt_m`` is height above home;
     ``phase`` is the executor phase; ``tracking_error_m`` the horizontal distance from the
-    reference (None when nothing is commanded).
+    reference (None when nothing is commanded); ``resumable`` that the mission is unfinished and
+    waits for ``resume`` (a restarted daemon, a landing with the mission unfinished), so an
+    ``idle`` phase does not end it.
     """
 
     type: Literal["telemetry"] = "telemetry"
@@ -402,6 +404,7 @@ class Telemetry(_Informational):
     link_rtt_ms: NonNegativeFloat | None = None
     reference_lat: Latitude | None = None
     reference_lon: Longitude | None = None
+    resumable: StrictBool = False
 
 
 class Event(_Informational):

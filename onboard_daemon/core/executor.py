@@ -204,6 +204,11 @@ class MissionExecutor:
         return self._plan.mission.mission_id if self._plan else None
 
     @property
+    def resumable(self) -> bool:
+        """A mission is loaded and not finished, aborted or discarded: ``resume`` continues it."""
+        return self._resumable
+
+    @property
     def mission_version(self) -> int | None:
         return self._plan.mission.version if self._plan else None
 

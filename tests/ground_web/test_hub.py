@@ -103,7 +103,9 @@ def _drain(session: VehicleSession) -> list[str]:
     return frames
 
 
-def _telemetry(phase: str = "coverage", mission_id: str | None = "m-1") -> Telemetry:
+def _telemetry(
+    phase: str = "coverage", mission_id: str | None = "m-1", *, resumable: bool = False
+) -> Telemetry:
     return Telemetry(
         vehicle_id="uav1",
         t_s=1.0e9,
@@ -119,6 +121,7 @@ def _telemetry(phase: str = "coverage", mission_id: str | None = "m-1") -> Telem
         mission_version=1,
         phase=phase,
         tracking_error_m=0.2,
+        resumable=resumable,
     )
 
 
@@ -351,6 +354,26 @@ async def test_idle_after_flying_ends_the_flight_but_idle_before_does_not(hub: H
     hub.receive(session, _frame(_telemetry("idle")))  # aborted while waiting for the pilot
     flight = hub._store.get_flight(flight_id)
     assert flight is not None and flight.end_reason == "aborted before take-off"
+
+
+async def test_idle_with_the_mission_resumable_keeps_the_flight_open(hub: Hub) -> None:
+    # A daemon restarted mid-mission (or landed with it unfinished) reports idle and waits for
+    # resume: the flight and everything flown after the resume stay in one record.
+    session = hub.attach(_hello(), 1)
+    mission = _mission()
+    task = asyncio.create_task(hub.deliver_mission("uav1", mission, "plan-1", {}))
+    await asyncio.sleep(0)
+    hub.receive(session, _frame(_ack(mission)))
+    _ack_result, flight_id = await task
+    hub.receive(session, _frame(_telemetry("coverage")))
+    hub.receive(session, _frame(_telemetry("idle", resumable=True)))
+    assert hub.vehicle_view("uav1")["flight_id"] == flight_id
+    flight = hub._store.get_flight(flight_id)
+    assert flight is not None and flight.ended_s is None
+    hub.receive(session, _frame(_telemetry("coverage")))
+    hub.receive(session, _frame(_telemetry("done")))
+    flight = hub._store.get_flight(flight_id)
+    assert flight is not None and flight.ended_s is not None and flight.end_reason == "done"
 
 
 async def test_a_new_mission_ends_the_previous_flight_only_once_accepted(hub: Hub) -> None:

@@ -111,6 +111,7 @@ def test_a_finished_mission_is_restored_but_not_resumable() -> None:
     saved = PersistedMission(_m(), ResumePoint(5, 0.0), "done", finished=True)
     executor.restore(_through_json(saved), 0.0, vehicle.snapshot(0.0))
     assert executor.mission_version == 1
+    assert not executor.resumable  # told to the ground in telemetry: idle ends this flight
     out = executor.handle_command(
         Command(command_id="r", kind=CommandKind.RESUME), 1.0, vehicle.snapshot(1.0)
     )
@@ -141,8 +142,10 @@ def test_abort_discards_a_restored_mission() -> None:
     flight.executor.restore(
         PersistedMission(_m(), ResumePoint(1, 0.0), "paused"), 0.0, flight.vehicle.snapshot(0.0)
     )
+    assert flight.executor.resumable  # idle, waiting for resume: the ground keeps the flight
     out = flight.command(CommandKind.ABORT, "drop")
     assert out.acks[0].result is AckResult.ACCEPTED and out.phase is Phase.IDLE
+    assert not flight.executor.resumable
     assert out.persist is not None and out.persist.finished
     assert flight.command(CommandKind.RESUME, "r").acks[0].result is AckResult.REFUSED
 
