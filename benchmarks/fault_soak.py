@@ -34,6 +34,8 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import csv
+import io
 import os
 import random
 import signal
@@ -379,16 +381,30 @@ class Soak:
             os.killpg(proc.pid, sig)
 
 
-def _segments_flown_once(samples: list[tuple[int, int]], segment_count: int) -> tuple[bool, str]:
-    """Reported segment indices never go back within a version, and all are reported."""
-    last: dict[int, int] = {}
+def _stored_coverage_samples(track_csv: str) -> list[tuple[int, int]]:
+    """(mission_version, segment_index) of the stored telemetry rows in coverage, in order."""
+    rows = csv.DictReader(io.StringIO(track_csv))
+    return [
+        (int(r["mission_version"]), int(r["segment_index"]))
+        for r in rows
+        if r.get("phase") == "coverage" and r.get("mission_version") and r.get("segment_index")
+    ]
+
+
+def _segments_flown_once(
+    sources: list[list[tuple[int, int]]], segment_count: int
+) -> tuple[bool, str]:
+    """In each source, reported segment indices never go back within a version; together they
+    report every segment."""
     seen: set[int] = set()
     backwards = 0
-    for version, index in samples:
-        if index < last.get(version, -1):
-            backwards += 1
-        last[version] = index
-        seen.add(int(index))
+    for samples in sources:
+        last: dict[int, int] = {}
+        for version, index in samples:
+            if index < last.get(version, -1):
+                backwards += 1
+            last[version] = index
+            seen.add(int(index))
     # Coverage starts at the first segment after the transit; every one from there must show.
     first = min(seen, default=0)
     missing = sorted(set(range(first, segment_count)) - seen)
@@ -483,6 +499,8 @@ def main() -> int:
         end_of_coverage_s = soak.now_s()
         soak.wait("the end of the mission", lambda: soak.phase() == "done", 300)
         flight = stack.request("GET", f"/api/flights/{flight_id}")
+        # Every telemetry row the station stored; the 5 Hz poller alone misses short segments.
+        track_csv = stack.client.get(f"/api/flights/{flight_id}/track.csv", timeout=120.0).text
         truth = read_truth_log(stack.truth_log)
         coverage = truth_coverage(fence, truth, args.width_m, args.altitude_m)
         exits = _offboard_exits(truth, args.altitude_m, end_of_coverage_s)
@@ -490,7 +508,9 @@ def main() -> int:
     poller.stop()
     proxy.stop()
 
-    segments_ok, segments_text = _segments_flown_once(poller.samples, segment_count)
+    segments_ok, segments_text = _segments_flown_once(
+        [poller.samples, _stored_coverage_samples(track_csv)], segment_count
+    )
     margin_s = 5.0
     injected = [f for f in soak.faults if f.kind in HOLDING_FAULTS]
     uninjected_holds = [
@@ -512,6 +532,10 @@ def main() -> int:
     print(f"stale commands acted on after expiry: {soak.stale_acted} of {soak.stale_sent}")
     print(f"PX4 left offboard during a link fault (setpoint gap): {len(link_gaps)}")
     print(f"PX4 left offboard: {len(exits)} times, {len(uninjected_holds)} outside injected faults")
+    for t in uninjected_holds:
+        nearest = min(soak.faults, key=lambda f: min(abs(t - f.start_s), abs(t - f.end_s)))
+        print(f"  at {t:.1f} s (simulator time); nearest fault {nearest.kind}"
+              f" {nearest.start_s:.1f}-{nearest.end_s:.1f} s")  # fmt: skip
     ok = (
         completed
         and segments_ok
