@@ -74,7 +74,7 @@ from onboard_daemon.core.executor_io import (
     VehicleSnapshot,
 )
 from onboard_daemon.core.flight_modes import FlightMode
-from onboard_daemon.core.legs import Leg, LegKind, LegState, brake_target
+from onboard_daemon.core.legs import Leg, LegKind, LegState, Vec3, brake_target
 from onboard_daemon.core.mission import MissionError, MissionPlan, limits_from_message
 from onboard_daemon.core.persist import PersistedMission
 from onboard_daemon.core.phases import AIRBORNE_COMMANDING, Phase, Trigger, next_phase
@@ -721,8 +721,7 @@ class MissionExecutor:
         # was measured, since it arrives some tens of milliseconds later.
         at_measurement = None
         if self._offboard_confirmed:
-            measured_s = self.reference_clock.reference_time_s(min(vehicle.t_s, self._now_s))
-            at_measurement = leg.sample(measured_s).position_ned_m
+            at_measurement = self._reference_at_measurement(leg, vehicle)
         return check_flight(
             _sample(vehicle),
             area=self._mission_area(plan),
@@ -732,6 +731,11 @@ class MissionExecutor:
             v_max_vertical_m_s=self.config.vertical_limits.v_max_m_s,
             limits=self.config.plausibility,
         )
+
+    def _reference_at_measurement(self, leg: Leg, vehicle: VehicleSnapshot) -> Vec3:
+        """The leg's reference position when the estimate was measured (never after now)."""
+        measured_s = self.reference_clock.reference_time_s(min(vehicle.t_s, self._now_s))
+        return leg.sample(measured_s).position_ned_m
 
     def _guard_hold(self, trip: GuardTrip) -> None:
         self._failsafe(trip.guard.value, trip.text)
@@ -1070,10 +1074,7 @@ class MissionExecutor:
         leg = self._leg if self._phase in AIRBORNE_COMMANDING else None
         at_measurement = None
         if reference is not None and leg is not None and vehicle.t_s < self._now_s:
-            # The leg's reference when the position was measured, which was before now.
-            at_measurement = leg.sample(
-                self.reference_clock.reference_time_s(vehicle.t_s)
-            ).position_ned_m
+            at_measurement = self._reference_at_measurement(leg, vehicle)
         progress = measure_progress(
             self._plan,
             leg,
