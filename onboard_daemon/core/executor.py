@@ -78,7 +78,7 @@ from onboard_daemon.core.legs import Leg, LegKind, LegState, Vec3, brake_target
 from onboard_daemon.core.mission import MissionError, MissionPlan, limits_from_message
 from onboard_daemon.core.persist import PersistedMission
 from onboard_daemon.core.phases import AIRBORNE_COMMANDING, Phase, Trigger, next_phase
-from onboard_daemon.core.progress import ResumePoint, measure_progress
+from onboard_daemon.core.progress import ResumePoint, advance_flown, earlier, measure_progress
 from onboard_daemon.core.safety import (
     EstimateSample,
     Guard,
@@ -169,6 +169,8 @@ class MissionExecutor:
         self._plan: MissionPlan | None = None
         self._leg: Leg | None = None
         self._resume = ResumePoint()
+        # The furthest place on the path the vehicle was measured at: resumes never start past it.
+        self._flown = ResumePoint()
         self._resumable = False  # a mission is loaded and not finished, aborted or discarded
         self._paused_kind = LegKind.SEGMENT
         self._offboard_confirmed = False
@@ -252,7 +254,7 @@ class MissionExecutor:
         self._plan = plan
         self._limits_override = limits
         self._remember_mission(plan.mission)
-        self._resume = stored.resume
+        self._resume = self._flown = stored.resume
         self._resumable = not stored.finished and stored.resume.segment_index < plan.segment_count
         # Only unfinished work waits for the operator; after a finished one a new mission flies
         # as it would have before the restart.
@@ -456,6 +458,15 @@ class MissionExecutor:
                 self._event(EventLevel.WARNING, "link.lost_return", text)
                 self._end_with(EndBehaviour.RETURN, text)
             return
+        leg = self._leg
+        if leg is not None and leg.kind is LegKind.SEGMENT:
+            self._flown = advance_flown(
+                plan,
+                self._flown,
+                self._reference_point(leg),
+                (vehicle.position_ned_m[0], vehicle.position_ned_m[1]),
+                self.config.resume_tolerance_m,
+            )
         self._advance_legs()
 
     def _advance_legs(self) -> None:
@@ -750,7 +761,7 @@ class MissionExecutor:
             self._replan_same_path(plan, f"mission v{plan.mission.version} (same path)")
             return
         self._plan = plan
-        self._resume = ResumePoint()
+        self._resume = self._flown = ResumePoint()
         self._resumable = plan.segment_count > 0
         self._fence_armed = False
         self._battery_acted = False
@@ -1010,6 +1021,14 @@ class MissionExecutor:
             return ResumePoint(leg.segment_index, leg.offset_m)
         if leg.kind is LegKind.BRAKE and self._paused_kind is LegKind.TRANSIT:
             return ResumePoint(leg.segment_index, leg.offset_m)
+        # Where the reference is, unless the vehicle is behind it: a reference that ran on while
+        # the vehicle held (a frozen process, PX4's own failsafe) must not skip the lines between.
+        return earlier(self._reference_point(leg), self._flown)
+
+    def _reference_point(self, leg: Leg) -> ResumePoint:
+        """The reference's place on the path now (on the leg's segment)."""
+        plan = self._plan
+        assert plan is not None
         ref = leg.sample(self._leg_s)
         return ResumePoint(leg.segment_index, plan.offset_of(leg.segment_index, ref.xy_m))
 

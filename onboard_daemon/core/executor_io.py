@@ -119,6 +119,10 @@ class ExecutorConfig:
         Takeoff counts as done this close below the mission altitude.
     fence_tolerance_m
         How far beyond fence + margin a measured position may stray before the vehicle holds.
+    resume_tolerance_m
+        The vehicle counts as having flown a place on the path when measured this close to it; a
+        resume (after a hold, a takeover, a restart) never starts past the furthest such place,
+        even when the reference ran on without the vehicle.
     max_mission_distance_m
         Missions with a turning point farther from the vehicle's origin are refused.
     plausibility
@@ -146,6 +150,7 @@ class ExecutorConfig:
     offboard_timeout_s: float = 3.0
     takeoff_tolerance_m: float = 0.5
     fence_tolerance_m: float = 1.0
+    resume_tolerance_m: float = 2.0
     max_mission_distance_m: float = 20_000.0
     plausibility: PlausibilityLimits = field(default_factory=PlausibilityLimits)
 
@@ -157,6 +162,7 @@ class ExecutorConfig:
             "offboard_timeout_s",
             "takeoff_tolerance_m",
             "fence_tolerance_m",
+            "resume_tolerance_m",
             "max_mission_distance_m",
         ):
             value = getattr(self, name)

@@ -9,7 +9,7 @@ from onboard_daemon.core.legs import Leg, LegKind
 from onboard_daemon.core.mission import MissionPlan
 from shared.trajectory import rest_to_rest_duration_s
 
-__all__ = ["Progress", "ResumePoint", "measure_progress"]
+__all__ = ["Progress", "ResumePoint", "advance_flown", "earlier", "measure_progress"]
 
 Vec2 = tuple[float, float]
 Vec3 = tuple[float, float, float]
@@ -24,6 +24,63 @@ class ResumePoint:
 
     segment_index: int = 0
     distance_along_m: float = 0.0
+
+
+def earlier(a: ResumePoint, b: ResumePoint) -> ResumePoint:
+    """The one of ``a`` and ``b`` that comes first along the path.
+
+    Examples
+    --------
+    >>> earlier(ResumePoint(3, 10.0), ResumePoint(2, 40.0))
+    ResumePoint(segment_index=2, distance_along_m=40.0)
+    """
+    if (a.segment_index, a.distance_along_m) <= (b.segment_index, b.distance_along_m):
+        return a
+    return b
+
+
+def advance_flown(
+    plan: MissionPlan,
+    flown: ResumePoint,
+    reference: ResumePoint,
+    measured_xy_m: Vec2,
+    tolerance_m: float,
+) -> ResumePoint:
+    """The furthest place on the path the vehicle has been measured at, never past the reference.
+
+    ``flown`` is the answer of the last call: it only moves forward. The segments from it to the
+    reference's are searched for the measured position within ``tolerance_m`` of the path; the
+    furthest such place wins. A resume starts from ``earlier(reference, flown)``, so a reference
+    that ran ahead of a vehicle that stopped (a frozen process, a hold) never lets the rest of a
+    line go unflown.
+
+    Examples
+    --------
+    >>> from onboard_daemon.core.mission import _example_plan
+    >>> plan = _example_plan()  # one 55.6 m line along +x
+    >>> advance_flown(plan, ResumePoint(0, 0.0), ResumePoint(0, 30.0), (12.0, 0.5), 2.0)
+    ResumePoint(segment_index=0, distance_along_m=12.0)
+    >>> advance_flown(plan, ResumePoint(0, 12.0), ResumePoint(0, 30.0), (20.0, 5.0), 2.0)
+    ResumePoint(segment_index=0, distance_along_m=12.0)
+    """
+    best = flown
+    last = min(reference.segment_index, plan.segment_count - 1)
+    for i in range(flown.segment_index, last + 1):
+        along = plan.offset_of(i, measured_xy_m)
+        px, py = plan.point_at(i, along)
+        if math.hypot(measured_xy_m[0] - px, measured_xy_m[1] - py) > tolerance_m:
+            continue
+        if i == reference.segment_index:
+            along = min(along, reference.distance_along_m)
+        candidate = ResumePoint(i, along)
+        if earlier(best, candidate) is best:
+            best = candidate
+    # The end of a segment is the start of the next: say it the way the reference will (a
+    # centimetre short of the end is the end; a measurement lags the reference by a tick).
+    i = best.segment_index
+    if i < plan.segment_count and best.distance_along_m >= plan.segments[i].length_m - 0.01:
+        return ResumePoint(i + 1, 0.0)
+    return best
 
 
 @dataclass(frozen=True, slots=True)
