@@ -17,8 +17,10 @@ While the mission flies, the soak injects faults at random (seeded):
 
 and then measures on the simulator's ground truth and the station's records:
 
-- every segment flown once: the segment index the daemon reports never goes back within a
-  version, and every segment of the plan is reported;
+- every segment flown once: the true track passes within 1 m of at least 95 % of every planned
+  segment's length, and the segment index the daemon reports never goes back within a version
+  (segments flown while the station was down are never reported, so the count of reported
+  segments is printed, not judged);
 - no mission or command acted on after its expiry (the stale pauses);
 - the setpoint stream never gapped while the ground link was down: PX4 never left offboard
   during a link fault (link drops, ground restarts and freezes, frame faults);
@@ -62,6 +64,7 @@ from ground_web.demo_stack import (  # noqa: E402
     StackConfig,
     free_port,
     home_beside,
+    segments_flown_fraction,
     truth_coverage,
     truth_now_s,
 )
@@ -75,6 +78,8 @@ HOLDING_FAULTS = frozenset({"daemon_kill", "daemon_freeze", "stale_command"})
 LINK_FAULTS = frozenset(
     {"link_drop", "frame_delay", "frame_duplicate", "ground_restart", "ground_freeze"}
 )
+#: Share of a planned segment's length the true track must pass within 1 m of.
+SEGMENT_FLOWN_FRACTION = 0.95
 WEIGHTS = {
     "link_drop": 3,
     "frame_delay": 2,
@@ -392,10 +397,9 @@ def _stored_coverage_samples(track_csv: str) -> list[tuple[int, int]]:
 
 
 def _segments_flown_once(
-    sources: list[list[tuple[int, int]]], segment_count: int
+    sources: list[list[tuple[int, int]]], segment_count: int, flown_fraction: list[float]
 ) -> tuple[bool, str]:
-    """In each source, reported segment indices never go back within a version; together they
-    report every segment."""
+    """The true track flew every segment, and the reported indices never go back in a version."""
     seen: set[int] = set()
     backwards = 0
     for samples in sources:
@@ -405,11 +409,19 @@ def _segments_flown_once(
                 backwards += 1
             last[version] = index
             seen.add(int(index))
-    # Coverage starts at the first segment after the transit; every one from there must show.
+    # Coverage starts at the first segment after the transit.
     first = min(seen, default=0)
-    missing = sorted(set(range(first, segment_count)) - seen)
-    ok = backwards == 0 and not missing
-    return ok, f"{backwards} steps back, {len(missing)} of {segment_count} segments never reported"
+    unreported = sorted(set(range(first, segment_count)) - seen)
+    short = [i for i, f in enumerate(flown_fraction) if f < SEGMENT_FLOWN_FRACTION]
+    worst = min(flown_fraction, default=0.0)
+    ok = backwards == 0 and not short and bool(flown_fraction)
+    text = (
+        f"{len(flown_fraction) - len(short)} of {len(flown_fraction)} planned segments flown"
+        f" (>= {SEGMENT_FLOWN_FRACTION:.0%} within 1 m of the true track; worst {worst:.1%}),"
+        f" {backwards} steps back; {len(unreported)} segments never reported to the station"
+        f"{' ' + str(unreported) if unreported else ''}"
+    )
+    return ok, text
 
 
 def _offboard_exits(truth: TruthTrack, altitude_m: float, until_s: float) -> list[float]:
@@ -505,11 +517,12 @@ def main() -> int:
         coverage = truth_coverage(fence, truth, args.width_m, args.altitude_m)
         exits = _offboard_exits(truth, args.altitude_m, end_of_coverage_s)
         segment_count = int(poller.latest.get("segment_count") or 0)
+        flown_fraction = segments_flown_fraction(fence, truth, plan, args.altitude_m)
     poller.stop()
     proxy.stop()
 
     segments_ok, segments_text = _segments_flown_once(
-        [poller.samples, _stored_coverage_samples(track_csv)], segment_count
+        [poller.samples, _stored_coverage_samples(track_csv)], segment_count, flown_fraction
     )
     margin_s = 5.0
     injected = [f for f in soak.faults if f.kind in HOLDING_FAULTS]

@@ -11,6 +11,7 @@ on ``--port``.
 from __future__ import annotations
 
 import contextlib
+import itertools
 import json
 import math
 import os
@@ -334,6 +335,29 @@ def truth_coverage(fence: Fence, truth: TruthTrack, width_m: float, altitude_m: 
     return track_coverage_fraction(fence, truth, width_m, min_altitude_m=0.8 * altitude_m)
 
 
+def _truth_at_height_enu(
+    fence: Fence,
+    truth: TruthTrack,
+    altitude_m: float,
+    t_range_s: tuple[float, float] | None = None,
+) -> np.ndarray:
+    """East/north (m, fence frame) of the offboard truth samples within 2 m of ``altitude_m``."""
+    t_east, t_north = fence.frame().to_enu(np.array(truth.lat_deg), np.array(truth.lon_deg))
+    t_s = np.array(truth.t_s)
+    keep = (np.abs(np.array(truth.height_m) - altitude_m) < 2.0) & (
+        np.array(truth.mode) == "OFFBOARD"
+    )
+    if t_range_s is not None:
+        keep &= (t_s >= t_range_s[0]) & (t_s <= t_range_s[1])
+    return np.column_stack([t_east[keep], t_north[keep]])
+
+
+def _planned_enu(fence: Fence, plan: Mapping[str, Any]) -> np.ndarray:
+    points = plan["turning_points"]
+    east, north = fence.frame().to_enu([p["lat"] for p in points], [p["lon"] for p in points])
+    return np.column_stack([east, north])
+
+
 def path_deviation_m(
     fence: Fence,
     truth: TruthTrack,
@@ -346,21 +370,44 @@ def path_deviation_m(
     Only offboard samples at mission height (within 2 m) count, so take-off and landing do not;
     ``t_range_s`` (simulator time) narrows it to one mission version.
     """
-    frame = fence.frame()
-    points = plan["turning_points"]
-    east, north = frame.to_enu([p["lat"] for p in points], [p["lon"] for p in points])
-    planned = LineString(np.column_stack([east, north]))
-    t_east, t_north = frame.to_enu(np.array(truth.lat_deg), np.array(truth.lon_deg))
-    t_s = np.array(truth.t_s)
-    keep = (np.abs(np.array(truth.height_m) - altitude_m) < 2.0) & (
-        np.array(truth.mode) == "OFFBOARD"
-    )
-    if t_range_s is not None:
-        keep &= (t_s >= t_range_s[0]) & (t_s <= t_range_s[1])
-    if not keep.any():
+    flown = _truth_at_height_enu(fence, truth, altitude_m, t_range_s)
+    if not len(flown):
         return math.nan, math.nan
-    distances = shapely.distance(planned, shapely.points(t_east[keep], t_north[keep]))
+    planned = LineString(_planned_enu(fence, plan))
+    distances = shapely.distance(planned, shapely.points(flown))
     return float(np.mean(distances)), float(np.max(distances))
+
+
+def segments_flown_fraction(
+    fence: Fence,
+    truth: TruthTrack,
+    plan: Mapping[str, Any],
+    altitude_m: float,
+    *,
+    within_m: float = 1.0,
+    step_m: float = 0.5,
+) -> list[float]:
+    """Per planned segment, the share of its length the true track passed within ``within_m``.
+
+    The segment is sampled every ``step_m``; a sample counts as flown when an offboard truth
+    sample at mission height lies within ``within_m`` of it. This is what the vehicle did, not
+    what it reported: a segment flown while the ground link was down counts.
+    """
+    flown = _truth_at_height_enu(fence, truth, altitude_m)
+    planned = _planned_enu(fence, plan)
+    if not len(flown):
+        return [0.0] * (len(planned) - 1)
+    # The truth samples are dense (the simulator logs at its own rate), so the distance from a
+    # point on the segment to the nearest sample is close to the distance to the flown line.
+    samples = shapely.points(flown)
+    tree = shapely.STRtree(samples)
+    fractions: list[float] = []
+    for a, b in itertools.pairwise(planned):
+        n = max(2, math.ceil(float(np.hypot(*(b - a))) / step_m) + 1)
+        along = a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+        hit = tree.query(shapely.points(along), predicate="dwithin", distance=within_m)
+        fractions.append(len(np.unique(hit[0])) / n)
+    return fractions
 
 
 def arrival_s(
