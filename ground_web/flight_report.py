@@ -16,6 +16,7 @@ import io
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from datetime import UTC, datetime, timedelta
 from typing import Any
 
 import numpy as np
@@ -31,6 +32,7 @@ __all__ = [
     "TrackPoint",
     "csv_cell",
     "flight_stats",
+    "on_the_path",
     "path_deviations_m",
     "plot_png",
     "track_csv",
@@ -48,6 +50,7 @@ class TrackPoint:
     alt_m: float
     tracking_error_m: float | None
     mission_version: int | None = None
+    phase: str | None = None
 
 
 @dataclass(frozen=True)
@@ -139,6 +142,27 @@ def path_deviations_m(planned: Planned, track: Sequence[TrackPoint]) -> list[flo
     return [float(d) for d in deviations]
 
 
+def on_the_path(track: Sequence[TrackPoint]) -> list[bool]:
+    """Which points count towards the deviation from the planned path.
+
+    Only the coverage phase flies the planned path: take-off, transits (to the first line, to a
+    new version's path, back after a resume) and landing do not, and counting them gives
+    "deviations" of tens of metres that say nothing about the coverage. A track stored without
+    phases counts whole.
+
+    Examples
+    --------
+    >>> on_the_path([TrackPoint(0.0, 52.0, 5.0, 0.0, None, 1, "transit"),
+    ...              TrackPoint(1.0, 52.0, 5.0, 0.0, None, 1, "coverage")])
+    [False, True]
+    >>> on_the_path([TrackPoint(0.0, 52.0, 5.0, 0.0, None)])
+    [True]
+    """
+    if all(p.phase is None for p in track):
+        return [True] * len(track)
+    return [p.phase == "coverage" for p in track]
+
+
 def flight_stats(
     planned: Planned, track: Sequence[TrackPoint], area_ha: float | None
 ) -> FlightStats:
@@ -160,7 +184,11 @@ def flight_stats(
     paths = _paths(frame, planned) if frame else {}
     errors = [p.tracking_error_m for p in track if p.tracking_error_m is not None]
     errors = [e for e in errors if math.isfinite(e)]
-    deviations = path_deviations_m(planned, track)
+    deviations = [
+        d
+        for d, counts in zip(path_deviations_m(planned, track), on_the_path(track), strict=True)
+        if counts
+    ]
     duration_s = (track[-1].t_s - track[0].t_s) if len(track) >= 2 else 0.0
     rate = area_ha / (duration_s / 3600.0) if area_ha is not None and duration_s > 0 else None
     return FlightStats(
@@ -196,20 +224,53 @@ def track_geojson(track: Sequence[TrackPoint]) -> dict[str, Any]:
     }
 
 
+#: Decimals kept per CSV column: 1e-7 degree is about 1 cm, positions are good to centimetres,
+#: and more digits are float noise (48.260228299999994), not information.
+_CSV_DECIMALS = {
+    "t_s": 3,
+    "lat": 7,
+    "lon": 7,
+    "alt_m": 2,
+    "distance_along_m": 2,
+    "tracking_error_m": 3,
+    "reference_lat": 7,
+    "reference_lon": 7,
+    "speed_m_s": 2,
+    "battery_fraction": 3,
+}
+
+
+_EPOCH = datetime(1970, 1, 1, tzinfo=UTC)
+
+
+def _time_utc(t_s: object) -> str | None:
+    if isinstance(t_s, bool) or not isinstance(t_s, int | float) or not math.isfinite(t_s):
+        return None
+    try:
+        # Whole milliseconds first: isoformat truncates, and t_s is rounded to them.
+        moment = _EPOCH + timedelta(milliseconds=round(float(t_s) * 1000.0))
+    except (OverflowError, ValueError):
+        return None
+    return moment.isoformat(timespec="milliseconds").replace("+00:00", "Z")
+
+
 def track_csv(rows: Sequence[Mapping[str, Any]], *, header: bool = True) -> str:
     """CSV text of telemetry rows (one per line, header first, fixed column order).
 
-    Cells come from the vehicle: text is quoted (RFC 4180) and formula-like text escaped.
+    ``t_s`` is the vehicle's clock in seconds since 1970 (UTC), ``time_utc`` the same moment in
+    ISO 8601; numbers keep the decimals :data:`_CSV_DECIMALS` says. Cells come from the vehicle:
+    text is quoted (RFC 4180) and formula-like text escaped.
 
     ``header=False`` leaves the header out, for the pages after the first of a long track.
 
     Examples
     --------
-    >>> print(track_csv([{"t_s": 1.0, "lat": 52.0, "lon": 5.0}]).splitlines()[1][:12])
-    1.0,52.0,5.0
+    >>> text = track_csv([{"t_s": 1798060922.1199777, "lat": 48.260228299999994, "lon": 5.0}])
+    >>> print(text.splitlines()[1][:48])
+    1798060922.12,2026-12-23T21:22:02.120Z,48.260228
     """
     columns = (
-        "t_s", "lat", "lon", "alt_m", "mission_version", "phase", "segment_index",
+        "t_s", "time_utc", "lat", "lon", "alt_m", "mission_version", "phase", "segment_index",
         "distance_along_m", "tracking_error_m", "reference_lat", "reference_lon",
         "speed_m_s", "battery_fraction",
     )  # fmt: skip
@@ -218,7 +279,8 @@ def track_csv(rows: Sequence[Mapping[str, Any]], *, header: bool = True) -> str:
     if header:
         writer.writerow(columns)
     for row in rows:
-        writer.writerow([csv_cell(row.get(column)) for column in columns])
+        values = {**row, "time_utc": _time_utc(row.get("t_s"))}
+        writer.writerow([csv_cell(values.get(c), _CSV_DECIMALS.get(c)) for c in columns])
     return out.getvalue()
 
 
@@ -226,14 +288,15 @@ def track_csv(rows: Sequence[Mapping[str, Any]], *, header: bool = True) -> str:
 _FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
 
 
-def csv_cell(value: object) -> str:
-    """One CSV cell: numbers as they are, text that a spreadsheet would run as a formula
-    prefixed with a quote. The csv writer then quotes commas, quotes and line breaks.
+def csv_cell(value: object, decimals: int | None = None) -> str:
+    """One CSV cell: numbers as they are (rounded to ``decimals`` if given), text that a
+    spreadsheet would run as a formula prefixed with a quote. The csv writer then quotes commas,
+    quotes and line breaks.
 
     Examples
     --------
-    >>> csv_cell(-3.5), csv_cell(None), csv_cell("hold")
-    ('-3.5', '', 'hold')
+    >>> csv_cell(-3.5), csv_cell(None), csv_cell("hold"), csv_cell(0.30000000000000004, 3)
+    ('-3.5', '', 'hold', '0.3')
     >>> print(csv_cell("=HYPERLINK(1)"), csv_cell("@SUM(A1)"))
     '=HYPERLINK(1) '@SUM(A1)
     """
@@ -242,6 +305,8 @@ def csv_cell(value: object) -> str:
     if isinstance(value, bool) or not isinstance(value, int | float):
         text = str(value)
         return "'" + text if text.startswith(_FORMULA_START) else text
+    if decimals is not None and isinstance(value, float) and math.isfinite(value):
+        return str(round(value, decimals))
     return str(value)
 
 
@@ -291,10 +356,14 @@ def plot_png(
         pairs = [(p.t_s - t0, p.tracking_error_m) for p in track if p.tracking_error_m is not None]
         if pairs:
             ax_err.plot(*zip(*pairs, strict=True), color="red", lw=1.0, label="tracking error")
-        deviations = path_deviations_m(planned, track)
+        # Outside coverage the line breaks (NaN): transits do not fly the planned path.
+        deviations = [
+            d if counts else math.nan
+            for d, counts in zip(path_deviations_m(planned, track), on_the_path(track), strict=True)
+        ]
         if deviations:
             ax_err.plot([p.t_s - t0 for p in track], deviations, color="tab:orange", lw=1.0,
-                        label="distance from planned path")  # fmt: skip
+                        label="distance from planned path (coverage)")  # fmt: skip
         if pairs or deviations:
             ax_err.legend(loc="best", fontsize=8)
     ax_err.set_xlabel("time [s]")

@@ -204,7 +204,7 @@ class TelemetryRow:
     body: Mapping[str, Any]
 
 
-TrackSample = tuple[float, float, float, float, float | None, int | None]
+TrackSample = tuple[float, float, float, float, float | None, int | None, str | None]
 """(t_s, lat, lon, alt_m, tracking_error_m, mission_version) of one telemetry row."""
 
 TRACK_PAGE_ROWS = 5000
@@ -634,17 +634,22 @@ class Store:
                 return
 
     def track_samples(self, flight_id: str) -> list[TrackSample]:
-        """Position, error and version of every row, without decoding the stored bodies."""
+        """Position, error, version and phase of every row (SQLite reads the phase out of the
+        stored body; Python decodes none of them)."""
         samples: list[TrackSample] = []
         with self._read_lock:
             cursor = self._reader_db().execute(
-                "SELECT t_s, lat, lon, alt_m, tracking_error_m, mission_version FROM telemetry "
-                "WHERE flight_id = ? ORDER BY received_s, rowid",
+                "SELECT t_s, lat, lon, alt_m, tracking_error_m, mission_version,"
+                " json_extract(body, '$.phase') FROM telemetry"
+                " WHERE flight_id = ? ORDER BY received_s, rowid",
                 (flight_id,),
             )
             # In slices: one fetchall of an hour of telemetry holds the GIL for a long while.
             while rows := cursor.fetchmany(TRACK_PAGE_ROWS):
-                samples.extend((r[0], r[1], r[2], r[3], r[4], r[5]) for r in rows)
+                samples.extend(
+                    (r[0], r[1], r[2], r[3], r[4], r[5], r[6] if isinstance(r[6], str) else None)
+                    for r in rows
+                )
         return samples
 
     def track_count(self, flight_id: str) -> int:

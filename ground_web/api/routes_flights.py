@@ -181,11 +181,8 @@ async def list_flights(request: Request) -> list[dict[str, Any]]:
     return [_summary(store, f) for f in store.list_flights()]
 
 
-def _flight_detail(store: Store, flight: FlightRecord, max_points: int) -> bytes:
-    """The body of ``GET /api/flights/{id}`` (in a worker thread: it reads the whole track)."""
-    missions = store.missions_of_flight(flight.id)
-    points = _points(store, flight.id)
-    stats = flight_stats(_planned(missions), points, _area_ha(store, missions))
+def _planned_features(store: Store, missions: list[MissionRecord]) -> list[dict[str, Any]]:
+    """The planned path of every flown version, each feature tagged with its version."""
     features = []
     for mission in _flown(missions):
         plan = store.get_plan(mission.plan_id)
@@ -193,6 +190,15 @@ def _flight_detail(store: Store, flight: FlightRecord, max_points: int) -> bytes
         for feature in path.get("features", []):
             props = {**feature.get("properties", {}), "version": mission.version}
             features.append({**feature, "properties": props})
+    return features
+
+
+def _flight_detail(store: Store, flight: FlightRecord, max_points: int) -> bytes:
+    """The body of ``GET /api/flights/{id}`` (in a worker thread: it reads the whole track)."""
+    missions = store.missions_of_flight(flight.id)
+    points = _points(store, flight.id)
+    stats = flight_stats(_planned(missions), points, _area_ha(store, missions))
+    features = _planned_features(store, missions)
     flown = track_geojson(decimate(points, max_points))
     flown["properties"]["samples"] = len(points)
     rest = _json_bytes(
@@ -264,6 +270,43 @@ async def flight_geojson(
     flight = _flight(request, flight_id)
     body = await run_in_threadpool(_track_geojson_bytes, store_of(request), flight.id, max_points)
     return _json_response(body)
+
+
+def _flight_geojson_bytes(store: Store, flight: FlightRecord, max_points: int | None) -> bytes:
+    missions = store.missions_of_flight(flight.id)
+    rings = _fence_rings(store, missions)
+    fence = (
+        [{"type": "Feature", "properties": {"role": "fence"},
+          "geometry": {"type": "Polygon", "coordinates": rings}}]
+        if rings
+        else []
+    )  # fmt: skip
+    planned = [
+        {**f, "properties": {"role": "planned", **f["properties"]}}
+        for f in _planned_features(store, missions)
+    ]
+    flown = track_geojson(decimate(_points(store, flight.id), max_points))
+    head = _json_bytes(
+        {"type": "FeatureCollection", "properties": {"flight_id": flight.id,
+         "vehicle_id": flight.vehicle_id}, "features": fence + planned}
+    )  # fmt: skip
+    # The flown track goes last, its long arrays encoded in slices.
+    glue = b"," if head.endswith(b"}]}") else b""
+    return head[:-2] + glue + _feature_bytes(flown) + b"]}"
+
+
+@router.get(
+    "/{flight_id}/flight.geojson",
+    summary="Fence, planned path of every version and the flown track, as one GeoJSON",
+)
+async def flight_everything_geojson(
+    flight_id: str, request: Request, max_points: MaxPoints = None
+) -> Response:
+    flight = _flight(request, flight_id)
+    body = await run_in_threadpool(_flight_geojson_bytes, store_of(request), flight, max_points)
+    return _json_response(
+        body, {"Content-Disposition": f'attachment; filename="{flight.id}.geojson"'}
+    )
 
 
 def _plot(store: Store, flight: FlightRecord) -> bytes:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import re
 from pathlib import Path
@@ -193,6 +195,17 @@ def test_flight_history_shows_planned_versus_flown(
         expect(page.get_by_role("img", name=re.compile("^Map:"))).to_have_attribute(
             "aria-label", re.compile(f"flight {flight['id']}")
         )
+        # The downloads: the CSV with readable UTC times, one GeoJSON with everything.
+        with page.expect_download() as info:
+            page.get_by_role("button", name="Track CSV").click()
+        rows = list(csv.DictReader(io.StringIO(Path(info.value.path()).read_text())))
+        assert rows and re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\.\d{3}Z", rows[0]["time_utc"])
+        with page.expect_download() as info:
+            page.get_by_role("button", name="Flight GeoJSON").click()
+        assert info.value.suggested_filename.endswith("flight.geojson")
+        collection = json.loads(Path(info.value.path()).read_text())
+        roles = [f["properties"].get("role") for f in collection["features"]]
+        assert roles[0] == "fence" and "planned" in roles and roles[-1] == "flown"
 
 
 def test_an_unanswered_command_waits_and_can_be_withdrawn(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import functools
 import io
 import json
@@ -143,9 +144,27 @@ def test_deviation_of_an_offset_point_is_the_offset(
 def test_track_csv_escapes_and_keeps_columns() -> None:
     text = track_csv([{"t_s": 1.0, "phase": "a,b"}, {"lat": 2.0}])
     header, first, second = csv.reader(io.StringIO(text, newline=""))
-    assert header[:3] == ["t_s", "lat", "lon"]
+    assert header[:4] == ["t_s", "time_utc", "lat", "lon"]
     assert len(first) == len(header) == len(second)
     assert first[header.index("phase")] == "a,b" and first[0] == "1.0"
+    assert first[1] == "1970-01-01T00:00:01.000Z" and second[1] == ""
+
+
+def test_track_csv_rounds_float_noise_and_gives_the_time_in_utc() -> None:
+    row = {"t_s": 1798060922.1199777, "lat": 48.260228299999994, "lon": 11.000000049,
+           "alt_m": 12.004999, "tracking_error_m": 0.30000000000000004, "segment_index": 3}  # fmt: skip
+    header, cells = csv.reader(io.StringIO(track_csv([row]), newline=""))
+    got = dict(zip(header, cells, strict=True))
+    assert got["t_s"] == "1798060922.12" and got["time_utc"] == "2026-12-23T21:22:02.120Z"
+    assert got["lat"] == "48.2602283" and got["lon"] == "11.0"
+    assert got["alt_m"] == "12.0" and got["tracking_error_m"] == "0.3"
+    assert got["segment_index"] == "3"
+
+
+@pytest.mark.parametrize("t_s", [math.inf, math.nan, 1e300, "soon", True])
+def test_track_csv_time_of_a_bad_clock_is_left_empty(t_s: object) -> None:
+    header, cells = csv.reader(io.StringIO(track_csv([{"t_s": t_s}]), newline=""))
+    assert cells[header.index("time_utc")] == ""
 
 
 @pytest.mark.parametrize(
@@ -154,8 +173,8 @@ def test_track_csv_escapes_and_keeps_columns() -> None:
 )
 def test_track_csv_cells_never_start_a_formula(text: str) -> None:
     _, row = csv.reader(io.StringIO(track_csv([{"phase": text, "lat": -3.5}]), newline=""))
-    assert row[5] == "'" + text
-    assert row[1] == "-3.5"  # numbers stay numbers
+    assert row[6] == "'" + text
+    assert row[2] == "-3.5"  # numbers stay numbers
 
 
 @settings(deadline=None, max_examples=200)
@@ -163,7 +182,7 @@ def test_track_csv_cells_never_start_a_formula(text: str) -> None:
 def test_track_csv_vehicle_text_stays_in_its_cell(text: str) -> None:
     rows = list(csv.reader(io.StringIO(track_csv([{"phase": text, "t_s": 1.0}]), newline="")))
     assert len(rows) == 2 and len(rows[1]) == len(rows[0])
-    cell = rows[1][5]
+    cell = rows[1][6]
     assert cell in (text, "'" + text)
     assert not cell.startswith(("=", "+", "-", "@", "\t", "\r"))
 
@@ -179,3 +198,20 @@ def test_decimate_keeps_ends_and_bound(n: int, max_points: int) -> None:
     assert [p.t_s for p in kept] == sorted({p.t_s for p in kept})
     if n <= max_points:
         assert kept == points
+
+
+def test_deviation_counts_the_coverage_only() -> None:
+    # Take-off 70 m from the line and a transit to it: not the planned path, not counted.
+    planned = {1: [(52.0, 5.0), (52.001, 5.0)]}
+    track = [
+        TrackPoint(0.0, 52.0005, 5.001, 20.0, None, 1, "taking_off"),
+        TrackPoint(1.0, 52.0005, 5.0005, 20.0, 0.2, 1, "transit"),
+        TrackPoint(2.0, 52.0005, 5.0, 20.0, 0.1, 1, "coverage"),
+        TrackPoint(3.0, 52.0008, 5.000001, 20.0, 0.1, 1, "coverage"),
+    ]
+    stats = flight_stats(planned, track, None)
+    assert stats.max_path_deviation_m == pytest.approx(0.07, abs=0.01)
+    assert stats.samples == 4 and stats.duration_s == 3.0
+    # An old store without phases: every point counts, as before.
+    old = [dataclasses.replace(p, phase=None) for p in track]
+    assert flight_stats(planned, old, None).max_path_deviation_m == pytest.approx(68.6, abs=0.5)

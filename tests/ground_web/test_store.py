@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import sqlite3
 from pathlib import Path
 
@@ -162,5 +163,22 @@ def test_telemetry_round_trips_in_order(
         ]
         store.append_telemetry(rows)
         assert store.track("f") == rows
+    finally:
+        store.close()
+
+
+def test_track_samples_carry_the_phase_from_the_stored_body(tmp_path: Path) -> None:
+    store = Store.open(tmp_path / "g.sqlite3")
+    try:
+        rows = [
+            dataclasses.replace(_row("f", i), body=body)
+            for i, body in enumerate(
+                [{"phase": "transit"}, {"phase": "coverage"}, {}, {"phase": 7}]
+            )
+        ]
+        store.append_telemetry(rows)
+        phases = [sample[6] for sample in store.track_samples("f")]
+        # A phase that is not text (a vehicle's bug) is no phase.
+        assert phases == ["transit", "coverage", None, None]
     finally:
         store.close()

@@ -89,7 +89,7 @@ def add_long_flight(
     template = Telemetry(
         vehicle_id=vehicle_id, t_s=t0, lat=ORIGIN.lat_deg, lon=ORIGIN.lon_deg, alt_m=20.0,
         velocity_ned_m_s=(0.0, 8.0, 0.0), heading_deg=90.0, mode="offboard", armed=True,
-        in_air=True, mission_id=mission_id, mission_version=1, phase="line",
+        in_air=True, mission_id=mission_id, mission_version=1, phase="coverage",
     ).model_dump(mode="json")  # fmt: skip
     rows = []
     for i, (lat_deg, lon_deg, error_m) in enumerate(

@@ -117,8 +117,19 @@ async def test_full_flight(ground: Ground, api: httpx.AsyncClient) -> None:
     text = (await api.get(f"/api/flights/{flight_id}/track.csv")).text
     rows = list(csv.DictReader(io.StringIO(text)))
     assert len(rows) == stats["samples"] and rows[0]["mission_version"] == "1"
+    assert rows[0]["time_utc"].endswith("Z") and "T" in rows[0]["time_utc"]
     geo = (await api.get(f"/api/flights/{flight_id}/track.geojson")).json()
     assert geo["geometry"]["coordinates"] == coords
+    # One file with everything: the fence, each version's planned path, the flown track.
+    whole = await api.get(f"/api/flights/{flight_id}/flight.geojson")
+    assert "attachment" in whole.headers["content-disposition"]
+    collection = whole.json()
+    assert collection["type"] == "FeatureCollection"
+    assert collection["properties"]["flight_id"] == flight_id
+    roles = [f["properties"].get("role") for f in collection["features"]]
+    assert roles[0] == "fence" and roles[-1] == "flown" and set(roles[1:-1]) == {"planned"}
+    assert collection["features"][-1]["geometry"]["coordinates"] == coords
+    assert {f["properties"]["version"] for f in collection["features"][1:-1]} == {1}
     thin = (await api.get(f"/api/flights/{flight_id}/track.geojson?max_points=3")).json()
     kept = thin["geometry"]["coordinates"]
     assert len(kept) <= 3 and kept[0] == coords[0] and kept[-1] == coords[-1]
@@ -128,7 +139,7 @@ async def test_full_flight(ground: Ground, api: httpx.AsyncClient) -> None:
     assert (await api.get(f"/api/flights/{flight_id}?max_points=1")).status_code == 422
     png = await api.get(f"/api/flights/{flight_id}/plot.png")
     assert png.headers["content-type"] == "image/png" and png.content[:4] == b"\x89PNG"
-    for suffix in ("", "/track.csv", "/track.geojson", "/plot.png"):
+    for suffix in ("", "/track.csv", "/track.geojson", "/flight.geojson", "/plot.png"):
         assert (await api.get(f"/api/flights/f-nope{suffix}")).status_code == 404
 
 
