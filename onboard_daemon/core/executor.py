@@ -147,6 +147,8 @@ EVENT_CODES: dict[str, str] = {
 """Every event code the executor emits, with its meaning."""
 _MAX_SEEN_MISSIONS = 64
 _MAX_SEEN_COMMANDS = 256
+#: Along a segment, the state is saved again after the vehicle has flown this far.
+_SAVE_EVERY_M = 10.0
 
 
 @dataclass
@@ -171,6 +173,7 @@ class MissionExecutor:
         self._resume = ResumePoint()
         # The furthest place on the path the vehicle was measured at: resumes never start past it.
         self._flown = ResumePoint()
+        self._flown_saved = ResumePoint()  # the flown place when the state was last saved
         self._resumable = False  # a mission is loaded and not finished, aborted or discarded
         self._paused_kind = LegKind.SEGMENT
         self._offboard_confirmed = False
@@ -254,7 +257,7 @@ class MissionExecutor:
         self._plan = plan
         self._limits_override = limits
         self._remember_mission(plan.mission)
-        self._resume = self._flown = stored.resume
+        self._resume = self._flown = self._flown_saved = stored.resume
         self._resumable = not stored.finished and stored.resume.segment_index < plan.segment_count
         # Only unfinished work waits for the operator; after a finished one a new mission flies
         # as it would have before the restart.
@@ -460,14 +463,26 @@ class MissionExecutor:
             return
         leg = self._leg
         if leg is not None and leg.kind is LegKind.SEGMENT:
-            self._flown = advance_flown(
-                plan,
-                self._flown,
-                self._reference_point(leg),
-                (vehicle.position_ned_m[0], vehicle.position_ned_m[1]),
-                self.config.resume_tolerance_m,
-            )
+            self._track_flown(plan, leg, vehicle)
         self._advance_legs()
+
+    def _track_flown(self, plan: MissionPlan, leg: Leg, vehicle: VehicleSnapshot) -> None:
+        before = self._flown
+        self._flown = flown = advance_flown(
+            plan,
+            before,
+            self._reference_point(leg),
+            (vehicle.position_ned_m[0], vehicle.position_ned_m[1]),
+            self.config.resume_tolerance_m,
+        )
+        # Saved when the vehicle starts a segment and every few metres along one, so a restart
+        # resumes close to where the vehicle was (the store rate-limits the writes).
+        saved = self._flown_saved
+        if flown.segment_index != saved.segment_index or (
+            flown.distance_along_m - saved.distance_along_m >= _SAVE_EVERY_M
+        ):
+            self._flown_saved = flown
+            self._pending.persist = True
 
     def _advance_legs(self) -> None:
         plan, leg = self._plan, self._leg
@@ -761,7 +776,7 @@ class MissionExecutor:
             self._replan_same_path(plan, f"mission v{plan.mission.version} (same path)")
             return
         self._plan = plan
-        self._resume = self._flown = ResumePoint()
+        self._resume = self._flown = self._flown_saved = ResumePoint()
         self._resumable = plan.segment_count > 0
         self._fence_armed = False
         self._battery_acted = False

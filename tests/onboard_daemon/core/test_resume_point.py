@@ -133,3 +133,16 @@ def test_flown_lies_between_the_last_flown_and_the_reference(
             assert result.distance_along_m <= projection_m + 1e-9
     else:
         assert reference.distance_along_m >= length_m - 0.01
+
+
+def test_the_saved_state_follows_the_vehicle_along_a_line() -> None:
+    # A restart resumes from the last save: it is at most 10 m (and a tick) behind the vehicle.
+    flight = _flight()
+    fly_to_coverage(flight, _m())
+    since = len(flight.records)
+    flight.run(lambda o: o.progress.segment_index == 0 and o.progress.distance_along_m > 45.0)
+    saves = [r.out.persist for r in flight.records[since:] if r.out.persist is not None]
+    along = [s.resume.distance_along_m for s in saves if s.resume.segment_index == 0]
+    assert along == sorted(along) and len(along) >= 4
+    flown_m = flight.vehicle.position_ned_m[0] - 10.0
+    assert flown_m - along[-1] <= 10.0 + 5.0 * DT
