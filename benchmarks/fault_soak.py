@@ -229,7 +229,7 @@ class TelemetryPoller:
         self._path = f"/api/vehicles/{vehicle_id}"
         self.latest: dict[str, Any] = {}
         self.connected = False
-        self.samples: list[tuple[int, int]] = []  # (mission_version, segment_index) in coverage
+        self.samples: list[Sample] = []
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="poller", daemon=True)
 
@@ -248,10 +248,9 @@ class TelemetryPoller:
                 self.connected = bool(view.get("connected"))
                 telemetry = view.get("telemetry") or {}
                 self.latest = telemetry
-                if telemetry.get("phase") == "coverage" and telemetry.get("mission_version"):
-                    self.samples.append(
-                        (int(telemetry["mission_version"]), int(telemetry["segment_index"]))
-                    )
+                sample = _sample(telemetry)
+                if sample is not None:
+                    self.samples.append(sample)
 
 
 @dataclass
@@ -386,29 +385,52 @@ class Soak:
             os.killpg(proc.pid, sig)
 
 
-def _stored_coverage_samples(track_csv: str) -> list[tuple[int, int]]:
-    """(mission_version, segment_index) of the stored telemetry rows in coverage, in order."""
-    rows = csv.DictReader(io.StringIO(track_csv))
-    return [
-        (int(r["mission_version"]), int(r["segment_index"]))
-        for r in rows
-        if r.get("phase") == "coverage" and r.get("mission_version") and r.get("segment_index")
-    ]
+#: (vehicle time s, phase, mission version, segment index) of one telemetry report.
+Sample = tuple[float, str, int, int]
+#: Reports further apart than this are not one stretch of flight (the station was down).
+RUN_GAP_S = 1.5
+
+
+def _sample(telemetry: dict[str, Any]) -> Sample | None:
+    try:
+        return (
+            float(telemetry["t_s"]),
+            str(telemetry["phase"]),
+            int(telemetry.get("mission_version") or 0),
+            int(telemetry.get("segment_index") or 0),
+        )
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
+def _stored_samples(track_csv: str) -> list[Sample]:
+    """The stored telemetry rows of the flight, in order."""
+    samples = (_sample(row) for row in csv.DictReader(io.StringIO(track_csv)))
+    return [s for s in samples if s is not None]
 
 
 def _segments_flown_once(
-    sources: list[list[tuple[int, int]]], segment_count: int, flown_fraction: list[float]
+    sources: list[list[Sample]], segment_count: int, flown_fraction: list[float]
 ) -> tuple[bool, str]:
-    """The true track flew every segment, and the reported indices never go back in a version."""
+    """The true track flew every segment, and within one uninterrupted stretch of coverage the
+    reported segment never goes back.
+
+    A resume (after a hold, a takeover or a restart) may rightly go back to where the vehicle
+    stopped: the reference had run on without it. So a stretch ends at any other phase and at
+    a gap in the reports.
+    """
     seen: set[int] = set()
     backwards = 0
     for samples in sources:
-        last: dict[int, int] = {}
-        for version, index in samples:
-            if index < last.get(version, -1):
-                backwards += 1
-            last[version] = index
-            seen.add(int(index))
+        last: tuple[float, int, int] | None = None  # time, version, index
+        for t_s, phase, version, index in samples:
+            if phase != "coverage" or version == 0:
+                last = None
+                continue
+            seen.add(index)
+            if last is not None and t_s - last[0] <= RUN_GAP_S and version == last[1]:
+                backwards += index < last[2]
+            last = (t_s, version, index)
     # Coverage starts at the first segment after the transit.
     first = min(seen, default=0)
     unreported = sorted(set(range(first, segment_count)) - seen)
@@ -418,8 +440,8 @@ def _segments_flown_once(
     text = (
         f"{len(flown_fraction) - len(short)} of {len(flown_fraction)} planned segments flown"
         f" (>= {SEGMENT_FLOWN_FRACTION:.0%} within 1 m of the true track; worst {worst:.1%}),"
-        f" {backwards} steps back; {len(unreported)} segments never reported to the station"
-        f"{' ' + str(unreported) if unreported else ''}"
+        f" {backwards} steps back within a stretch of coverage; {len(unreported)} segments"
+        f" never reported to the station{' ' + str(unreported) if unreported else ''}"
     )
     return ok, text
 
@@ -508,13 +530,17 @@ def main() -> int:
                 flush=True,
             )
         soak.wait("the end of coverage", lambda: soak.known_phase() not in RESUMED - OVER, 1800)
-        end_of_coverage_s = soak.now_s()
         soak.wait("the end of the mission", lambda: soak.phase() == "done", 300)
         flight = stack.request("GET", f"/api/flights/{flight_id}")
         # Every telemetry row the station stored; the 5 Hz poller alone misses short segments.
         track_csv = stack.client.get(f"/api/flights/{flight_id}/track.csv", timeout=120.0).text
         truth = read_truth_log(stack.truth_log)
         coverage = truth_coverage(fence, truth, args.width_m, args.altitude_m)
+        # The end of coverage is PX4's last sample in offboard: the end action (land) follows.
+        end_of_coverage_s = max(
+            (t for t, mode in zip(truth.t_s, truth.mode, strict=True) if mode == "OFFBOARD"),
+            default=0.0,
+        )
         exits = _offboard_exits(truth, args.altitude_m, end_of_coverage_s)
         segment_count = int(poller.latest.get("segment_count") or 0)
         flown_fraction = segments_flown_fraction(fence, truth, plan, args.altitude_m)
@@ -522,7 +548,7 @@ def main() -> int:
     proxy.stop()
 
     segments_ok, segments_text = _segments_flown_once(
-        [poller.samples, _stored_coverage_samples(track_csv)], segment_count, flown_fraction
+        [poller.samples, _stored_samples(track_csv)], segment_count, flown_fraction
     )
     margin_s = 5.0
     injected = [f for f in soak.faults if f.kind in HOLDING_FAULTS]

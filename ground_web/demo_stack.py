@@ -340,13 +340,16 @@ def _truth_at_height_enu(
     truth: TruthTrack,
     altitude_m: float,
     t_range_s: tuple[float, float] | None = None,
+    *,
+    offboard_only: bool = True,
 ) -> np.ndarray:
-    """East/north (m, fence frame) of the offboard truth samples within 2 m of ``altitude_m``."""
+    """East/north (m, fence frame) of the truth samples within 2 m of ``altitude_m`` (in
+    offboard only, unless ``offboard_only`` is false)."""
     t_east, t_north = fence.frame().to_enu(np.array(truth.lat_deg), np.array(truth.lon_deg))
     t_s = np.array(truth.t_s)
-    keep = (np.abs(np.array(truth.height_m) - altitude_m) < 2.0) & (
-        np.array(truth.mode) == "OFFBOARD"
-    )
+    keep = np.abs(np.array(truth.height_m) - altitude_m) < 2.0
+    if offboard_only:
+        keep &= np.array(truth.mode) == "OFFBOARD"
     if t_range_s is not None:
         keep &= (t_s >= t_range_s[0]) & (t_s <= t_range_s[1])
     return np.column_stack([t_east[keep], t_north[keep]])
@@ -389,11 +392,12 @@ def segments_flown_fraction(
 ) -> list[float]:
     """Per planned segment, the share of its length the true track passed within ``within_m``.
 
-    The segment is sampled every ``step_m``; a sample counts as flown when an offboard truth
-    sample at mission height lies within ``within_m`` of it. This is what the vehicle did, not
-    what it reported: a segment flown while the ground link was down counts.
+    The segment is sampled every ``step_m``; a sample counts as flown when a truth sample at
+    mission height, in any flight mode, lies within ``within_m`` of it: where the vehicle was,
+    not who flew it (a stretch PX4 braked along in a failsafe is covered) and not what it
+    reported (a segment flown while the ground link was down counts).
     """
-    flown = _truth_at_height_enu(fence, truth, altitude_m)
+    flown = _truth_at_height_enu(fence, truth, altitude_m, offboard_only=False)
     planned = _planned_enu(fence, plan)
     if not len(flown):
         return [0.0] * (len(planned) - 1)
