@@ -4,7 +4,9 @@ PX4 column: PX4 v1.16 SITL, the headless SIH quadrotor (drag 1 /s, offboard acce
 forward open loop, 45 degree tilt limit), one fresh PX4 per flight, steady wind through
 ``SIH_WIND_N`` / ``SIH_WIND_E``. The home (``SIH_LOC_LAT0`` / ``LON0``) is the field piece's.
 Simulator column: the same field piece, mission, limits and steady wind (no turbulence, no
-gusts, estimate = truth) through ``onboard_daemon.sim``. Both are flown by the whole onboard
+gusts, estimate = truth) through ``onboard_daemon.sim`` with the ``px4-sih`` airframe (the
+one fitted to PX4's recorded responses; ``--sim-airframe light`` for the demo's), and the daemon
+given the same vehicle model as for PX4, so only the vehicle differs between the columns. Both are flown by the whole onboard
 chain (daemon, executor, tracker, 50 Hz loop, real MAVSDK, a websocket ground end).
 
 Figures are of the coverage phase only: path deviation is the distance of the vehicle's position
@@ -443,7 +445,9 @@ async def fly_px4(
             return await _measure(h, mission, "PX4 SITL", wind, tracker, truth)
 
 
-async def fly_sim(wind: str, tracker: str, piece: FieldPiece, args: argparse.Namespace) -> Figures:
+async def fly_sim(
+    wind: str, tracker: str, piece: FieldPiece, args: argparse.Namespace, fit: StepFit
+) -> Figures:
     mission = piece.mission(
         mission_id=f"simw{wind}{tracker}",
         tracker=tracker,
@@ -454,15 +458,20 @@ async def fly_sim(wind: str, tracker: str, piece: FieldPiece, args: argparse.Nam
     wind_args = (
         ("--wind-m-s", wind, "--wind-from-deg", str(WIND_FROM_DEG)) if float(wind) > 0 else ()
     )
+    # The daemon flies the simulated airframe with the vehicle model it flies PX4 with when the
+    # airframe is the one fitted to PX4: then only the vehicle differs between the columns.
+    fitted = args.sim_airframe == "px4-sih"
     with tempfile.TemporaryDirectory(prefix="flight-sim-") as tmp:
         async with flying_chain(
             Path(tmp),
+            "--airframe",
+            args.sim_airframe,
             *wind_args,
             piece=piece,
             sensor_noise=False,
             seed=args.seed,
-            vehicle_drag_per_s=SIM_VEHICLE_DRAG_PER_S,
-            vehicle_response_lag_s=SIM_VEHICLE_RESPONSE_LAG_S,
+            vehicle_drag_per_s=fit.drag_per_s if fitted else SIM_VEHICLE_DRAG_PER_S,
+            vehicle_response_lag_s=fit.response_lag_s if fitted else SIM_VEHICLE_RESPONSE_LAG_S,
         ) as h:
             return await _measure(h, mission, "simulator", wind, tracker)
 
@@ -526,7 +535,7 @@ async def main_async(args: argparse.Namespace) -> int:
                     if column == "px4":
                         f = await fly_px4(wind, tracker, piece, args, fit)
                     else:
-                        f = await fly_sim(wind, tracker, piece, args)
+                        f = await fly_sim(wind, tracker, piece, args, fit)
                 except (RuntimeError, TimeoutError, AssertionError, OSError) as exc:
                     print(f"  failed: {exc}", flush=True)
                     results[(column, wind, tracker)] = None
@@ -547,10 +556,14 @@ async def main_async(args: argparse.Namespace) -> int:
         f" ({n - 1} segments, width {args.width_m:g} m); v_max {args.v_max:g} m/s, a_max"
         f" {args.a_max:g} m/s^2, {ALTITUDE_M:g} m altitude; steady wind from {WIND_FROM_DEG:g} deg."
     )
+    fitted = args.sim_airframe == "px4-sih"
+    sim_drag = fit.drag_per_s if fitted else SIM_VEHICLE_DRAG_PER_S
+    sim_lag = fit.response_lag_s if fitted else SIM_VEHICLE_RESPONSE_LAG_S
     print(
         f"PX4 column: daemon drag {fit.drag_per_s:.3f} /s, lag {fit.response_lag_s:.3f} s,"
-        f" clamp {PX4_MAX_ACCELERATION_M_S2} m/s^2; simulator column: drag"
-        f" {SIM_VEHICLE_DRAG_PER_S} /s, lag {SIM_VEHICLE_RESPONSE_LAG_S} s, no turbulence."
+        f" clamp {PX4_MAX_ACCELERATION_M_S2} m/s^2; simulator column: airframe"
+        f" {args.sim_airframe}, daemon drag {sim_drag:.3f} /s, lag {sim_lag:.3f} s, steady wind"
+        " only (no turbulence, no gusts, no sensor noise)."
     )
     return 0 if all(r is not None for r in results.values()) else 1
 
@@ -571,6 +584,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--length-m", type=float, default=40.0)
     parser.add_argument("--depth-m", type=float, default=20.0)
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument(
+        "--sim-airframe",
+        default="px4-sih",
+        help="the simulator column's airframe (default px4-sih, the one fitted to PX4)",
+    )
     parser.add_argument("--no-step-fit", action="store_true", help="use --lag-s / --drag-per-s")
     parser.add_argument("--lag-s", type=float, default=0.1)
     parser.add_argument("--drag-per-s", type=float, default=1.0)
