@@ -8,7 +8,8 @@ then lines, connection length, path length outside the field or over holes, cove
 ``d x d`` footprint and flat-ended swath, both from exact polygon unions), predicted flight time
 (rest to rest on every segment, v 8 m/s, a 3 m/s^2) and working rate. Then a synthetic 500 ha
 field with 2000 vertices and 10 ponds. Targets: <= 20 ms per real field, <= 200 ms for the 500 ha
-field, ``auto`` <= 50 ms on a real field. Then line placement before and after in the same run:
+field, ``auto`` <= 50 ms on a real field. ``--sweep``: only the square and headland-swath coverage of every real field at widths of
+2-25 m. Then line placement before and after in the same run:
 the one-grid placement (``grid_placement``, the baseline) against the default that flies the
 strips it leaves (``block_placement``), on four concave shapes and on the real fields, and the
 default with one headland pass. Nothing is asserted: timings depend on the machine.
@@ -249,6 +250,42 @@ def placement_tables(repeats: int, quick: bool) -> None:
         )
 
 
+SWEEP_WIDTHS_M = (2.0, 3.0, 5.0, 10.0, 15.0, 20.0, 25.0)
+
+
+def width_sweep() -> None:
+    """Coverage of every real field at widths from 2 m up, default mode, auto direction.
+
+    A field counts at a width only while its inscribed width (twice its largest inscribed
+    circle's radius, the widest a single pass could be and still lie in the field) is at least
+    twice the working width: past that the field is one or two passes wide and "coverage" is a
+    question of where its ends are, not of line placement.
+    """
+    fields = real_fields()
+    inscribed = {
+        name: 2.0 * shapely.maximum_inscribed_circle(field, 0.1).length for name, field, _ in fields
+    }
+    print(
+        "\nwidth sweep, real fields, auto: worst square coverage (default) | worst flat-ended swath"
+        " with one headland pass; fields counted: inscribed width >= 2 x working width"
+    )
+    print(f"{'width m':>7} {'fields':>6} {'worst sq %':>10} {'< 99 %':>6} {'worst swath %':>13}")
+    for width in SWEEP_WIDTHS_M:
+        counted = [(n, f) for n, f, _ in fields if inscribed[n] >= 2.0 * width]
+        squares, swaths, below = [], [], []
+        for name, field in counted:
+            b, _ = ours(field, width, Direction.auto(), 1)
+            h, _ = ours(field, width, Direction.auto(), 1, headland_passes=1)
+            squares.append(b.coverage)
+            swaths.append(h.swath)
+            if b.coverage < 0.99:
+                below.append(f"{name} {100 * b.coverage:.2f} %")
+        print(
+            f"{width:7g} {len(counted):6d} {100 * min(squares):10.2f} {len(below):6d} "
+            f"{100 * min(swaths):13.2f}" + (f"  ({'; '.join(below)})" if below else "")
+        )
+
+
 def row(name: str, a: Figures, b: Figures) -> str:
     return (
         f"{name[:30]:30} {a.ms:6.1f} {a.lines:4d} {a.connection_m:7.0f} {a.outside_m:6.0f} "
@@ -270,7 +307,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--width", type=float, default=4.0)
     parser.add_argument("--quick", action="store_true", help="3 repeats, no synthetic field")
+    parser.add_argument(
+        "--sweep", action="store_true", help="only the coverage of the real fields at 2-25 m"
+    )
     args = parser.parse_args(argv)
+    if args.sweep:
+        width_sweep()
+        return 0
     repeats = 3 if args.quick else args.repeats
     width = args.width
     print(f"width {width} m, limits v 8 m/s a 3 m/s^2, ms: median CPU time of {repeats} runs")
