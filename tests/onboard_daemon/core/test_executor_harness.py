@@ -10,10 +10,12 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from ground_web.fences import load_fence
 from ground_web.planning import PlanRequest, plan_fence
 from onboard_daemon.core.executor import (
+    ExecutorConfig,
     ExecutorOutput,
     MissionExecutor,
     RequestKind,
@@ -289,3 +291,19 @@ def fly_to_coverage(flight: Flight, mission: Mission) -> None:
     out = flight.mission(mission)
     assert out.acks and out.acks[0].result.value == "accepted", out.acks
     flight.until_phase(Phase.COVERAGE, max_s=300.0)
+
+
+#: Three 50 m lines 6 m apart, north, south, north again (NED metres from the origin).
+ZIGZAG = [(10.0, 0.0), (60.0, 0.0), (60.0, 6.0), (10.0, 6.0), (10.0, 12.0), (60.0, 12.0)]
+
+
+def zigzag_flight(dt_s: float = 0.02, **config: Any) -> Flight:
+    """A fresh executor (``config`` on top of the defaults) and a perfect vehicle."""
+    executor = MissionExecutor(ExecutorConfig(vehicle_id="uav-1", **config))
+    return Flight(executor, PerfectVehicle(), dt_s=dt_s)
+
+
+def zigzag_mission(**kw: Any) -> Mission:
+    """:data:`ZIGZAG` as a mission that arms and takes off by itself (``kw`` overrides)."""
+    kw.setdefault("start_behaviour", "arm_and_takeoff")
+    return mission_from_ned(ZIGZAG, **kw)

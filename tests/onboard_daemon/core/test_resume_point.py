@@ -14,29 +14,26 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from onboard_daemon.core.executor import ExecutorConfig, MissionExecutor
 from onboard_daemon.core.mission import _example_plan
 from onboard_daemon.core.phases import Phase
 from onboard_daemon.core.progress import ResumePoint, advance_flown, earlier
 from shared.messages import CommandKind
 from tests.onboard_daemon.core.test_executor_harness import (
     Flight,
-    PerfectVehicle,
     fly_to_coverage,
-    mission_from_ned,
+    zigzag_flight,
+    zigzag_mission,
 )
 
 DT = 0.02
-ZIGZAG = [(10.0, 0.0), (60.0, 0.0), (60.0, 6.0), (10.0, 6.0), (10.0, 12.0), (60.0, 12.0)]
 
 
 def _flight() -> Flight:
-    return Flight(MissionExecutor(ExecutorConfig(vehicle_id="uav-1")), PerfectVehicle(), dt_s=DT)
+    return zigzag_flight(DT)
 
 
 def _m(**kw: Any) -> Any:
-    kw.setdefault("start_behaviour", "arm_and_takeoff")
-    return mission_from_ned(ZIGZAG, **kw)
+    return zigzag_mission(**kw)
 
 
 def _freeze(flight: Flight, seconds: float) -> None:
