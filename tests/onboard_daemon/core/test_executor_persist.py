@@ -27,14 +27,6 @@ from tests.onboard_daemon.core.test_executor_harness import (
 DT = 0.02
 
 
-def _flight() -> Flight:
-    return zigzag_flight(DT)
-
-
-def _m(**kw: Any) -> Any:
-    return zigzag_mission(**kw)
-
-
 def _through_json(saved: PersistedMission) -> PersistedMission:
     """What a restart reads back: through the daemon's state file format."""
     mission, progress = saved.to_dicts()
@@ -44,8 +36,8 @@ def _through_json(saved: PersistedMission) -> PersistedMission:
 
 
 def test_outputs_ask_to_persist_at_segment_ends_and_phase_changes() -> None:
-    flight = _flight()
-    fly_to_coverage(flight, _m())
+    flight = zigzag_flight(DT)
+    fly_to_coverage(flight, zigzag_mission())
     flight.until_phase(Phase.DONE, max_s=300.0)
     saves = [r.out.persist for r in flight.records if r.out.persist is not None]
     indices = [s.resume.segment_index for s in saves]
@@ -54,8 +46,8 @@ def test_outputs_ask_to_persist_at_segment_ends_and_phase_changes() -> None:
 
 
 def test_restart_mid_mission_reports_waits_and_resumes_from_the_stored_point() -> None:
-    flight = _flight()
-    fly_to_coverage(flight, _m())
+    flight = zigzag_flight(DT)
+    fly_to_coverage(flight, zigzag_mission())
     flight.run(lambda o: o.progress.segment_index == 2, max_s=120.0)
     flight.run_for(3.0)
     saved = flight.executor.persisted()
@@ -79,7 +71,7 @@ def test_restart_mid_mission_reports_waits_and_resumes_from_the_stored_point() -
     out = restarted.run_for(10.0)
     assert out.phase is Phase.IDLE and len(flight.vehicle.requests) == n_requests
     # The ground re-sends the same version after the reconnect: a duplicate, still waiting.
-    again = restarted.mission(_m())
+    again = restarted.mission(zigzag_mission())
     assert again.acks[0].result is AckResult.DUPLICATE and again.phase is Phase.IDLE
 
     out = restarted.command(CommandKind.RESUME, "resume-after-restart")
@@ -96,9 +88,9 @@ def test_restart_mid_mission_reports_waits_and_resumes_from_the_stored_point() -
 def test_a_new_version_after_restart_is_loaded_but_not_started() -> None:
     executor = MissionExecutor(ExecutorConfig(vehicle_id="uav-1"))
     vehicle = PerfectVehicle()
-    saved = PersistedMission(_m(), ResumePoint(1, 3.0), "coverage")
+    saved = PersistedMission(zigzag_mission(), ResumePoint(1, 3.0), "coverage")
     executor.restore(saved, 0.0, vehicle.snapshot(0.0))
-    out = executor.handle_mission(_m(version=2), 1.0, vehicle.snapshot(1.0))
+    out = executor.handle_mission(zigzag_mission(version=2), 1.0, vehicle.snapshot(1.0))
     assert out.acks[0].result is AckResult.ACCEPTED
     assert out.phase is Phase.IDLE and out.requests == ()
     assert "mission.loaded" in [e.code for e in out.events]
@@ -107,7 +99,7 @@ def test_a_new_version_after_restart_is_loaded_but_not_started() -> None:
 def test_a_finished_mission_is_restored_but_not_resumable() -> None:
     executor = MissionExecutor(ExecutorConfig(vehicle_id="uav-1"))
     vehicle = PerfectVehicle()
-    saved = PersistedMission(_m(), ResumePoint(5, 0.0), "done", finished=True)
+    saved = PersistedMission(zigzag_mission(), ResumePoint(5, 0.0), "done", finished=True)
     executor.restore(_through_json(saved), 0.0, vehicle.snapshot(0.0))
     assert executor.mission_version == 1
     assert not executor.resumable  # told to the ground in telemetry: idle ends this flight
@@ -120,9 +112,9 @@ def test_a_finished_mission_is_restored_but_not_resumable() -> None:
 def test_a_new_mission_after_a_restored_finished_one_starts() -> None:
     executor = MissionExecutor(ExecutorConfig(vehicle_id="uav-1"))
     vehicle = PerfectVehicle()
-    saved = PersistedMission(_m(), ResumePoint(5, 0.0), "done", finished=True)
+    saved = PersistedMission(zigzag_mission(), ResumePoint(5, 0.0), "done", finished=True)
     executor.restore(_through_json(saved), 0.0, vehicle.snapshot(0.0))
-    out = executor.handle_mission(_m(mission_id="m-next"), 1.0, vehicle.snapshot(1.0))
+    out = executor.handle_mission(zigzag_mission(mission_id="m-next"), 1.0, vehicle.snapshot(1.0))
     assert out.acks[0].result is AckResult.ACCEPTED
     assert "mission.loaded" not in [e.code for e in out.events]
     assert out.phase is Phase.ARMING and out.requests
@@ -130,16 +122,18 @@ def test_a_new_mission_after_a_restored_finished_one_starts() -> None:
 
 def test_restored_limits_override_the_body() -> None:
     limits = MissionLimits(v_max_m_s=2.0, a_max_m_s2=1.0)
-    saved = PersistedMission(_m(), ResumePoint(0, 0.0), "coverage", limits=limits)
+    saved = PersistedMission(zigzag_mission(), ResumePoint(0, 0.0), "coverage", limits=limits)
     executor = MissionExecutor(ExecutorConfig(vehicle_id="uav-1"))
     executor.restore(_through_json(saved), 0.0, PerfectVehicle().snapshot(0.0))
     assert executor.plan is not None and executor.plan.limits.v_max_m_s == 2.0
 
 
 def test_abort_discards_a_restored_mission() -> None:
-    flight = _flight()
+    flight = zigzag_flight(DT)
     flight.executor.restore(
-        PersistedMission(_m(), ResumePoint(1, 0.0), "paused"), 0.0, flight.vehicle.snapshot(0.0)
+        PersistedMission(zigzag_mission(), ResumePoint(1, 0.0), "paused"),
+        0.0,
+        flight.vehicle.snapshot(0.0),
     )
     assert flight.executor.resumable  # idle, waiting for resume: the ground keeps the flight
     out = flight.command(CommandKind.ABORT, "drop")
@@ -154,7 +148,7 @@ def test_a_stored_mission_that_no_longer_fits_is_reported_not_flown() -> None:
     far = PerfectVehicle()
     far.origin = GeoPoint(10.0, 20.0)  # another origin, thousands of km away
     out = executor.restore(
-        PersistedMission(_m(), ResumePoint(), "coverage"), 0.0, far.snapshot(0.0)
+        PersistedMission(zigzag_mission(), ResumePoint(), "coverage"), 0.0, far.snapshot(0.0)
     )
     assert executor.mission_id is None
     assert [e.code for e in out.events] == ["mission.restore_failed"]
@@ -174,13 +168,15 @@ def test_a_stored_mission_that_no_longer_fits_is_reported_not_flown() -> None:
     ],
 )
 def test_bad_stored_progress_is_named(progress: dict[str, Any], fragment: str) -> None:
-    mission, good = PersistedMission(_m(), ResumePoint(1, 2.0), "coverage").to_dicts()
+    mission, good = PersistedMission(zigzag_mission(), ResumePoint(1, 2.0), "coverage").to_dicts()
     with pytest.raises(PersistError, match=fragment):
         PersistedMission.from_dicts(mission, {**good, **progress})
 
 
 def test_bad_stored_mission_is_named() -> None:
-    mission, progress = PersistedMission(_m(), ResumePoint(1, 2.0), "coverage").to_dicts()
+    mission, progress = PersistedMission(
+        zigzag_mission(), ResumePoint(1, 2.0), "coverage"
+    ).to_dicts()
     mission["version"] = 0
     with pytest.raises(PersistError, match="version"):
         PersistedMission.from_dicts(mission, progress)
@@ -195,7 +191,9 @@ def test_bad_stored_mission_is_named() -> None:
 )
 def test_round_trip_through_json(index: int, along: float, finished: bool, v: float | None) -> None:
     limits = None if v is None else MissionLimits(v_max_m_s=v, a_max_m_s2=2.0)
-    saved = PersistedMission(_m(), ResumePoint(index, along), "coverage", finished, limits)
+    saved = PersistedMission(
+        zigzag_mission(), ResumePoint(index, along), "coverage", finished, limits
+    )
     mission, progress = saved.to_dicts()
     json.dumps([mission, progress], allow_nan=False)
     assert _through_json(saved) == saved

@@ -8,7 +8,6 @@ The resume point must be the vehicle's furthest place on the path, or those line
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import pytest
 from hypothesis import given, settings
@@ -28,14 +27,6 @@ from tests.onboard_daemon.core.test_executor_harness import (
 DT = 0.02
 
 
-def _flight() -> Flight:
-    return zigzag_flight(DT)
-
-
-def _m(**kw: Any) -> Any:
-    return zigzag_mission(**kw)
-
-
 def _freeze(flight: Flight, seconds: float) -> None:
     """The daemon stops ticking for ``seconds``; PX4 loses the setpoints and holds."""
     flight.vehicle.flight_mode = "hold"
@@ -45,8 +36,8 @@ def _freeze(flight: Flight, seconds: float) -> None:
 
 @pytest.mark.parametrize("frozen_s", [3.0, 30.0])
 def test_a_hold_after_a_freeze_resumes_where_the_vehicle_stopped(frozen_s: float) -> None:
-    flight = _flight()
-    fly_to_coverage(flight, _m())
+    flight = zigzag_flight(DT)
+    fly_to_coverage(flight, zigzag_mission())
     flight.run(lambda o: o.progress.distance_along_m > 20.0, max_s=60.0)
     stopped_n = flight.vehicle.position_ned_m[0]
     _freeze(flight, frozen_s)
@@ -70,8 +61,8 @@ def test_a_hold_after_a_freeze_resumes_where_the_vehicle_stopped(frozen_s: float
 
 
 def test_a_restart_after_a_freeze_resumes_where_the_vehicle_stopped() -> None:
-    flight = _flight()
-    fly_to_coverage(flight, _m())
+    flight = zigzag_flight(DT)
+    fly_to_coverage(flight, zigzag_mission())
     flight.run(lambda o: o.progress.segment_index == 2 and o.progress.distance_along_m > 10.0)
     stopped_e = flight.vehicle.position_ned_m[0]
     # Frozen, then the state saved on the next tick is what a killed daemon restarts from.
@@ -84,8 +75,8 @@ def test_a_restart_after_a_freeze_resumes_where_the_vehicle_stopped() -> None:
 
 
 def test_the_resume_point_follows_the_reference_when_the_vehicle_keeps_up() -> None:
-    flight = _flight()
-    fly_to_coverage(flight, _m())
+    flight = zigzag_flight(DT)
+    fly_to_coverage(flight, zigzag_mission())
     out = flight.run(lambda o: o.progress.distance_along_m > 25.0, max_s=60.0)
     persisted = flight.executor.persisted()
     assert persisted is not None and persisted.resume.segment_index == 0
@@ -134,8 +125,8 @@ def test_flown_lies_between_the_last_flown_and_the_reference(
 
 def test_the_saved_state_follows_the_vehicle_along_a_line() -> None:
     # A restart resumes from the last save: it is at most 10 m (and a tick) behind the vehicle.
-    flight = _flight()
-    fly_to_coverage(flight, _m())
+    flight = zigzag_flight(DT)
+    fly_to_coverage(flight, zigzag_mission())
     since = len(flight.records)
     flight.run(lambda o: o.progress.segment_index == 0 and o.progress.distance_along_m > 45.0)
     saves = [r.out.persist for r in flight.records[since:] if r.out.persist is not None]
