@@ -20,7 +20,7 @@ import numpy.typing as npt
 from .errors import CoverageError
 from .model import MAX_LINES
 
-__all__ = ["LineFamily", "LineFrame", "line_family", "scan_intervals"]
+__all__ = ["LineFamily", "LineFrame", "line_crossings", "line_family", "scan_intervals"]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
@@ -112,6 +112,40 @@ def line_family(
     return LineFamily(q_min, q_max, n, extent / n if extent > 0.0 else width_m)
 
 
+def line_crossings(
+    rings_tq: Sequence[FloatArray], q_lines: FloatArray
+) -> tuple[IntArray, FloatArray]:
+    """Every crossing of a ring edge with a line ``q = q_lines[k]``: ``(k, t)`` pairs, unsorted.
+
+    An edge counts for ``q`` when ``min(q1, q2) <= q < max(q1, q2)`` (edges parallel to the
+    lines never do). ``q_lines`` must be sorted.
+
+    Examples
+    --------
+    >>> square = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]])
+    >>> k, t = line_crossings([square], np.array([2.0, 5.0]))
+    >>> sorted(zip(k.tolist(), t.tolist()))
+    [(0, 0.0), (0, 10.0), (1, 0.0), (1, 10.0)]
+    """
+    starts = np.concatenate([ring for ring in rings_tq])
+    ends = np.concatenate([np.roll(ring, -1, axis=0) for ring in rings_tq])
+    t1, q1, t2, q2 = starts[:, 0], starts[:, 1], ends[:, 0], ends[:, 1]
+    keep = q1 != q2
+    t1, q1, t2, q2 = t1[keep], q1[keep], t2[keep], q2[keep]
+    q_lo, q_hi = np.minimum(q1, q2), np.maximum(q1, q2)
+    first = np.searchsorted(q_lines, q_lo, side="left")
+    last = np.searchsorted(q_lines, q_hi, side="left")
+    counts = last - first
+    total = int(counts.sum())
+    edge = np.repeat(np.arange(t1.size), counts)
+    # Line index for each (edge, line) pair: first[edge] + 0, 1, ... counts[edge] - 1.
+    offsets = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
+    line = (first[edge] + offsets).astype(np.intp)
+    q = q_lines[line]
+    t = t1[edge] + (q - q1[edge]) * (t2[edge] - t1[edge]) / (q2[edge] - q1[edge])
+    return line, t
+
+
 def scan_intervals(
     rings_tq: Sequence[FloatArray], q_lines: FloatArray
 ) -> tuple[IntArray, FloatArray, FloatArray]:
@@ -136,25 +170,10 @@ def scan_intervals(
     >>> k.tolist(), t0.tolist(), t1.tolist()
     ([0, 1, 1], [0.0, 0.0, 6.0], [10.0, 4.0, 10.0])
     """
-    starts = np.concatenate([ring for ring in rings_tq])
-    ends = np.concatenate([np.roll(ring, -1, axis=0) for ring in rings_tq])
-    t1, q1, t2, q2 = starts[:, 0], starts[:, 1], ends[:, 0], ends[:, 1]
-    keep = q1 != q2
-    t1, q1, t2, q2 = t1[keep], q1[keep], t2[keep], q2[keep]
-    q_lo, q_hi = np.minimum(q1, q2), np.maximum(q1, q2)
-    first = np.searchsorted(q_lines, q_lo, side="left")
-    last = np.searchsorted(q_lines, q_hi, side="left")
-    counts = last - first
-    total = int(counts.sum())
-    if total == 0:
+    line, t = line_crossings(rings_tq, q_lines)
+    if line.size == 0:
         empty_f = np.empty(0, dtype=np.float64)
         return np.empty(0, dtype=np.intp), empty_f, empty_f
-    edge = np.repeat(np.arange(t1.size), counts)
-    # Line index for each (edge, line) pair: first[edge] + 0, 1, ... counts[edge] - 1.
-    offsets = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
-    line = (first[edge] + offsets).astype(np.intp)
-    q = q_lines[line]
-    t = t1[edge] + (q - q1[edge]) * (t2[edge] - t1[edge]) / (q2[edge] - q1[edge])
     order = np.lexsort((t, line))
     line, t = line[order], t[order]
     k, t_in, t_out = line[0::2], t[0::2], t[1::2]

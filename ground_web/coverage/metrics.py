@@ -8,11 +8,11 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
-from .lines import FloatArray, IntArray, scan_intervals
+from .lines import FloatArray, IntArray, line_crossings, scan_intervals
 from .model import PathSegment, PlanMetrics
 from .pieces import Pieces
 
-__all__ = ["coverage_fractions", "path_coverage_fractions", "plan_metrics"]
+__all__ = ["coverage_fractions", "covered_fractions", "path_coverage_fractions", "plan_metrics"]
 
 
 def coverage_fractions(
@@ -25,10 +25,10 @@ def coverage_fractions(
     model stops at the ends. Both are intersected with the field (holes excluded).
 
     Computed in the line frame, where every footprint is an axis-aligned rectangle: the ``q``
-    axis is cut at every footprint edge and field vertex, and each band is sampled at the
-    midpoints of sub-bands no wider than ``width_m / 4``. Within a band the field's cross
-    section changes linearly and the footprints not at all, so the only error is at the few
-    places where the fence crosses a footprint's end (well under 0.1 %).
+    axis is cut at every footprint edge, every field vertex and every place where the fence
+    crosses a footprint's end. Within a band the field's cross section then changes linearly,
+    the footprints not at all, and no end overtakes another, so the covered length is linear
+    in ``q`` and a sample at the middle of each band gives the exact area (up to rounding).
 
     Examples
     --------
@@ -38,24 +38,45 @@ def coverage_fractions(
     >>> [round(f, 6) for f in coverage_fractions([rect], p, 4.0)]
     [1.0, 0.6]
     """
+    square, swath = covered_fractions(field_rings_tq, pieces, width_m, (0.5 * width_m, 0.0))
+    return square, swath
+
+
+def covered_fractions(
+    field_rings_tq: Sequence[FloatArray],
+    pieces: Pieces,
+    width_m: float,
+    reaches_m: Sequence[float],
+) -> list[float]:
+    """Covered fraction of the field by footprints ``width_m`` wide that reach each of
+    ``reaches_m`` beyond the pieces' ends: ``width_m / 2`` is the square footprint, 0 the
+    flat-ended swath (see :func:`coverage_fractions`; the samples are shared).
+
+    Examples
+    --------
+    >>> from .lines import LineFamily
+    >>> rect = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 4.0], [0.0, 4.0]])
+    >>> p = Pieces(np.array([0]), np.array([2.0]), np.array([8.0]), LineFamily(0, 4, 1, 4.0))
+    >>> [round(f, 6) for f in covered_fractions([rect], p, 4.0, [1.0])]
+    [0.8]
+    """
     if pieces.count == 0:
-        return 0.0, 0.0
+        return [0.0 for _ in reaches_m]
     q_field = np.concatenate([r[:, 1] for r in field_rings_tq])
     q_lo, q_hi = float(q_field.min()), float(q_field.max())
     half = 0.5 * width_m
     q_lines = pieces.q
-    breaks = np.unique(np.concatenate((q_lines - half, q_lines + half, q_field)))
+    crossings = _end_crossings(field_rings_tq, pieces, half, reaches_m)
+    breaks = np.unique(np.concatenate((q_lines - half, q_lines + half, q_field, crossings)))
     breaks = np.unique(np.clip(breaks, q_lo, q_hi))
-    widths = np.diff(breaks)
-    subdivide = np.maximum(1, np.ceil(widths / (width_m / 4.0))).astype(np.intp)
-    band = np.repeat(np.arange(widths.size), subdivide)
-    step = widths[band] / subdivide[band]
-    within = np.arange(band.size) - np.repeat(np.cumsum(subdivide) - subdivide, subdivide)
-    q_samples = breaks[band] + (within + 0.5) * step
+    # Between breaks every interval end is linear in q and none overtakes another, so the
+    # covered length is linear too and one sample at the middle of each band is exact.
+    step = np.diff(breaks)
+    q_samples = 0.5 * (breaks[:-1] + breaks[1:])
     fk, f0, f1 = scan_intervals(field_rings_tq, q_samples)
     field_area = float(np.sum((f1 - f0) * step[fk]))
     if field_area <= 0.0:
-        return 0.0, 0.0
+        return [0.0 for _ in reaches_m]
     # Samples each footprint spans across the line: |q_sample - q_line| <= half.
     first = np.searchsorted(q_samples, q_lines - half, side="left")
     last = np.searchsorted(q_samples, q_lines + half, side="right")
@@ -63,13 +84,11 @@ def coverage_fractions(
     owner = np.repeat(np.arange(pieces.count), counts)
     ck = first[owner] + np.arange(owner.size) - np.repeat(np.cumsum(counts) - counts, counts)
     ck = ck.astype(np.intp)
-
-    def covered(c0: FloatArray, c1: FloatArray) -> float:
-        return _overlap_area((fk, f0, f1), (ck, c0[owner], c1[owner]), step) / field_area
-
-    square = covered(pieces.t0 - half, pieces.t1 + half)
-    swath = covered(pieces.t0, pieces.t1)
-    return min(1.0, square), min(1.0, swath)
+    out = []
+    for reach in reaches_m:
+        c0, c1 = (pieces.t0 - reach)[owner], (pieces.t1 + reach)[owner]
+        out.append(min(1.0, _overlap_area((fk, f0, f1), (ck, c0, c1), step) / field_area))
+    return out
 
 
 def path_coverage_fractions(
@@ -108,6 +127,31 @@ def path_coverage_fractions(
         union = shapely.union_all(rects, grid_size=1e-6)
         out.append(union.intersection(field).area / field.area)
     return min(1.0, out[0]), min(1.0, out[1])
+
+
+def _end_crossings(
+    field_rings_tq: Sequence[FloatArray], pieces: Pieces, half_m: float, reaches_m: Sequence[float]
+) -> FloatArray:
+    """``q`` of every place where the fence crosses a footprint's end (``t`` = a piece's end
+    less or plus a reach) within the footprint's extent across the line.
+
+    Examples
+    --------
+    >>> from .lines import LineFamily
+    >>> tri = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0]])
+    >>> p = Pieces(np.array([0]), np.array([1.0]), np.array([4.0]), LineFamily(5, 5, 1, 4.0))
+    >>> _end_crossings([tri], p, 2.0, [0.0]).tolist()
+    [6.0]
+    """
+    ends = np.concatenate([e for r in reaches_m for e in (pieces.t0 - r, pieces.t1 + r)])
+    owner = np.tile(np.arange(pieces.count), 2 * len(reaches_m))
+    order = np.argsort(ends, kind="stable")
+    # The fence crossed with the lines t = end: the same scan, with the axes swapped.
+    swapped = [ring[:, ::-1] for ring in field_rings_tq]
+    k, q = line_crossings(swapped, ends[order])
+    q_line = pieces.q[owner[order[k]]]
+    result: FloatArray = q[np.abs(q - q_line) < half_m]
+    return result
 
 
 def _overlap_area(

@@ -76,7 +76,9 @@ def convex_polygons(draw: st.DrawFn) -> Polygon:
     pts = draw(
         st.lists(st.tuples(st.floats(-size, size), st.floats(-size, size)), min_size=3, max_size=30)
     )
-    hull = MultiPoint(pts).convex_hull
+    # Surveyed to the millimetre: GEOS's hull of points a few 1e-142 m apart can keep a
+    # reflex vertex (seen with (0, 0), (-3.8e-142, 0) and (0, 1.2e-229) among the points).
+    hull = MultiPoint([(round(x, 3), round(y, 3)) for x, y in pts]).convex_hull
     if not isinstance(hull, Polygon) or hull.area < 0.05 * size * size:
         hull = Polygon([(-size, -size), (size, -size), (size, size), (-size, size)])
     return hull

@@ -124,7 +124,7 @@ def test_concave_shapes_are_covered_by_the_square_footprint(name: str, width_m: 
     plan = plan_coverage(field, _params(width_m))
     square, _ = measured(field, plan, width_m)
     assert square >= COVERAGE_TARGET, f"{name} at {width_m} m: {square:.4f}"
-    assert plan.metrics.coverage_fraction == pytest.approx(square, abs=2e-3)
+    assert plan.metrics.coverage_fraction == pytest.approx(square, abs=1e-6)
     assert not plan.warnings
 
 
@@ -160,7 +160,7 @@ def test_real_fields_are_covered_measured_independently(file_name: str, feature:
         plan = plan_coverage(field, _params(width_m))
         square, _ = measured(field, plan, width_m)
         assert square >= COVERAGE_TARGET, f"{feature} at {width_m} m: {square:.4f}"
-        assert plan.metrics.coverage_fraction == pytest.approx(square, abs=2e-3)
+        assert plan.metrics.coverage_fraction == pytest.approx(square, abs=1e-6)
     plan = plan_coverage(field, _params(5.0, passes=1))
     assert measured(field, plan, 5.0)[1] >= 0.97
 
@@ -198,8 +198,8 @@ def test_concave_fields_never_lose_coverage_and_stay_inside(
         return
     after = plan_coverage(field, params)
     square, _ = measured(field, after, width_m)
-    assert square >= before.metrics.coverage_fraction - 2e-3
-    assert after.metrics.coverage_fraction == pytest.approx(square, abs=3e-3)
+    assert square >= before.metrics.coverage_fraction - 1e-6
+    assert after.metrics.coverage_fraction == pytest.approx(square, abs=1e-6)
     path = LineString(after.turning_points_enu_m)
     assert path.difference(field.buffer(1e-6)).length <= 1e-6
 

@@ -87,7 +87,7 @@ def test_paper_square_footprint_covers_the_rectangle_exactly() -> None:
     assert m.coverage_fraction == pytest.approx(1.0)
     # Flat-ended swath: each line is short by the spacing, 7 * 4 m * 3.43 m missing (clipped).
     missing = 2 * (24.0 / 7 / 2) * 24.0
-    assert m.coverage_fraction_swath == pytest.approx(1.0 - missing / (55 * 24), abs=1e-3)
+    assert m.coverage_fraction_swath == pytest.approx(1.0 - missing / (55 * 24), abs=1e-9)
 
 
 def test_default_mode_needs_one_line_fewer_when_the_width_divides_the_field() -> None:

@@ -130,5 +130,5 @@ def test_sweep_line_coverage_matches_exact_polygon_unions(
     for ext in (half, 0.0):
         boxes = shapely.box(pieces.t0 - ext, q - half, pieces.t1 + ext, q + half)
         exact.append(shapely.union_all(boxes).intersection(field).area / field.area)
-    assert square == pytest.approx(exact[0], abs=2e-3)
-    assert swath == pytest.approx(exact[1], abs=2e-3)
+    assert square == pytest.approx(exact[0], abs=1e-9)
+    assert swath == pytest.approx(exact[1], abs=1e-9)
