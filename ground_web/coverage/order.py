@@ -109,6 +109,11 @@ def _corners(pieces: Pieces, blocks: list[Block]) -> tuple[FloatArray, npt.NDArr
     return points, exits
 
 
+def _dist(d: FloatArray) -> FloatArray:
+    """Length of each 2-vector along the last axis (``np.linalg.norm`` costs more per call)."""
+    return np.hypot(d[..., 0], d[..., 1])
+
+
 def _two_opt(
     seq: list[tuple[int, int]], points: FloatArray, exits: npt.NDArray[np.intp]
 ) -> list[tuple[int, int]]:
@@ -127,12 +132,12 @@ def _two_opt(
             i = np.arange(1, n)[:, None]
             j = np.arange(1, n)[None, :]
             prev_exit = leave[i - 1]
-            old = np.linalg.norm(prev_exit - entry[i], axis=2)
-            new = np.linalg.norm(prev_exit - leave[j], axis=2)
+            old = _dist(prev_exit - entry[i])
+            new = _dist(prev_exit - leave[j])
             tail = np.minimum(j + 1, n - 1)
             has_tail = j < n - 1
-            old = old + np.where(has_tail, np.linalg.norm(leave[j] - entry[tail], axis=2), 0.0)
-            new = new + np.where(has_tail, np.linalg.norm(entry[i] - entry[tail], axis=2), 0.0)
+            old = old + np.where(has_tail, _dist(leave[j] - entry[tail]), 0.0)
+            new = new + np.where(has_tail, _dist(entry[i] - entry[tail]), 0.0)
             gain = np.where(j >= i, old - new, 0.0)
             best = int(np.argmax(gain))
             if gain.flat[best] > 1e-6:
@@ -144,10 +149,10 @@ def _two_opt(
         for k in range(1, len(seq)):
             blk, c = seq[k]
             before = points[seq[k - 1][0], exits[seq[k - 1][0], seq[k - 1][1]]]
-            cost = np.linalg.norm(points[blk] - before, axis=1)
+            cost = _dist(points[blk] - before)
             if k + 1 < len(seq):
                 nxt = points[seq[k + 1][0], seq[k + 1][1]]
-                cost = cost + np.linalg.norm(points[blk, exits[blk]] - nxt, axis=1)
+                cost = cost + _dist(points[blk, exits[blk]] - nxt)
             choice = int(np.argmin(cost))
             if cost[choice] < cost[c] - 1e-6:
                 seq[k] = (blk, choice)

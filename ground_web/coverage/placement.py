@@ -16,9 +16,11 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from .lines import FloatArray, IntArray, scan_intervals
-from .metrics import coverage_fractions
+from .metrics import covered_fractions
 from .model import COVERAGE_TARGET
 from .pieces import END_REACH, Pieces, default_pieces, min_line_m, reflex_corners_tq
 from .swaths import FieldGeometry
@@ -64,11 +66,8 @@ class MissedPart:
     step: FloatArray
     t0: FloatArray
     t1: FloatArray
-
-    @property
-    def area_m2(self) -> float:
-        """Area of the part (sum of cross sections times band height)."""
-        return float(np.sum((self.t1 - self.t0) * self.step))
+    area_m2: float
+    """Area of the part (sum of cross sections times band height)."""
 
     @property
     def q_range(self) -> tuple[float, float]:
@@ -148,33 +147,27 @@ def uncovered_parts(
     gk, g0, g1 = gk[keep], g0[keep], g1[keep]
     if gk.size == 0:
         return []
-    # Connected parts: intervals on neighbouring sample lines that overlap along t.
-    parent = list(range(gk.size))
-
-    def root(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    starts = np.searchsorted(gk, np.arange(q_s.size + 1))
-    for s in range(q_s.size - 1):
-        a_lo, a_hi, b_hi = starts[s], starts[s + 1], starts[s + 2]
-        i, j = a_lo, a_hi
-        while i < a_hi and j < b_hi:
-            if g0[i] <= g1[j] and g0[j] <= g1[i]:
-                ri, rj = root(i), root(j)
-                if ri != rj:
-                    parent[ri] = rj
-            if g1[i] < g1[j]:
-                i += 1
-            else:
-                j += 1
-    roots = np.array([root(i) for i in range(gk.size)])
+    # Connected parts: intervals on neighbouring sample lines that overlap along t. The gaps of
+    # one sample line are disjoint and sorted, so those of the next line that overlap a gap
+    # are a contiguous run, found for every gap at once by searching keys offset per line.
+    span = float(max(g1.max(), -g0.min(), 1.0)) * 4.0
+    key0, key1 = gk * span + g0, gk * span + g1
+    lo = np.searchsorted(key1, (gk + 1) * span + g0, side="left")
+    hi = np.searchsorted(key0, (gk + 1) * span + g1, side="right")
+    n_next = np.maximum(hi - lo, 0)
+    src = np.repeat(np.arange(gk.size), n_next)
+    dst = (
+        np.repeat(lo, n_next) + np.arange(src.size) - np.repeat(np.cumsum(n_next) - n_next, n_next)
+    )
+    graph = coo_matrix((np.ones(src.size), (src, dst)), shape=(gk.size, gk.size))
+    n_parts, label = connected_components(graph, directed=False)
+    order = np.argsort(label, kind="stable")
+    bounds = np.searchsorted(label[order], np.arange(n_parts + 1))
+    areas = np.bincount(label, weights=(g1 - g0) * step[gk], minlength=n_parts).tolist()
     parts = []
-    for r in np.unique(roots).tolist():
-        m = roots == r
-        parts.append(MissedPart(q_s[gk[m]], step[gk[m]], g0[m], g1[m]))
+    for r in range(n_parts):
+        m = order[bounds[r] : bounds[r + 1]]
+        parts.append(MissedPart(q_s[gk[m]], step[gk[m]], g0[m], g1[m], areas[r]))
     return parts
 
 
@@ -265,6 +258,17 @@ def _beside_reflex(part: MissedPart, reflex_tq: FloatArray, width_m: float) -> b
     """Whether the part starts within a width of a reflex corner of the field."""
     if reflex_tq.size == 0:
         return False
+    q_lo, q_hi = part.q_range
+    t_lo, t_hi = float(part.t0.min()), float(part.t1.max())
+    near = (
+        (reflex_tq[:, 1] >= q_lo - width_m)
+        & (reflex_tq[:, 1] <= q_hi + width_m)
+        & (reflex_tq[:, 0] >= t_lo - width_m)
+        & (reflex_tq[:, 0] <= t_hi + width_m)
+    )
+    reflex_tq = reflex_tq[near]
+    if reflex_tq.size == 0:
+        return False
     dq = np.abs(part.q[:, None] - reflex_tq[None, :, 1])
     dt = np.maximum(
         part.t0[:, None] - reflex_tq[None, :, 0], reflex_tq[None, :, 0] - part.t1[:, None]
@@ -307,12 +311,12 @@ def fill_leftovers(geom: FieldGeometry, pieces: Pieces, width_m: float) -> Piece
     """``pieces`` with the parts of the field their footprints miss flown by extra pieces."""
     shortest = min_line_m(pieces.family.spacing_m)
     reflex = reflex_corners_tq(geom.cover_rings)
-    reach = 0.0 if geom.flat_ends else None
+    reach = 0.0 if geom.flat_ends else 0.5 * width_m
     for _ in range(FILL_ROUNDS):
         parts = uncovered_parts(geom.cover_rings, pieces, width_m, reach)
         if not parts:
             break
-        coverage = coverage_fractions(geom.cover_rings, pieces, width_m)[1 if geom.flat_ends else 0]
+        (coverage,) = covered_fractions(geom.cover_rings, pieces, width_m, (reach,))
         chosen = _worth_flying(parts, geom, reflex, width_m, coverage)
         extra = _fill_parts(geom, chosen, width_m, shortest)
         if not extra:

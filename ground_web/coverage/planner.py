@@ -86,8 +86,10 @@ class Draft:
         segments = self.plan.segments
         if p.v_max_m_s is not None and p.a_max_m_s2 is not None:
             times = durations_s([seg.length_m for seg in segments], p.v_max_m_s, p.a_max_m_s2)
+            # Built directly: dataclasses.replace costs more per segment on large fields.
             segments = tuple(
-                replace(seg, duration_s=t) for seg, t in zip(segments, times, strict=True)
+                PathSegment(seg.kind, seg.start_enu_m, seg.end_enu_m, seg.length_m, t)
+                for seg, t in zip(segments, times, strict=True)
             )
         coverage = self.coverage()
         metrics = plan_metrics(segments, self.geom.field_tq.area, coverage)

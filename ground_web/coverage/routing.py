@@ -34,6 +34,11 @@ NUDGE_M = 1e-3
 NODE_SIMPLIFY_M = 0.25
 
 
+def _lengths(d: FloatArray) -> FloatArray:
+    """Length of each row of an ``(n, 2)`` array (``np.linalg.norm`` costs more per call)."""
+    return np.hypot(d[:, 0], d[:, 1])
+
+
 def _rings(region: Polygon | MultiPolygon) -> list[FloatArray]:
     polys = list(region.geoms) if isinstance(region, MultiPolygon) else [region]
     rings: list[FloatArray] = []
@@ -124,17 +129,13 @@ class Router:
     ) -> list[tuple[float, float]] | None:
         """Bend points of the shortest path from ``a`` to ``b`` (excluding both), or None."""
         pa, pb = np.array([a], dtype=np.float64), np.array([b], dtype=np.float64)
-        if bool(self.visible(pa, pb)[0]):
-            return []
-        if self.nodes.shape[0] == 0:
-            return None
         direct = math.dist(a, b)
-        dist_a = np.linalg.norm(self.nodes - pa, axis=1)
-        dist_b = np.linalg.norm(self.nodes - pb, axis=1)
-        for stretch in (1.25, 2.0, 4.0, math.inf):
+        dist_a = _lengths(self.nodes - pa)
+        dist_b = _lengths(self.nodes - pb)
+        for n, stretch in enumerate((1.25, 2.0, 4.0, math.inf)):
             limit = stretch * direct + 5.0
             allowed = np.flatnonzero(dist_a + dist_b <= limit)
-            path = self._astar(pa[0], pb[0], allowed, dist_b)
+            path = self._astar(pa[0], pb[0], allowed, dist_b, check_direct=n == 0)
             if path is not None:
                 return [(float(self.nodes[i, 0]), float(self.nodes[i, 1])) for i in path]
         return None
@@ -154,21 +155,40 @@ class Router:
         return seen
 
     def _astar(
-        self, a: FloatArray, b: FloatArray, allowed: npt.NDArray[np.intp], h: FloatArray
+        self,
+        a: FloatArray,
+        b: FloatArray,
+        allowed: npt.NDArray[np.intp],
+        h: FloatArray,
+        *,
+        check_direct: bool,
     ) -> list[int] | None:
-        if allowed.size == 0:
+        """Node indices of the shortest path from ``a`` to ``b`` through ``allowed`` nodes
+        (empty if ``check_direct`` and ``a`` sees ``b``), or None."""
+        k = allowed.size
+        if k == 0 and not check_direct:
+            return None
+        sub = self.nodes[allowed]
+        # One batch for the direct hop, a to every node and every node to b: GEOS calls cost
+        # more per call than per segment.
+        starts = np.concatenate((a[None, :], np.repeat(a[None, :], k, axis=0), sub))
+        ends = np.concatenate((b[None, :], sub, np.repeat(b[None, :], k, axis=0)))
+        vis = self.visible(starts, ends) if check_direct else self.visible(starts[1:], ends[1:])
+        if check_direct:
+            if bool(vis[0]):
+                return []
+            vis = vis[1:]
+        if k == 0:
             return None
         n = self.nodes.shape[0]
-        sub = self.nodes[allowed]
-        from_a = self.visible(np.repeat(a[None, :], allowed.size, axis=0), sub)
-        to_b = self.visible(sub, np.repeat(b[None, :], allowed.size, axis=0))
+        from_a, to_b = vis[:k], vis[k:]
         sees_goal = np.zeros(n, dtype=bool)
         sees_goal[allowed[to_b]] = True
         best = np.full(n, math.inf)
         parent = np.full(n, -1, dtype=np.intp)
         closed = np.zeros(n, dtype=bool)
         first = allowed[from_a]
-        best[first] = np.linalg.norm(self.nodes[first] - a, axis=1)
+        best[first] = _lengths(self.nodes[first] - a)
         heap = [(float(best[j] + h[j]), int(j)) for j in first]
         heapq.heapify(heap)
         goal_cost, goal_parent = math.inf, -1
@@ -185,7 +205,7 @@ class Router:
             nbr = self._visible_from_node(i, allowed[~closed[allowed]])
             if nbr.size == 0:
                 continue
-            cost = g + np.linalg.norm(self.nodes[nbr] - self.nodes[i], axis=1)
+            cost = g + _lengths(self.nodes[nbr] - self.nodes[i])
             better = cost < best[nbr]
             nbr, cost = nbr[better], cost[better]
             best[nbr] = cost
