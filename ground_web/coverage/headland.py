@@ -35,6 +35,10 @@ LAP_TOLERANCE_MAX_M = 2.0
 # A lap around less than this many width x width squares is not flown (a sliver of the band).
 MIN_LAP_AREA = 1.0
 GRID_M = 1e-6
+# Parts of what the laps leave narrower than twice the lap tolerance, and than twice this, are
+# slivers the lines do not chase. Without the cap, 25 m laps (tolerance 2 m) dropped strips up
+# to 4 m wide along them: 4.8 % of a 0.9 ha field.
+SLIVER_MAX_M = 1.0
 
 
 def lap_tolerance_m(width_m: float) -> float:
@@ -119,7 +123,8 @@ def headland(geom: FieldGeometry, width_m: float, passes: int) -> Headland:
     # Overlay on a micrometre grid: the swaths' edges run along the laps', and exact overlay of
     # such near-coincident edges can fail to node.
     left = shapely.difference(field, shapely.union_all(swaths, grid_size=GRID_M), grid_size=GRID_M)
-    left = left.buffer(-tol, join_style="mitre").buffer(tol, join_style="mitre")
+    sliver = min(tol, SLIVER_MAX_M)
+    left = left.buffer(-sliver, join_style="mitre").buffer(sliver, join_style="mitre")
     left = shapely.intersection(_polygonal(shapely.make_valid(left)), field, grid_size=GRID_M)
     cover = _parts(left)
     if not cover:

@@ -165,6 +165,20 @@ def test_real_fields_are_covered_measured_independently(file_name: str, feature:
     assert measured(field, plan, 5.0)[1] >= 0.97
 
 
+@pytest.mark.parametrize(("file_name", "feature"), field_names(), ids=str)
+def test_one_headland_pass_closes_the_swath_gap_at_wide_widths(
+    file_name: str, feature: str
+) -> None:
+    # Up to the widest width the field holds twice (as the coverage benchmark's sweep counts):
+    # the strips between the laps and the lines were once dropped as slivers (95 % at 25 m).
+    field = real_fence(file_name, feature).polygon_enu()
+    inscribed_m = 2.0 * shapely.maximum_inscribed_circle(field, 0.1).length
+    for width_m in (w for w in (15.0, 25.0) if inscribed_m >= 2.0 * w):
+        plan = plan_coverage(field, _params(width_m, passes=1))
+        swath = measured(field, plan, width_m)[1]
+        assert swath >= 0.97, f"{feature} at {width_m} m: {swath:.4f}"
+
+
 def _path_length(plan: CoveragePlan) -> float:
     return plan.metrics.line_length_m + plan.metrics.connection_length_m
 
