@@ -12,7 +12,7 @@ from mavsdk.asyncio.plugins.telemetry import FlightMode as MavFlightMode
 from onboard_daemon.adapters.mavsdk_vehicle import flight_mode_from_mavsdk
 from onboard_daemon.core.executor import ExecutorConfig, MissionExecutor, RequestKind
 from onboard_daemon.core.phases import Phase
-from tests.onboard_daemon.core.test_executor_harness import (
+from tests.support.executor_harness import (
     Flight,
     PerfectVehicle,
     fly_to_coverage,

@@ -23,7 +23,7 @@ from onboard_daemon.core.phases import (
 )
 from shared.geo import GeoPoint
 from shared.messages import AckResult, CommandKind, EventLevel, MissionLimits
-from tests.onboard_daemon.core.test_executor_harness import (
+from tests.support.executor_harness import (
     Flight,
     PerfectVehicle,
     fly_to_coverage,

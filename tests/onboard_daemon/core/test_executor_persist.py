@@ -16,7 +16,7 @@ from onboard_daemon.core.progress import ResumePoint
 from onboard_daemon.state_store import StoredState
 from shared.geo import GeoPoint
 from shared.messages import AckResult, Command, CommandKind, MissionLimits
-from tests.onboard_daemon.core.test_executor_harness import (
+from tests.support.executor_harness import (
     Flight,
     PerfectVehicle,
     fly_to_coverage,

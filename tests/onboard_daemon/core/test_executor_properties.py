@@ -16,7 +16,7 @@ from onboard_daemon.core.phases import Phase
 from onboard_daemon.core.safety import LinkLossAction
 from shared.messages import AckOf, CommandKind, MissionLimits
 from shared.trajectory import Limits
-from tests.onboard_daemon.core.test_executor_harness import (
+from tests.support.executor_harness import (
     Flight,
     PerfectVehicle,
     mission_from_ned,

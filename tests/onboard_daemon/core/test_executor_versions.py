@@ -13,7 +13,7 @@ from onboard_daemon.core.legs import Leg
 from onboard_daemon.core.phases import Phase
 from shared.messages import AckResult, CommandKind, MissionLimits
 from shared.trajectory import TrajectoryError
-from tests.onboard_daemon.core.test_executor_harness import (
+from tests.support.executor_harness import (
     Flight,
     PerfectVehicle,
     fly_to_coverage,

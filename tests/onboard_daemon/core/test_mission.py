@@ -12,7 +12,7 @@ from onboard_daemon.core.mission import MissionError, MissionPlan
 from shared.geo import GeoPoint, LocalFrame
 from shared.messages import LatLon, Mission, MissionLimits
 from shared.trajectory import Limits, rest_to_rest_duration_s
-from tests.onboard_daemon.core.test_executor_harness import (
+from tests.support.executor_harness import (
     ORIGIN,
     mission_from_ned,
     real_field_mission,

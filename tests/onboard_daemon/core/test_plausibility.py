@@ -20,7 +20,7 @@ from onboard_daemon.core.executor import (
 from onboard_daemon.core.phases import Phase
 from onboard_daemon.core.safety import Guard, PlausibilityLimits
 from shared.messages import AckResult, CommandKind, EventLevel
-from tests.onboard_daemon.core.test_executor_harness import (
+from tests.support.executor_harness import (
     Flight,
     PerfectVehicle,
     fly_to_coverage,

@@ -17,7 +17,7 @@ from onboard_daemon.core.mission import _example_plan
 from onboard_daemon.core.phases import Phase
 from onboard_daemon.core.progress import ResumePoint, advance_flown, earlier
 from shared.messages import CommandKind
-from tests.onboard_daemon.core.test_executor_harness import (
+from tests.support.executor_harness import (
     Flight,
     fly_to_coverage,
     zigzag_flight,

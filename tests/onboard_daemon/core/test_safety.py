@@ -19,7 +19,7 @@ from onboard_daemon.core.safety import (
     link_loss_due,
 )
 from shared.messages import AckResult, CommandKind, EndBehaviour, EventLevel, MissionLimits
-from tests.onboard_daemon.core.test_executor_harness import (
+from tests.support.executor_harness import (
     Flight,
     PerfectVehicle,
     fly_to_coverage,

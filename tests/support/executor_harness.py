@@ -36,7 +36,7 @@ from shared.messages import (
     SegmentKind,
 )
 
-FIELDS = Path(__file__).resolve().parents[2] / "data" / "fields"
+FIELDS = Path(__file__).resolve().parents[1] / "data" / "fields"
 ORIGIN = GeoPoint(52.0, 5.0, 0.0)
 Vec3 = tuple[float, float, float]
 
