@@ -36,6 +36,7 @@ from ground_web.demo_stack import (
 )
 from ground_web.fences import Fence, load_fence
 from ground_web.track_coverage import read_truth_log
+from shared.messages import MISSION_COMPLETED, Phase
 
 __all__ = ["EXIT_CODES", "FlightReport", "ProgressBar", "TimeLimitError", "fly_to_end", "main"]
 
@@ -51,7 +52,7 @@ EXIT_CODES = {
 #: The simulated vehicle has no pilot to take off: the demo arms and takes off by itself.
 DEMO_START_BEHAVIOUR = "arm_and_takeoff"
 #: Phases in which the vehicle waits for someone; a demo flight that stays in one is stuck.
-_WAITING_PHASES = ("idle", "waiting_for_pilot")
+_WAITING_PHASES = (Phase.IDLE, Phase.WAITING_FOR_PILOT)
 _STUCK_AFTER_S = 60.0
 
 
@@ -231,7 +232,8 @@ def fly_to_end(
     stats = flight.get("stats", {})
     reason = flight.get("end_reason")
     events = [e.get("code") for e in flight.get("events", [])]
-    completed = "mission.completed" in events or reason in ("done", "mission.completed")
+    # Only the completion event says the last segment was flown ("done" also follows an abort).
+    completed = MISSION_COMPLETED in events or reason == MISSION_COMPLETED
     truth = read_truth_log(stack.truth_log)
     coverage = truth_coverage(fence, truth, width_m, altitude_m)
     # Coverage runs from the arrival at the first turning point to the arrival at the last.
@@ -404,7 +406,7 @@ def clear_unfinished_mission(stack: Stack, timeout_s: float = 15.0) -> bool:
     path = f"/api/vehicles/{vehicle_id}"
     telemetry = stack.request("GET", path).get("telemetry") or {}
     held = telemetry.get("mission_id")
-    if not held or telemetry.get("phase") != "idle" or telemetry.get("in_air"):
+    if not held or telemetry.get("phase") != Phase.IDLE or telemetry.get("in_air"):
         return False
     print(
         f"vehicle:         {vehicle_id} kept mission {held} v{telemetry.get('mission_version')}"

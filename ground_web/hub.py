@@ -55,6 +55,7 @@ from typing import Any
 from ground_web.settings import GroundSettings
 from ground_web.store import FlightRecord, MissionRecord, Store, TelemetryRow, hash_token
 from shared.messages import (
+    MISSION_COMPLETED,
     STOP_COMMANDS,
     Ack,
     AckOf,
@@ -66,15 +67,15 @@ from shared.messages import (
     Hello,
     MessageError,
     Mission,
+    Phase,
     Telemetry,
     Welcome,
+    clip_text,
     make_envelope,
     parse_envelope,
 )
 
 __all__ = [
-    "FINISHED_EVENT_CODES",
-    "FINISHED_PHASES",
     "AckTimeoutError",
     "Hub",
     "HubError",
@@ -86,6 +87,8 @@ __all__ = [
     "VehicleOfflineError",
     "VehicleSession",
     "WithdrawnError",
+    "event_ends_flight",
+    "flight_end",
     "utc_text",
 ]
 
@@ -97,21 +100,39 @@ MAX_ENDED_SHOWN = 10
 MAX_ENDED_COMMANDS = 256
 """Command ids whose fate is remembered, so a late cancel gets a precise answer."""
 
-# How the daemon says a mission is over; matched case-insensitively.
-FINISHED_PHASES = frozenset({"done", "finished", "completed", "complete", "aborted"})
-FINISHED_EVENT_CODES = frozenset(
-    {
-        "mission_done",
-        "mission_finished",
-        "mission_completed",
-        "mission_complete",
-        "mission_aborted",
-        "mission.done",
-        "mission.finished",
-        "mission.completed",
-        "mission.aborted",
-    }
-)
+
+def flight_end(phase: str, *, resumable: bool, active_seen: bool) -> str | None:
+    """Why a telemetry ``phase`` ends the flight (the reason stored), or None if it goes on.
+
+    The phases are :class:`shared.messages.Phase`, matched exactly: ``done`` ends it; ``idle``
+    after an active phase with the mission not resumable is an abort before take-off (the
+    executor goes from waiting_for_pilot or arming straight to idle); idle with the mission
+    resumable is a restarted daemon or a landing mid-mission, and the flight goes on. A phase
+    this station does not know (a newer daemon) never ends a flight.
+
+    Examples
+    --------
+    >>> flight_end("done", resumable=False, active_seen=True)
+    'done'
+    >>> flight_end("idle", resumable=True, active_seen=True) is None
+    True
+    """
+    if phase == Phase.DONE:
+        return Phase.DONE.value
+    if phase == Phase.IDLE and active_seen and not resumable:
+        return "aborted before take-off"
+    return None
+
+
+def event_ends_flight(code: str) -> bool:
+    """Whether an event with this code ends the flight of its mission.
+
+    Examples
+    --------
+    >>> event_ends_flight("mission.completed"), event_ends_flight("phase.coverage")
+    (True, False)
+    """
+    return code == MISSION_COMPLETED
 
 
 class HubError(Exception):
@@ -549,7 +570,7 @@ class Hub:
         try:
             envelope = parse_envelope(text)
         except MessageError as exc:
-            self._send(vehicle, ErrorMessage(error=str(exc)[:1000]))
+            self._send(vehicle, ErrorMessage(error=clip_text(str(exc))))
             return
         try:
             self._dispatch(vehicle, envelope)
@@ -783,16 +804,12 @@ class Hub:
         state = vehicle.mission
         if flight_id is None or state is None or telemetry.mission_id != state.record.mission_id:
             return
-        phase = telemetry.phase.lower()
-        if phase in FINISHED_PHASES:
-            self._end_flight(vehicle, phase)
-        elif phase == "idle":
-            # Back to idle after flying it: aborted before take-off (the executor goes from
-            # waiting_for_pilot or arming straight to idle on abort). Idle with the mission
-            # resumable is a restarted daemon or a landing mid-mission: the flight goes on.
-            if state.active_seen and not telemetry.resumable:
-                self._end_flight(vehicle, "aborted before take-off")
-        else:
+        reason = flight_end(
+            telemetry.phase, resumable=telemetry.resumable, active_seen=state.active_seen
+        )
+        if reason is not None:
+            self._end_flight(vehicle, reason)
+        elif telemetry.phase != Phase.IDLE:
             state.active_seen = True
 
     def _on_event(self, vehicle: _Vehicle, event: Event) -> None:
@@ -800,7 +817,7 @@ class Hub:
         self._store.add_event(vehicle.flight_id, vehicle.vehicle_id, self._clock(), data)
         self._publish({"type": "event", "vehicle_id": vehicle.vehicle_id, "event": data})
         if (
-            event.code in FINISHED_EVENT_CODES
+            event_ends_flight(event.code)
             and vehicle.mission is not None
             and event.mission_id in (None, vehicle.mission.record.mission_id)
         ):

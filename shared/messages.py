@@ -52,6 +52,7 @@ True
 from __future__ import annotations
 
 import json
+from collections.abc import Callable, Collection, Mapping, Sequence
 from enum import StrEnum
 from typing import Annotated, Any, Literal
 
@@ -68,7 +69,9 @@ from pydantic import (
 __all__ = [
     "MAX_FENCE_POINTS",
     "MAX_MESSAGE_BYTES",
+    "MAX_TEXT_CHARS",
     "MAX_TURNING_POINTS",
+    "MISSION_COMPLETED",
     "PROTOCOL_VERSION",
     "STOP_COMMANDS",
     "Ack",
@@ -87,11 +90,14 @@ __all__ = [
     "MessageError",
     "Mission",
     "MissionLimits",
+    "Phase",
     "SegmentKind",
     "StartBehaviour",
     "Telemetry",
     "TrackerChoice",
     "Welcome",
+    "clip_text",
+    "describe_errors",
     "envelope_json_schema",
     "make_envelope",
     "parse_envelope",
@@ -107,7 +113,19 @@ MAX_MESSAGE_BYTES = 4 * 2**20
 
 _MAX_SEQ = 2**53 - 1  # exact in a JavaScript number, so the browser can show it
 _MAX_VERSION = 2**31 - 1
-_MAX_TEXT = 1000
+MAX_TEXT_CHARS = 1000
+"""Longest free text (event texts, ack and error messages) a message carries."""
+
+
+def clip_text(text: str) -> str:
+    """``text`` cut to :data:`MAX_TEXT_CHARS`, so that a long exception message still sends.
+
+    Examples
+    --------
+    >>> len(clip_text("x" * 5000))
+    1000
+    """
+    return text[:MAX_TEXT_CHARS]
 
 
 class MessageError(ValueError):
@@ -133,7 +151,7 @@ Identifier = Annotated[
 ]
 """Vehicle, mission and command ids: 1-128 characters, letters, digits and ``. _ : @ -``."""
 ShortText = Annotated[str, StringConstraints(strict=True, max_length=128)]
-Text = Annotated[str, StringConstraints(strict=True, max_length=_MAX_TEXT)]
+Text = Annotated[str, StringConstraints(strict=True, max_length=MAX_TEXT_CHARS)]
 Token = Annotated[str, StringConstraints(strict=True, min_length=1, max_length=512)]
 EventCode = Annotated[str, StringConstraints(strict=True, pattern=r"^[a-z][a-z0-9_.]{0,63}$")]
 StrictBool = Annotated[bool, Field(strict=True)]
@@ -220,6 +238,30 @@ class EventLevel(StrEnum):
     INFO = "info"
     WARNING = "warning"
     ERROR = "error"
+
+
+class Phase(StrEnum):
+    """What the vehicle's mission executor is doing; ``Telemetry.phase`` carries the value.
+
+    ``done`` ends the flight on the ground station; so does ``idle`` after an active phase
+    when the mission is not resumable (aborted before take-off).
+    """
+
+    IDLE = "idle"
+    WAITING_FOR_PILOT = "waiting_for_pilot"
+    ARMING = "arming"
+    TAKING_OFF = "taking_off"
+    TRANSIT = "transit"
+    COVERAGE = "coverage"
+    PAUSED = "paused"
+    ENDING = "ending"
+    DONE = "done"
+    PILOT_CONTROL = "pilot_control"
+    FAILSAFE_HOLD = "failsafe_hold"
+
+
+MISSION_COMPLETED = "mission.completed"
+"""``Event.code`` when the last segment was flown: the flight ends (the end action follows)."""
 
 
 # --- bodies ----------------------------------------------------------------------------------
@@ -562,22 +604,48 @@ def _short(value: object, limit: int = 60) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
-def _describe(exc: ValidationError, limit: int = 3) -> str:
-    """Turn pydantic's errors into 'field a.b.3.c: reason (got X)' sentences."""
+def describe_errors(
+    errors: Sequence[Mapping[str, Any]],
+    where: Callable[[list[str]], str],
+    *,
+    plain_types: Collection[str] = ("missing", "value_error"),
+    limit: int = 3,
+) -> list[str]:
+    """pydantic's errors as ``'<where>: <reason> (got <input>)'`` sentences for people.
+
+    ``where`` names the place from the error's location; errors of ``plain_types`` do not
+    show the input (it is absent, or the reason already says it). The first ``limit`` errors
+    are described, the rest counted.
+
+    Examples
+    --------
+    >>> error = {"loc": ("body", "width_m"), "msg": "Input should be greater than 0",
+    ...          "type": "greater_than", "input": -1}
+    >>> describe_errors([error, error], ".".join, limit=1)
+    ['body.width_m: Input should be greater than 0 (got -1)', 'and 1 more']
+    """
     parts = []
-    errors = exc.errors(include_url=False)
     for error in errors[:limit]:
-        # Drop the union tag pydantic inserts (body.mission.version -> body.version).
-        loc = [str(p) for p in error["loc"]]
-        if len(loc) >= 2 and loc[0] == "body" and loc[1] in _BODY_TYPES:
-            del loc[1]
-        where = ".".join(loc) or "frame"
-        msg = str(error["msg"]).removeprefix("Value error, ")
-        if error["type"] in ("missing", "value_error", "model_type"):
-            parts.append(f"field {where!r}: {msg}")
+        place = where([str(p) for p in error.get("loc", ())])
+        msg = str(error.get("msg", "invalid")).removeprefix("Value error, ")
+        if error.get("type") in plain_types:
+            parts.append(f"{place}: {msg}")
         else:
-            parts.append(f"field {where!r}: {msg} (got {_short(error.get('input'))})")
-    more = len(errors) - limit
-    if more > 0:
-        parts.append(f"and {more} more")
-    return "invalid message: " + "; ".join(parts)
+            parts.append(f"{place}: {msg} (got {_short(error.get('input'))})")
+    if len(errors) > limit:
+        parts.append(f"and {len(errors) - limit} more")
+    return parts
+
+
+def _frame_field(loc: list[str]) -> str:
+    # Drop the union tag pydantic inserts (body.mission.version -> body.version).
+    if len(loc) >= 2 and loc[0] == "body" and loc[1] in _BODY_TYPES:
+        loc = [loc[0], *loc[2:]]
+    return f"field {'.'.join(loc) or 'frame'!r}"
+
+
+def _describe(exc: ValidationError) -> str:
+    """Turn pydantic's errors into 'field a.b.3.c: reason (got X)' sentences."""
+    errors = exc.errors(include_url=False)
+    plain = ("missing", "value_error", "model_type")
+    return "invalid message: " + "; ".join(describe_errors(errors, _frame_field, plain_types=plain))

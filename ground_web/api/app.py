@@ -28,6 +28,7 @@ from ground_web.api.security import SecurityHeaders
 from ground_web.hub import Hub
 from ground_web.settings import GroundSettings
 from ground_web.store import Store, hash_token
+from shared.messages import describe_errors
 
 __all__ = [
     "BodyLimit",
@@ -109,19 +110,7 @@ def describe_validation_error(exc: RequestValidationError) -> str:
     >>> describe_validation_error(RequestValidationError([error]))
     'body.width_m: Input should be greater than 0 (got -1)'
     """
-    parts = []
-    errors = list(exc.errors())
-    for error in errors[:3]:
-        where = ".".join(str(p) for p in error.get("loc", ())) or "request"
-        message = str(error.get("msg", "invalid")).removeprefix("Value error, ")
-        got = error.get("input")
-        shown = repr(got) if len(repr(got)) <= 60 else repr(got)[:57] + "..."
-        if error.get("type") in ("missing", "value_error"):
-            parts.append(f"{where}: {message}")
-        else:
-            parts.append(f"{where}: {message} (got {shown})")
-    if len(errors) > 3:
-        parts.append(f"and {len(errors) - 3} more")
+    parts = describe_errors(list(exc.errors()), lambda loc: ".".join(loc) or "request")
     return "; ".join(parts) or "invalid request"
 
 

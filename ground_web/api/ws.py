@@ -13,7 +13,7 @@ from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 from ground_web.api.deps import operator_token_ok
 from ground_web.api.security import origin_allowed
 from ground_web.hub import Hub, UiSubscriber, VehicleSession, hello_from
-from shared.messages import MAX_MESSAGE_BYTES, ErrorMessage, MessageError, make_envelope
+from shared.messages import MAX_MESSAGE_BYTES, ErrorMessage, MessageError, clip_text, make_envelope
 
 __all__ = ["HELLO_MAX_BYTES", "MESSAGE_TOO_BIG", "router", "uvicorn_ws_options"]
 
@@ -66,7 +66,7 @@ async def _first_frame(websocket: WebSocket, timeout_s: float) -> str | None:
 async def _refuse(websocket: WebSocket, reason: str, error: str | None = None) -> None:
     if error is not None:
         with contextlib.suppress(Exception):
-            frame = make_envelope(ErrorMessage(error=error[:1000]), seq=0, sent_at_s=0.0)
+            frame = make_envelope(ErrorMessage(error=clip_text(error)), seq=0, sent_at_s=0.0)
             await websocket.send_text(frame.to_json())
     # A websocket close reason is limited to 123 bytes.
     await websocket.close(AUTH_FAILED, reason[:120])

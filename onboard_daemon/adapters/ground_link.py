@@ -45,6 +45,7 @@ from shared.messages import (
     Mission,
     Telemetry,
     Welcome,
+    clip_text,
     make_envelope,
     parse_envelope,
 )
@@ -362,7 +363,7 @@ class GroundLink:
             log.warning("bad frame from the ground: %s", exc)
             self.stats.errors_sent += 1
             self._queue_priority(
-                ErrorMessage(error=str(exc)[:1000], ref_seq=_guess_seq(frame)), None
+                ErrorMessage(error=clip_text(str(exc)), ref_seq=_guess_seq(frame)), None
             )
             return
         body = envelope.body
@@ -395,7 +396,7 @@ class GroundLink:
                 of_type, ref_id, version = AckOf.MISSION, body.mission_id, body.version
             else:
                 of_type, ref_id, version = AckOf.COMMAND, body.command_id, None
-            text = f"{type(exc).__name__}: {exc}"[:1000]
+            text = clip_text(f"{type(exc).__name__}: {exc}")
             return Ack(
                 of_type=of_type, ref_id=ref_id, version=version, result=AckResult.ERROR, error=text
             )

@@ -93,6 +93,7 @@ from onboard_daemon.core.safety import (
 from onboard_daemon.core.timescale import ReferenceClock
 from onboard_daemon.core.tracker import Reference
 from shared.messages import (
+    MISSION_COMPLETED,
     Ack,
     AckOf,
     AckResult,
@@ -104,6 +105,7 @@ from shared.messages import (
     Mission,
     MissionLimits,
     StartBehaviour,
+    clip_text,
 )
 from shared.trajectory import Limits, TrajectoryError, stopping_distance_m
 
@@ -119,7 +121,7 @@ __all__ = [
 
 
 EVENT_CODES: dict[str, str] = {
-    "mission.completed": "the last segment was flown; the end action follows",
+    MISSION_COMPLETED: "the last segment was flown; the end action follows",
     "mission.restored": "a stored mission was loaded after a restart; it waits for resume",
     "mission.restore_failed": "a stored mission could not be used from this origin",
     "mission.loaded": "a mission arrived while a restored one waits; it waits too",
@@ -978,7 +980,7 @@ class MissionExecutor:
         self._pending.persist = True
         self._event(
             EventLevel.INFO,
-            "mission.completed",
+            MISSION_COMPLETED,
             f"mission {plan.mission.mission_id} v{plan.mission.version} flown;"
             f" end action {plan.mission.end_behaviour.value}",
         )
@@ -1079,7 +1081,7 @@ class MissionExecutor:
                 t_s=t_s,
                 level=level,
                 code=code,
-                text=text[:1000],
+                text=clip_text(text),
                 mission_id=self.mission_id,
                 mission_version=self.mission_version,
             )
@@ -1092,7 +1094,7 @@ class MissionExecutor:
                 ref_id=mission.mission_id,
                 version=mission.version,
                 result=result,
-                error=None if error is None else error[:1000],
+                error=None if error is None else clip_text(error),
             )
         )
 

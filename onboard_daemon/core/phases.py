@@ -19,6 +19,9 @@ from __future__ import annotations
 
 from enum import StrEnum
 
+# The phases are wire-visible (telemetry), so the message module defines them.
+from shared.messages import Phase
+
 __all__ = [
     "AIRBORNE_COMMANDING",
     "TRANSITIONS",
@@ -41,22 +44,6 @@ class IllegalTransitionError(ExecutorError):
         super().__init__(f"no transition from phase {phase.value!r} on {trigger.value!r}")
         self.phase = phase
         self.trigger = trigger
-
-
-class Phase(StrEnum):
-    """What the executor is doing; reported in hello and telemetry."""
-
-    IDLE = "idle"
-    WAITING_FOR_PILOT = "waiting_for_pilot"
-    ARMING = "arming"
-    TAKING_OFF = "taking_off"
-    TRANSIT = "transit"
-    COVERAGE = "coverage"
-    PAUSED = "paused"
-    ENDING = "ending"
-    DONE = "done"
-    PILOT_CONTROL = "pilot_control"
-    FAILSAFE_HOLD = "failsafe_hold"
 
 
 class Trigger(StrEnum):

@@ -245,18 +245,22 @@ async def test_done_phase_ends_the_flight_and_stores_the_track(hub: Hub, tmp_pat
     assert len(store.track(flight_id)) == 6
 
 
-async def test_aborted_event_ends_the_flight(hub: Hub) -> None:
+async def test_an_abort_ends_the_flight_at_done_and_the_completion_event_ends_it(hub: Hub) -> None:
     session = hub.attach(_hello(), 1)
     mission = _mission()
     task = asyncio.create_task(hub.deliver_mission("uav1", mission, "plan-1", {}))
     await asyncio.sleep(0)
     hub.receive(session, _frame(_ack(mission)))
     _ack_result, flight_id = await task
-    event = Event(vehicle_id="uav1", t_s=1.0e9, level=EventLevel.INFO, code="mission_aborted",
+    # What the executor sends on an abort: the command's event, then phase done.
+    event = Event(vehicle_id="uav1", t_s=1.0e9, level=EventLevel.INFO, code="command.abort",
                   text="abort by the operator", mission_id="m-1", mission_version=1)  # fmt: skip
     hub.receive(session, _frame(event))
     flight = hub._store.get_flight(flight_id)
-    assert flight is not None and flight.end_reason == "mission_aborted"
+    assert flight is not None and flight.end_reason is None
+    hub.receive(session, _frame(_telemetry("done")))
+    flight = hub._store.get_flight(flight_id)
+    assert flight is not None and flight.end_reason == "done"
 
 
 async def test_command_ack_and_expiry(hub: Hub) -> None:

@@ -290,7 +290,10 @@ class ScriptedDaemon:
             seq, Ack(of_type=AckOf.COMMAND, ref_id=command.command_id, result=AckResult.ACCEPTED)
         )
         if self.phase == "done":
-            await self._event("mission_aborted", f"{command.kind.value} by the operator")
+            # As the executor does: the command's event, and the phase done ends the flight.
+            await self._event(
+                f"command.{command.kind.value}", f"{command.kind.value} by the operator"
+            )
 
     async def _event(self, code: str, text: str) -> None:
         await self._send(

@@ -54,7 +54,7 @@ async def test_ui_gets_vehicles_then_live_frames(ground: Ground) -> None:
                 assert mission["mission"]["mission_id"] == response.json()["mission_id"]
                 await api.post("/api/vehicles/uav1/commands", json={"kind": "abort"})
                 event = await _next(ws, "event")
-                assert event["event"]["code"] == "mission_aborted"
+                assert event["event"]["code"] == "command.abort"
 
 
 async def test_a_reader_that_never_reads_does_not_slow_the_link(ground: Ground) -> None:
