@@ -17,7 +17,13 @@ from pathlib import Path
 
 from ground_web.coverage import CoverageError
 from ground_web.fences import Fence, FenceError, FenceLimits, load_fence
-from ground_web.planning import GeoPlan, PlanRequest, plan_fence
+from ground_web.planning import (
+    DEFAULT_A_MAX_M_S2,
+    DEFAULT_V_MAX_M_S,
+    GeoPlan,
+    PlanRequest,
+    plan_fence,
+)
 from shared.geo import GeoError, GeoPoint
 
 __all__ = ["build_parser", "main", "summary_lines"]
@@ -70,8 +76,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help="laps along the fence and around holes, flown before the lines (default 0)",
     )
-    parser.add_argument("--v-max", type=float, default=8.0, help="m/s, for the flight time")
-    parser.add_argument("--a-max", type=float, default=3.0, help="m/s^2, for the flight time")
+    parser.add_argument(
+        "--v-max", type=float, default=DEFAULT_V_MAX_M_S, help="m/s, for the flight time"
+    )
+    parser.add_argument(
+        "--a-max", type=float, default=DEFAULT_A_MAX_M_S2, help="m/s^2, for the flight time"
+    )
     parser.add_argument(
         "--feature", help="which polygon of a file holding several (name or #index)"
     )

@@ -16,6 +16,8 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 from xml.sax.saxutils import escape
 
+from ground_web.planning import DEFAULT_ALTITUDE_M
+
 __all__ = ["ExportError", "plan_geojson", "plan_kml", "plan_qgc"]
 
 # MAVLink identifiers used in the QGC plan file
@@ -59,7 +61,7 @@ def _rings(plan: Mapping[str, Any]) -> list[list[list[float]]]:
 
 
 def _altitude_m(plan: Mapping[str, Any]) -> float:
-    return float(plan.get("params", {}).get("altitude_m", 20.0))
+    return float(plan.get("params", {}).get("altitude_m", DEFAULT_ALTITUDE_M))
 
 
 def plan_geojson(plan: Mapping[str, Any]) -> dict[str, Any]:

@@ -28,6 +28,9 @@ from ground_web.fences import Fence, fence_from_geojson
 from shared.geo import GeoPoint, LocalFrame
 
 __all__ = [
+    "DEFAULT_ALTITUDE_M",
+    "DEFAULT_A_MAX_M_S2",
+    "DEFAULT_V_MAX_M_S",
     "MAX_BOUNDARY_CROSSINGS",
     "GeoPlan",
     "PlanRequest",
@@ -36,6 +39,13 @@ __all__ = [
     "plan_fence",
     "plan_result_json",
 ]
+
+DEFAULT_V_MAX_M_S = 8.0
+"""Plan speed limit when none is given (the paper's v_max); the CLI, the API and missions."""
+DEFAULT_A_MAX_M_S2 = 3.0
+"""Plan acceleration limit when none is given (the paper's a_max)."""
+DEFAULT_ALTITUDE_M = 20.0
+"""Flight altitude of a plan that names none."""
 
 MAX_BOUNDARY_CROSSINGS = 20_000
 """Largest accepted boundary length / working width: up to about 10,000 line pieces.
@@ -67,8 +77,8 @@ class PlanRequest:
     margin_m: float = 0.0
     mode: Literal["default", "paper"] = "default"
     start: GeoPoint | None = None
-    v_max_m_s: float = 8.0
-    a_max_m_s2: float = 3.0
+    v_max_m_s: float = DEFAULT_V_MAX_M_S
+    a_max_m_s2: float = DEFAULT_A_MAX_M_S2
     headland_passes: int = 0
 
     def direction(self) -> Direction:

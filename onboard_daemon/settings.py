@@ -8,7 +8,6 @@ down; nothing reads the environment at import time.
 from __future__ import annotations
 
 import tomllib
-from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +19,8 @@ from pydantic_settings import (
     TomlConfigSettingsSource,
 )
 
-from onboard_daemon.core.safety import PlausibilityLimits
+from onboard_daemon.core.safety import LinkLossAction, PlausibilityLimits
+from shared.messages import EndBehaviour
 
 __all__ = ["DaemonSettings", "EndAction", "LinkLossAction", "SettingsError", "load_settings"]
 
@@ -31,20 +31,9 @@ class SettingsError(ValueError):
     """The configuration is unreadable or a value is out of range; the message names it."""
 
 
-class LinkLossAction(StrEnum):
-    """What to do once the ground link has been down for ``link_loss_timeout_s``."""
-
-    CONTINUE = "continue"
-    HOLD = "hold"
-    RETURN = "return"
-
-
-class EndAction(StrEnum):
-    """A failsafe end action (low battery)."""
-
-    HOLD = "hold"
-    LAND = "land"
-    RETURN = "return"
+# The settings take the core's and the messages' enums, so that a value means the same
+# everywhere: a failsafe end action (low battery) is an end behaviour of a mission.
+EndAction = EndBehaviour
 
 
 class DaemonSettings(BaseSettings):

@@ -35,15 +35,19 @@ from ground_web.hub import (
     UnknownVehicleError,
     VehicleOfflineError,
 )
+from ground_web.planning import DEFAULT_A_MAX_M_S2, DEFAULT_ALTITUDE_M, DEFAULT_V_MAX_M_S
 from ground_web.store import PlanRecord
 from shared.messages import (
     Command,
     CommandKind,
+    EndBehaviour,
     LatLon,
     MessageError,
     Mission,
     MissionLimits,
     SegmentKind,
+    StartBehaviour,
+    TrackerChoice,
 )
 
 router = APIRouter(
@@ -133,9 +137,9 @@ def _mission_body(
     *,
     mission_id: str,
     version: int,
-    tracker: str,
-    start_behaviour: str,
-    end_behaviour: str,
+    tracker: TrackerChoice,
+    start_behaviour: StartBehaviour,
+    end_behaviour: EndBehaviour,
     fence_margin_m: float,
 ) -> Mission:
     points = plan.result["turning_points"]
@@ -154,10 +158,10 @@ def _mission_body(
             version=version,
             turning_points=tuple(LatLon(lat=p["lat"], lon=p["lon"]) for p in points),
             segment_kinds=tuple(SegmentKind(k) for k in kinds),
-            altitude_m=float(params.get("altitude_m", 20.0)),
+            altitude_m=float(params.get("altitude_m", DEFAULT_ALTITUDE_M)),
             limits=MissionLimits(
-                v_max_m_s=float(params.get("v_max_m_s", 8.0)),
-                a_max_m_s2=float(params.get("a_max_m_s2", 3.0)),
+                v_max_m_s=float(params.get("v_max_m_s", DEFAULT_V_MAX_M_S)),
+                a_max_m_s2=float(params.get("a_max_m_s2", DEFAULT_A_MAX_M_S2)),
             ),
             tracker=tracker,
             start_behaviour=start_behaviour,
@@ -170,7 +174,7 @@ def _mission_body(
 
 
 def _check_plan_ceiling(request: Request, plan: PlanRecord) -> None:
-    altitude_m = float(plan.params.get("altitude_m", 20.0))
+    altitude_m = float(plan.params.get("altitude_m", DEFAULT_ALTITUDE_M))
     check_ceiling(request, altitude_m, f"plan {plan.id!r} altitude_m")
 
 

@@ -6,6 +6,9 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints, model_validator
 
+from ground_web.planning import DEFAULT_A_MAX_M_S2, DEFAULT_ALTITUDE_M, DEFAULT_V_MAX_M_S
+from shared.messages import EndBehaviour, StartBehaviour, TrackerChoice
+
 __all__ = [
     "ERRORS",
     "LINK_ERRORS",
@@ -60,9 +63,9 @@ class PlanCreate(_Strict):
         default="auto", description="line direction, degrees clockwise from north, or 'auto'"
     )
     margin_m: MarginM = 0.0
-    v_max_m_s: SpeedMS = 8.0
-    a_max_m_s2: AccelMS2 = 3.0
-    altitude_m: AltitudeM = 20.0
+    v_max_m_s: SpeedMS = DEFAULT_V_MAX_M_S
+    a_max_m_s2: AccelMS2 = DEFAULT_A_MAX_M_S2
+    altitude_m: AltitudeM = DEFAULT_ALTITUDE_M
     mode: Literal["default", "paper"] = "default"
     headland_passes: Annotated[int, Field(strict=True, ge=0, le=20)] = Field(
         default=0, description="laps along the fence and around holes, flown before the lines"
@@ -77,9 +80,9 @@ class MissionStart(_Strict):
     """``POST /api/vehicles/{id}/mission``: fly a stored plan as a new mission."""
 
     plan_id: Identifier
-    start_behaviour: Literal["wait_for_pilot", "arm_and_takeoff"] = "wait_for_pilot"
-    end_behaviour: Literal["hold", "land", "return"] = "hold"
-    tracker: Literal["paper", "improved"] = "improved"
+    start_behaviour: StartBehaviour = StartBehaviour.WAIT_FOR_PILOT
+    end_behaviour: EndBehaviour = EndBehaviour.HOLD
+    tracker: TrackerChoice = TrackerChoice.IMPROVED
     fence_margin_m: MarginM = Field(
         default=5.0, description="how far outside the fence the geofence guard allows references"
     )

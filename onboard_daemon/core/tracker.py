@@ -62,7 +62,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from enum import StrEnum
+
+from shared.messages import TrackerChoice
 
 __all__ = [
     "GRAVITY_M_S2",
@@ -100,11 +101,9 @@ class TrackerError(ValueError):
     """Gains or limits that cannot make a safe tracker; the message names the value."""
 
 
-class TrackerKind(StrEnum):
-    """Which tracker to fly: the paper's baseline or the wind-rejecting one."""
-
-    PAPER = "paper"
-    IMPROVED = "improved"
+# Which tracker to fly: the paper's baseline or the wind-rejecting one. The mission message
+# names it, so the message module defines it.
+TrackerKind = TrackerChoice
 
 
 def _check(name: str, value: float, *, positive: bool = False) -> None:
@@ -453,8 +452,8 @@ def make_tracker(
 
     Examples
     --------
-    >>> make_tracker("improved").kind
-    <TrackerKind.IMPROVED: 'improved'>
+    >>> make_tracker("improved").kind.value
+    'improved'
     >>> make_tracker("pid")
     Traceback (most recent call last):
     ...
