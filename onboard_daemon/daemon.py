@@ -24,7 +24,6 @@ import asyncio
 import contextlib
 import importlib.metadata
 import logging
-import math
 import signal
 import sys
 import time
@@ -44,10 +43,10 @@ from onboard_daemon.core.executor import (
 )
 from onboard_daemon.core.freshness import FreshnessLimits, SeenRequests, staleness
 from onboard_daemon.core.persist import PersistedMission, PersistError
-from onboard_daemon.core.safety import LinkLossAction
 from onboard_daemon.core.tracker import TrackerGains, TrackerKind
 from onboard_daemon.settings import DaemonSettings, SettingsError, load_settings
 from onboard_daemon.state_store import StateStore, StateStoreError, StoredState
+from onboard_daemon.telemetry_body import ExecutorState, telemetry_body
 from onboard_daemon.watchdog import SafetyWatchdog, WatchdogLimits
 from shared.geo import GeoPoint, LocalFrame
 from shared.messages import (
@@ -55,12 +54,12 @@ from shared.messages import (
     AckOf,
     AckResult,
     Command,
-    EndBehaviour,
     Event,
     EventLevel,
     Hello,
     Mission,
     Telemetry,
+    clip_text,
 )
 
 __all__ = ["SOFTWARE_VERSION", "Daemon", "main"]
@@ -71,10 +70,6 @@ try:
     SOFTWARE_VERSION = importlib.metadata.version("field-inspection")
 except importlib.metadata.PackageNotFoundError:  # running from a source tree
     SOFTWARE_VERSION = "0.1.0+src"
-
-
-def _clip(value: float, low: float, high: float) -> float:
-    return min(max(value, low), high)
 
 
 class Daemon:
@@ -108,10 +103,10 @@ class Daemon:
         self.executor = MissionExecutor(
             ExecutorConfig(
                 vehicle_id=settings.vehicle_id,
-                link_loss_action=LinkLossAction(settings.link_loss_action.value),
+                link_loss_action=settings.link_loss_action,
                 link_loss_timeout_s=settings.link_loss_timeout_s,
                 low_battery_fraction=settings.low_battery_fraction,
-                low_battery_action=EndBehaviour(settings.low_battery_action.value),
+                low_battery_action=settings.low_battery_action,
                 plausibility=settings.plausibility_limits(),
             )
         )
@@ -259,7 +254,7 @@ class Daemon:
             t_s=time.time(),
             level=EventLevel(level),
             code=code,
-            text=text[:1000],
+            text=clip_text(text),
             mission_id=self.executor.mission_id,
             mission_version=self.executor.mission_version,
         )
@@ -366,48 +361,21 @@ class Daemon:
 
     def telemetry(self) -> Telemetry | None:
         """The telemetry body for now, or None until the vehicle's position is known."""
-        tel = self.vehicle.telemetry.snapshot()
-        if tel.lat_deg is None or tel.lon_deg is None or tel.velocity_ned_m_s is None:
-            return None
         out = self.loop.last_output
-        progress = out.progress if out is not None else None
-        ref_lat = ref_lon = None
-        if progress is not None and progress.reference_ned_m is not None and tel.origin is not None:
-            frame = self._frame(tel.origin)
-            north, east, _ = progress.reference_ned_m
-            lat, lon = frame.to_geo([east], [north])
-            ref_lat, ref_lon = float(lat[0]), float(lon[0])
-        alt = tel.rel_alt_m
-        if alt is None and tel.position_ned_m is not None:
-            alt = -tel.position_ned_m[2]
-        heading = tel.heading_deg if tel.heading_deg is not None else 0.0
-        eta = progress.eta_s if progress is not None else None
-        error = progress.tracking_error_m if progress is not None else None
-        return Telemetry(
-            vehicle_id=self.settings.vehicle_id,
-            t_s=time.time(),
-            lat=tel.lat_deg,
-            lon=tel.lon_deg,
-            alt_m=alt if alt is not None and math.isfinite(alt) else 0.0,
-            velocity_ned_m_s=tel.velocity_ned_m_s,
-            heading_deg=_clip(heading, -360.0, 360.0),
-            mode=tel.flight_mode.value,
-            armed=tel.armed,
-            in_air=tel.in_air,
-            battery_fraction=tel.battery_fraction,
+        executor = ExecutorState(
+            phase=out.phase if out is not None else self.executor.phase,
             mission_id=self.executor.mission_id,
             mission_version=self.executor.mission_version,
-            phase=(out.phase if out is not None else self.executor.phase).value,
-            segment_index=progress.segment_index if progress else 0,
-            segment_count=progress.segment_count if progress else 0,
-            distance_along_m=max(progress.distance_along_m, 0.0) if progress else 0.0,
-            progress_fraction=_clip(progress.progress_fraction, 0.0, 1.0) if progress else 0.0,
-            eta_s=None if eta is None or not math.isfinite(eta) else max(eta, 0.0),
-            tracking_error_m=None if error is None or not math.isfinite(error) else error,
-            link_rtt_ms=self.link.rtt_ms,
-            reference_lat=ref_lat,
-            reference_lon=ref_lon,
             resumable=self.executor.resumable,
+        )
+        return telemetry_body(
+            self.settings.vehicle_id,
+            time.time(),
+            self.vehicle.telemetry.snapshot(),
+            executor,
+            out.progress if out is not None else None,
+            link_rtt_ms=self.link.rtt_ms,
+            frame_of=self._frame,
         )
 
     def _frame(self, origin: GeoPoint) -> LocalFrame:

@@ -190,13 +190,13 @@ class FakeVehicle:
     def _publish(self, now_s: float) -> None:
         with self._lock:
             p, v, mode, armed = tuple(self._p), tuple(self._v), self._mode, self._armed
-        lat, lon = self._frame.to_geo([p[1]], [p[0]])
+        here = self._frame.point_from_ned(p[0], p[1])
         self.telemetry.update(
             position_ned_m=p,
             velocity_ned_m_s=v,
             position_t_s=now_s,
-            lat_deg=float(lat[0]),
-            lon_deg=float(lon[0]),
+            lat_deg=here.lat_deg,
+            lon_deg=here.lon_deg,
             abs_alt_m=self.config.origin.alt_m - p[2],
             rel_alt_m=-p[2],
             global_t_s=now_s,

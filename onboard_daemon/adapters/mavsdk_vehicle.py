@@ -120,7 +120,6 @@ class MavsdkVehicle:
         self._action: Action | None = None
         self._commands = DaemonThreadPool(3, "mavsdk-command")
         self._streams: asyncio.Task[None] | None = None
-        self._setpoint_set = False
 
     # -- lifecycle ----------------------------------------------------------------------------
     async def connect(self) -> None:
@@ -267,9 +266,10 @@ class MavsdkVehicle:
             ):
                 here = LocalFrame(GeoPoint(snap.lat_deg, snap.lon_deg))
                 north, east, down = snap.position_ned_m
-                lat, lon = here.to_geo([-east], [-north])
+                # The local origin is where the vehicle would be at minus its position.
+                origin = here.point_from_ned(-north, -east)
                 alt = (snap.abs_alt_m or 0.0) + down
-                self.telemetry.update(origin=GeoPoint(float(lat[0]), float(lon[0]), alt))
+                self.telemetry.update(origin=GeoPoint(origin.lat_deg, origin.lon_deg, alt))
                 return
             await asyncio.sleep(0.1)
 
@@ -303,14 +303,11 @@ class MavsdkVehicle:
             offboard.set_acceleration_ned(setpoint)  # non-blocking, see the module docstring
         except MavsdkError as exc:
             raise VehicleError("set_acceleration_ned", str(exc)) from exc
-        self._setpoint_set = True
 
     async def start_offboard(self) -> None:
+        # PX4 refuses offboard without a setpoint (NO_SETPOINT_SET, raised as VehicleError):
+        # the control loop requests offboard only after its first setpoint went out.
         offboard = self._require(self._offboard)
-        if not self._setpoint_set:
-            # PX4 refuses offboard without a setpoint stream; zero acceleration keeps the
-            # current velocity for the moment between this and the loop's first tick.
-            await self.set_acceleration_ned(0.0, 0.0, 0.0)
         await self._call("offboard start", offboard.start)
 
     async def arm(self) -> None:

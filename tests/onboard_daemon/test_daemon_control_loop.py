@@ -9,13 +9,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from onboard_daemon.adapters.vehicle_port import VehicleTelemetry
-from onboard_daemon.control_loop import (
-    ControlLoopConfig,
-    Deadlines,
-    LoopTimingStats,
-    compute_setpoint,
-)
+from onboard_daemon.control_loop import ControlLoopConfig, compute_setpoint
 from onboard_daemon.core.tracker import Reference, make_tracker
+from onboard_daemon.loop_timing import Deadlines, LoopTimingStats
 
 anything = st.floats(allow_nan=True, allow_infinity=True) | st.floats(-1e6, 1e6)
 vec = st.tuples(anything, anything, anything)
