@@ -23,8 +23,8 @@ from shared.geo import enu_from_bearing_deg
 
 from .errors import CoverageError
 from .lines import FloatArray, LineFrame, line_family, scan_intervals
+from .methods import method_of
 from .model import COVERAGE_TARGET, CoverageParams, CoveragePlan
-from .pieces import END_REACH, min_line_m
 from .placement import Placement, block_placement
 from .planner import Draft, draft_in_direction
 from .swaths import rings_of
@@ -64,19 +64,10 @@ def _score(rings_xy: list[FloatArray], bearing_deg: float, params: CoverageParam
     ux, uy = enu_from_bearing_deg(bearing_deg)
     frame = LineFrame.from_direction(ux, uy)
     rings = [frame.to_tq(r) for r in rings_xy]
-    family = line_family(
-        rings[0][:, 1], params.width_m, "paper" if params.mode == "paper" else "ceil"
-    )
+    method = method_of(params)
+    family = line_family(rings[0][:, 1], params.width_m, method.line_rule)
     _, t0, t1 = scan_intervals(rings, family.offsets_q)
-    raw = t1 - t0
-    if params.mode == "paper":
-        lengths = raw - family.spacing_m
-        lengths = lengths[lengths > 0.0]
-    else:
-        # As the default planner ends lines: about half a width short of a square fence at
-        # each end, and pieces too short to keep clear of the fence dropped.
-        keep = raw >= (2 * END_REACH + 0.1) * family.spacing_m
-        lengths = np.maximum(raw[keep] - params.width_m, min_line_m(family.spacing_m))
+    lengths = method.line_lengths(t1 - t0, family, params.width_m)
     if lengths.size == 0:
         return math.inf
     if params.v_max_m_s is None or params.a_max_m_s2 is None:

@@ -15,10 +15,10 @@ from shared.geo import bearing_deg_from_enu
 from .errors import CoverageError
 from .headland import headland, order_laps
 from .lines import FloatArray, LineFamily, LineFrame
+from .methods import method_of
 from .metrics import coverage_fractions, path_coverage_fractions, plan_metrics
 from .model import CoverageParams, CoveragePlan, PathSegment, SegmentKind, clean_bearing_deg
-from .order import Visit, blocks_of, order_blocks, paper_order
-from .paper import paper_pieces
+from .order import Visit
 from .pieces import Pieces
 from .placement import Placement, block_placement
 from .routing import Connector
@@ -134,10 +134,9 @@ def draft_in_direction(
     if params.headland_passes:
         band = headland(geom, params.width_m, params.headland_passes)
         laps, line_geom = band.laps_tq, band.lines
-    if params.mode == "paper":
-        pieces = paper_pieces(geom, params.width_m)
-    elif line_geom is not None:
-        pieces = placement(line_geom, params.width_m)
+    method = method_of(params)
+    if line_geom is not None:
+        pieces = method.pieces(line_geom, params.width_m, placement)
     else:
         pieces = _no_pieces(params.width_m)
     if pieces.count == 0 and not laps:
@@ -153,14 +152,9 @@ def draft_in_direction(
     runs = order_laps(laps, start_tq)
     if runs:
         start_tq = (float(runs[-1][-1, 0]), float(runs[-1][-1, 1]))
-    if pieces.count == 0:
-        visits: list[Visit] = []
-    elif params.mode == "paper":
-        visits = paper_order(pieces, start_tq)
-    else:
-        visits = order_blocks(pieces, blocks_of(pieces, pieces.family.spacing_m), start_tq)
+    visits: list[Visit] = [] if pieces.count == 0 else method.order(pieces, start_tq)
     runs += _line_runs(pieces, visits)
-    points_tq, kinds, warnings = _path(geom, runs, routed=params.mode != "paper")
+    points_tq, kinds, warnings = _path(geom, runs, routed=method.routed)
     plan = _assemble(geom, pieces, params, (points_tq, kinds), (ux, uy))
     if warnings:
         plan = replace(plan, warnings=warnings)
