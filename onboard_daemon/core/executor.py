@@ -76,6 +76,7 @@ from onboard_daemon.core.executor_io import (
 from onboard_daemon.core.flight_modes import FlightMode
 from onboard_daemon.core.legs import Leg, LegKind, LegState, Vec3, brake_target
 from onboard_daemon.core.mission import MissionError, MissionPlan, limits_from_message
+from onboard_daemon.core.offboard import Offboard, OffboardState
 from onboard_daemon.core.persist import PersistedMission
 from onboard_daemon.core.phases import AIRBORNE_COMMANDING, Phase, Trigger, next_phase
 from onboard_daemon.core.progress import ResumePoint, advance_flown, earlier, measure_progress
@@ -178,15 +179,12 @@ class MissionExecutor:
         self._flown_saved = ResumePoint()  # the flown place when the state was last saved
         self._resumable = False  # a mission is loaded and not finished, aborted or discarded
         self._paused_kind = LegKind.SEGMENT
-        self._offboard_confirmed = False
-        self._offboard_requested_s: float | None = None
-        self._offboard_requested_mode = FlightMode.UNKNOWN  # the mode when offboard was asked
+        self._offboard = Offboard()
         self._takeoff_seen = False  # PX4 reported its takeoff mode since the takeoff request
         self._fence_armed = False
         self._link_down_since_s: float | None = None
         self._link_acted = False
         self._battery_acted = False
-        self._end_action: EndBehaviour | None = None
         self._limits_override: Limits | None = None
         self._restored_waiting = False  # a restored mission waits for the operator's resume
         self._seen_missions: OrderedDict[str, int] = OrderedDict()
@@ -384,8 +382,8 @@ class MissionExecutor:
 
     def _tick_commanding(self, vehicle: VehicleSnapshot) -> None:
         if vehicle.offboard:
-            self._offboard_confirmed = True
-        elif self._offboard_confirmed:
+            self._offboard = self._offboard.confirmed()
+        elif self._offboard.is_confirmed:
             if vehicle.pilot_flying:
                 self._pilot_takeover(vehicle)
             else:
@@ -398,13 +396,13 @@ class MissionExecutor:
                     request_hold=False,
                 )
             return
-        elif self._offboard_requested_s is not None:
+        elif self._offboard.state is OffboardState.ASKED:
             mode = vehicle.flight_mode
-            if mode.pilot_flying and mode is not self._offboard_requested_mode:
+            if mode.pilot_flying and mode is not self._offboard.asked_from:
                 # The pilot switched while offboard was pending: theirs, at once.
                 self._pilot_takeover(vehicle)
                 return
-            if self._now_s - self._offboard_requested_s > self.config.offboard_timeout_s:
+            if self._now_s - self._offboard.asked_s > self.config.offboard_timeout_s:
                 text = (
                     f"offboard mode not entered within {self.config.offboard_timeout_s:.1f} s"
                     f" (mode {mode})"
@@ -748,7 +746,7 @@ class MissionExecutor:
         # Tracking is judged only once PX4 flies the setpoints; the reference when the estimate
         # was measured, since it arrives some tens of milliseconds later.
         at_measurement = None
-        if self._offboard_confirmed:
+        if self._offboard.is_confirmed:
             at_measurement = self._reference_at_measurement(leg, vehicle)
         return check_flight(
             _sample(vehicle),
@@ -867,12 +865,10 @@ class MissionExecutor:
         self._fence_armed = False
         self._restored_waiting = False
         self._pending.reset_tracker = True
-        self._offboard_confirmed = vehicle.offboard
         if vehicle.offboard:
-            self._offboard_requested_s = None
+            self._offboard = Offboard().confirmed()
         else:
-            self._offboard_requested_s = self._now_s
-            self._offboard_requested_mode = vehicle.flight_mode
+            self._offboard = Offboard.asked(self._now_s, vehicle.flight_mode)
             self._request(RequestKind.START_OFFBOARD, reason)
         self._go(trigger, reason)
 
@@ -985,17 +981,16 @@ class MissionExecutor:
             f" end action {plan.mission.end_behaviour.value}",
         )
         self._pending.mission_completed = True
-        self._end_action = plan.mission.end_behaviour
-        self._request(RequestKind(plan.mission.end_behaviour.value), "mission completed")
+        end = plan.mission.end_behaviour
+        self._request(RequestKind(end.value), "mission completed")
         self._go(Trigger.FINISHED, "last segment flown")
-        if self._end_action is EndBehaviour.HOLD:
+        if end is EndBehaviour.HOLD:
             self._go(Trigger.FINISHED, "holding at the last turning point")
 
     def _end_with(self, action: EndBehaviour, reason: str) -> None:
         """Hand the vehicle to a PX4 mode (hold, land, return) and stop commanding."""
         self._remember_resume_point()
         self._leg = None
-        self._end_action = action
         self._request(RequestKind(action.value), reason)
         self._go(Trigger.END_ACTION, reason)
 
