@@ -20,7 +20,15 @@ import numpy.typing as npt
 from .errors import CoverageError
 from .model import MAX_LINES
 
-__all__ = ["LineFamily", "LineFrame", "line_crossings", "line_family", "scan_intervals"]
+__all__ = [
+    "Intervals",
+    "LineFamily",
+    "LineFrame",
+    "line_crossings",
+    "line_family",
+    "overlay_intervals",
+    "scan_intervals",
+]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
@@ -179,3 +187,36 @@ def scan_intervals(
     k, t_in, t_out = line[0::2], t[0::2], t[1::2]
     positive = t_out > t_in
     return k[positive], t_in[positive], t_out[positive]
+
+
+Intervals = tuple[IntArray, FloatArray, FloatArray]
+"""``(line index, t_start, t_end)`` per interval, as :func:`scan_intervals` returns them."""
+
+
+def overlay_intervals(field: Intervals, cover: Intervals, *, covered: bool) -> Intervals:
+    """Per line, the parts of the ``field`` intervals inside (``covered``) or outside the union
+    of the ``cover`` intervals (which may overlap), sorted by line then ``t``.
+
+    Examples
+    --------
+    >>> field = (np.array([0]), np.array([0.0]), np.array([10.0]))
+    >>> cover = (np.array([0, 0]), np.array([2.0, 3.0]), np.array([4.0, 6.0]))
+    >>> [a.tolist() for a in overlay_intervals(field, cover, covered=False)]
+    [[0, 0], [0.0, 6.0], [2.0, 10.0]]
+    """
+    fk, f0, f1 = field
+    ck, c0, c1 = cover
+    line = np.concatenate((fk, fk, ck, ck))
+    t = np.concatenate((f0, f1, c0, c1))
+    nf, nc = fk.size, ck.size
+    w_field = np.concatenate((np.ones(nf), -np.ones(nf), np.zeros(2 * nc)))
+    w_cover = np.concatenate((np.zeros(2 * nf), np.ones(nc), -np.ones(nc)))
+    order = np.lexsort((t, line))
+    line, t = line[order], t[order]
+    # Every line's weights sum to zero, so global running sums are per-line depths.
+    depth_f = np.cumsum(w_field[order])
+    depth_c = np.cumsum(w_cover[order])
+    in_cover = depth_c[:-1] > 0.5 if covered else depth_c[:-1] < 0.5
+    keep = (depth_f[:-1] > 0.5) & in_cover & (line[:-1] == line[1:]) & (t[1:] > t[:-1])
+    idx = np.flatnonzero(keep)
+    return line[idx], t[idx], t[idx + 1]

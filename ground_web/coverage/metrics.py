@@ -8,7 +8,7 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
-from .lines import FloatArray, IntArray, line_crossings, scan_intervals
+from .lines import FloatArray, Intervals, line_crossings, overlay_intervals, scan_intervals
 from .model import PathSegment, PlanMetrics
 from .pieces import Pieces
 
@@ -154,27 +154,10 @@ def _end_crossings(
     return result
 
 
-def _overlap_area(
-    field: tuple[IntArray, FloatArray, FloatArray],
-    cover: tuple[IntArray, FloatArray, FloatArray],
-    step: FloatArray,
-) -> float:
+def _overlap_area(field: Intervals, cover: Intervals, step: FloatArray) -> float:
     """Sum over sample lines of ``step * |field intervals n union(cover intervals)|``."""
-    fk, f0, f1 = field
-    ck, c0, c1 = cover
-    line = np.concatenate((fk, fk, ck, ck))
-    t = np.concatenate((f0, f1, c0, c1))
-    nf, nc = fk.size, ck.size
-    w_field = np.concatenate((np.ones(nf), -np.ones(nf), np.zeros(2 * nc)))
-    w_cover = np.concatenate((np.zeros(2 * nf), np.ones(nc), -np.ones(nc)))
-    order = np.lexsort((t, line))
-    line, t = line[order], t[order]
-    # Every sample line's weights sum to zero, so global running sums are per-line depths.
-    depth_f = np.cumsum(w_field[order])
-    depth_c = np.cumsum(w_cover[order])
-    gap = np.diff(t)
-    inside = (depth_f[:-1] > 0.5) & (depth_c[:-1] > 0.5) & (line[:-1] == line[1:])
-    return float(np.sum(gap[inside] * step[line[:-1][inside]]))
+    k, t0, t1 = overlay_intervals(field, cover, covered=True)
+    return float(np.sum((t1 - t0) * step[k]))
 
 
 def plan_metrics(

@@ -19,7 +19,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from .lines import FloatArray, IntArray, scan_intervals
+from .lines import FloatArray, overlay_intervals, scan_intervals
 from .metrics import covered_fractions
 from .model import COVERAGE_TARGET
 from .pieces import END_REACH, Pieces, default_pieces, min_line_m, reflex_corners_tq
@@ -93,26 +93,6 @@ def _samples(
     return breaks[band] + (within + 0.5) * step, step
 
 
-def _gaps(
-    field: tuple[IntArray, FloatArray, FloatArray], cover: tuple[IntArray, FloatArray, FloatArray]
-) -> tuple[IntArray, FloatArray, FloatArray]:
-    """Per sample line, the field intervals minus the union of the cover intervals."""
-    fk, f0, f1 = field
-    ck, c0, c1 = cover
-    line = np.concatenate((fk, fk, ck, ck))
-    t = np.concatenate((f0, f1, c0, c1))
-    nf, nc = fk.size, ck.size
-    w_field = np.concatenate((np.ones(nf), -np.ones(nf), np.zeros(2 * nc)))
-    w_cover = np.concatenate((np.zeros(2 * nf), np.ones(nc), -np.ones(nc)))
-    order = np.lexsort((t, line))
-    line, t = line[order], t[order]
-    depth_f = np.cumsum(w_field[order])
-    depth_c = np.cumsum(w_cover[order])
-    gap = (depth_f[:-1] > 0.5) & (depth_c[:-1] < 0.5) & (line[:-1] == line[1:]) & (t[1:] > t[:-1])
-    idx = np.flatnonzero(gap)
-    return line[idx], t[idx], t[idx + 1]
-
-
 def uncovered_parts(
     field_rings_tq: Sequence[FloatArray],
     pieces: Pieces,
@@ -142,7 +122,7 @@ def uncovered_parts(
     owner = np.repeat(np.arange(pieces.count), counts)
     ck = first[owner] + np.arange(owner.size) - np.repeat(np.cumsum(counts) - counts, counts)
     cover = (ck.astype(np.intp), (pieces.t0 - reach)[owner], (pieces.t1 + reach)[owner])
-    gk, g0, g1 = _gaps(field, cover)
+    gk, g0, g1 = overlay_intervals(field, cover, covered=False)
     keep = (g1 - g0) > 1e-3 * width_m
     gk, g0, g1 = gk[keep], g0[keep], g1[keep]
     if gk.size == 0:
