@@ -136,6 +136,17 @@ def _ack(mission: Mission, result: AckResult = AckResult.ACCEPTED) -> Ack:
     )
 
 
+async def _start_flight(hub: Hub) -> tuple[VehicleSession, str]:
+    """uav1 attached, a mission delivered and accepted: the session and the flight id."""
+    session = hub.attach(_hello(), 1)
+    mission = _mission()
+    task = asyncio.create_task(hub.deliver_mission("uav1", mission, "plan-1", {}))
+    await asyncio.sleep(0)
+    hub.receive(session, _frame(_ack(mission)))
+    _ack_result, flight_id = await task
+    return session, flight_id
+
+
 async def test_authentication_is_exact(hub: Hub) -> None:
     assert hub.authenticate("uav1", TOKEN)
     assert not hub.authenticate("uav1", TOKEN + "x")
@@ -225,12 +236,7 @@ async def test_newer_version_supersedes_and_old_ack_is_ignored(hub: Hub) -> None
 
 
 async def test_done_phase_ends_the_flight_and_stores_the_track(hub: Hub, tmp_path: Path) -> None:
-    session = hub.attach(_hello(), 1)
-    mission = _mission()
-    task = asyncio.create_task(hub.deliver_mission("uav1", mission, "plan-1", {}))
-    await asyncio.sleep(0)
-    hub.receive(session, _frame(_ack(mission)))
-    _ack_result, flight_id = await task
+    session, flight_id = await _start_flight(hub)
     for _ in range(5):
         hub.receive(session, _frame(_telemetry()))
     hub.receive(session, _frame(_telemetry("done")))
@@ -246,12 +252,7 @@ async def test_done_phase_ends_the_flight_and_stores_the_track(hub: Hub, tmp_pat
 
 
 async def test_an_abort_ends_the_flight_at_done_and_the_completion_event_ends_it(hub: Hub) -> None:
-    session = hub.attach(_hello(), 1)
-    mission = _mission()
-    task = asyncio.create_task(hub.deliver_mission("uav1", mission, "plan-1", {}))
-    await asyncio.sleep(0)
-    hub.receive(session, _frame(_ack(mission)))
-    _ack_result, flight_id = await task
+    session, flight_id = await _start_flight(hub)
     # What the executor sends on an abort: the command's event, then phase done.
     event = Event(vehicle_id="uav1", t_s=1.0e9, level=EventLevel.INFO, code="command.abort",
                   text="abort by the operator", mission_id="m-1", mission_version=1)  # fmt: skip
@@ -346,12 +347,7 @@ async def test_restart_restores_pending_mission(tmp_path: Path) -> None:
 
 
 async def test_idle_after_flying_ends_the_flight_but_idle_before_does_not(hub: Hub) -> None:
-    session = hub.attach(_hello(), 1)
-    mission = _mission()
-    task = asyncio.create_task(hub.deliver_mission("uav1", mission, "plan-1", {}))
-    await asyncio.sleep(0)
-    hub.receive(session, _frame(_ack(mission)))
-    _ack_result, flight_id = await task
+    session, flight_id = await _start_flight(hub)
     hub.receive(session, _frame(_telemetry("idle")))  # sampled before the mission started
     assert hub.vehicle_view("uav1")["flight_id"] == flight_id
     hub.receive(session, _frame(_telemetry("waiting_for_pilot")))
@@ -363,12 +359,7 @@ async def test_idle_after_flying_ends_the_flight_but_idle_before_does_not(hub: H
 async def test_idle_with_the_mission_resumable_keeps_the_flight_open(hub: Hub) -> None:
     # A daemon restarted mid-mission (or landed with it unfinished) reports idle and waits for
     # resume: the flight and everything flown after the resume stay in one record.
-    session = hub.attach(_hello(), 1)
-    mission = _mission()
-    task = asyncio.create_task(hub.deliver_mission("uav1", mission, "plan-1", {}))
-    await asyncio.sleep(0)
-    hub.receive(session, _frame(_ack(mission)))
-    _ack_result, flight_id = await task
+    session, flight_id = await _start_flight(hub)
     hub.receive(session, _frame(_telemetry("coverage")))
     hub.receive(session, _frame(_telemetry("idle", resumable=True)))
     assert hub.vehicle_view("uav1")["flight_id"] == flight_id
