@@ -63,7 +63,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections import OrderedDict
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from onboard_daemon.core.executor_io import (
     ZERO3,
@@ -82,14 +82,15 @@ from onboard_daemon.core.phases import AIRBORNE_COMMANDING, Phase, Trigger, next
 from onboard_daemon.core.progress import ResumePoint, advance_flown, earlier, measure_progress
 from onboard_daemon.core.safety import (
     EstimateSample,
+    FailsafePolicy,
     Guard,
     GuardTrip,
-    LinkLossAction,
+    Latches,
     MissionArea,
     check_estimate,
     check_flight,
     check_mission_start,
-    link_loss_due,
+    failsafe_due,
 )
 from onboard_daemon.core.timescale import ReferenceClock
 from onboard_daemon.core.tracker import Reference
@@ -181,10 +182,7 @@ class MissionExecutor:
         self._paused_kind = LegKind.SEGMENT
         self._offboard = Offboard()
         self._takeoff_seen = False  # PX4 reported its takeoff mode since the takeoff request
-        self._fence_armed = False
-        self._link_down_since_s: float | None = None
-        self._link_acted = False
-        self._battery_acted = False
+        self._latches = Latches()
         self._limits_override: Limits | None = None
         self._restored_waiting = False  # a restored mission waits for the operator's resume
         self._seen_missions: OrderedDict[str, int] = OrderedDict()
@@ -420,46 +418,20 @@ class MissionExecutor:
         if trip is not None:
             self._guard_hold(trip)
             return
-        if self._fence_armed and plan.fence is not None:
-            xy = (vehicle.position_ned_m[0], vehicle.position_ned_m[1])
-            if not plan.fence.measured_ok(xy):
-                self._failsafe(
-                    "fence.breach",
-                    f"measured position is {plan.fence.outside_by_m(xy):.1f} m outside the field"
-                    f" (allowed {plan.fence.margin_m + plan.fence.tolerance_m:.1f} m)",
-                )
-                return
-        fraction = vehicle.battery_fraction
-        threshold = self.config.low_battery_fraction
-        if (
-            not self._battery_acted
-            and fraction is not None
-            and threshold is not None
-            and fraction < threshold
-        ):
-            self._battery_acted = True
-            action = self.config.low_battery_action
-            text = f"battery at {fraction:.0%} (below {threshold:.0%}): {action.value}"
-            if action is EndBehaviour.HOLD:
-                self._failsafe("battery.low", text)
+        self._latches, due = failsafe_due(
+            self._latches,
+            self._failsafe_policy,
+            now_s=self._now_s,
+            fence=plan.fence,
+            position_xy_m=(vehicle.position_ned_m[0], vehicle.position_ned_m[1]),
+            battery_fraction=vehicle.battery_fraction,
+        )
+        if due is not None:
+            if due.action is EndBehaviour.HOLD:
+                self._failsafe(due.code, due.text)
             else:
-                self._event(EventLevel.WARNING, "battery.low", text)
-                self._end_with(action, text)
-            return
-        if not self._link_acted and link_loss_due(
-            self._link_down_since_s,
-            self._now_s,
-            self.config.link_loss_action,
-            self.config.link_loss_timeout_s,
-        ):
-            self._link_acted = True
-            policy = self.config.link_loss_action
-            text = f"ground link down for {self.config.link_loss_timeout_s:.0f} s: {policy.value}"
-            if policy is LinkLossAction.HOLD:
-                self._failsafe("link.lost_hold", text)
-            else:
-                self._event(EventLevel.WARNING, "link.lost_return", text)
-                self._end_with(EndBehaviour.RETURN, text)
+                self._event(EventLevel.WARNING, due.code, due.text)
+                self._end_with(due.action, due.text)
             return
         leg = self._leg
         if leg is not None and leg.kind is LegKind.SEGMENT:
@@ -516,7 +488,7 @@ class MissionExecutor:
             return None
         seg = plan.segments[index]
         start = seg.start_xy_m if start_xy is None else start_xy
-        self._fence_armed = True
+        self._arm_fence(True)
         self._resume = ResumePoint(index, plan.offset_of(index, start))
         return Leg.rest_to_rest(
             segment_index=index,
@@ -575,16 +547,16 @@ class MissionExecutor:
             self._go(Trigger.FINISHED, "landed")
 
     def _watch_link(self, vehicle: VehicleSnapshot) -> None:
+        down_since_s = self._latches.link_down_since_s
         if vehicle.link_up:
-            if self._link_down_since_s is not None:
-                down_s = self._now_s - self._link_down_since_s
+            if down_since_s is not None:
+                down_s = self._now_s - down_since_s
                 self._event(
                     EventLevel.INFO, "link.restored", f"ground link back after {down_s:.1f} s"
                 )
-            self._link_down_since_s = None
-            self._link_acted = False
-        elif self._link_down_since_s is None:
-            self._link_down_since_s = self._now_s
+            self._latches = replace(self._latches, link_down_since_s=None, link_acted=False)
+        elif down_since_s is None:
+            self._latches = replace(self._latches, link_down_since_s=self._now_s)
             self._event(
                 EventLevel.WARNING,
                 "link.lost",
@@ -778,8 +750,7 @@ class MissionExecutor:
         self._plan = plan
         self._resume = self._flown = self._flown_saved = ResumePoint()
         self._resumable = plan.segment_count > 0
-        self._fence_armed = False
-        self._battery_acted = False
+        self._latches = replace(self._latches, fence_armed=False, battery_acted=False)
         self._pending.persist = True
         if phase in (Phase.TRANSIT, Phase.COVERAGE):
             state = self._commanded_state()
@@ -862,7 +833,7 @@ class MissionExecutor:
         """Take over from the measured state and fly to the resume point (turning point 0 for a
         new mission), asking for offboard mode unless the vehicle is in it already."""
         self._leg = self._transit_leg(vehicle.state, self._resume)
-        self._fence_armed = False
+        self._arm_fence(False)
         self._restored_waiting = False
         self._pending.reset_tracker = True
         if vehicle.offboard:
@@ -885,7 +856,7 @@ class MissionExecutor:
         """Continue segment ``index`` to its end from any commanded state (on or near it)."""
         plan = self._plan
         assert plan is not None
-        self._fence_armed = True
+        self._arm_fence(True)
         return self._leg_from_state(
             LegKind.SEGMENT,
             index,
@@ -1015,6 +986,17 @@ class MissionExecutor:
 
     # --- helpers ---------------------------------------------------------------------------
 
+    def _arm_fence(self, armed: bool) -> None:
+        """Check the measured position against the fence from now on (or stop: a transit)."""
+        self._latches = replace(self._latches, fence_armed=armed)
+
+    @property
+    def _failsafe_policy(self) -> FailsafePolicy:
+        c = self.config
+        return FailsafePolicy(
+            c.low_battery_fraction, c.low_battery_action, c.link_loss_action, c.link_loss_timeout_s
+        )
+
     def _rollback(self, saved: dict[str, object]) -> None:
         """Undo a half-done switch: every attribute back, events and requests of it dropped."""
         self.__dict__.clear()
@@ -1141,7 +1123,11 @@ class MissionExecutor:
                     Guard.NON_FINITE.value, f"the reference is not finite: {state}; not flown"
                 )
                 return None
-            if self._fence_armed and fence is not None and not fence.reference_ok(state.xy_m):
+            if (
+                self._latches.fence_armed
+                and fence is not None
+                and not fence.reference_ok(state.xy_m)
+            ):
                 outside_m = fence.outside_by_m(state.xy_m)
                 self._failsafe(
                     "fence.reference", f"the reference would leave the field by {outside_m:.1f} m"

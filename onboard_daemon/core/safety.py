@@ -23,11 +23,16 @@ from enum import StrEnum
 import shapely
 from shapely.geometry import Polygon
 
+from shared.messages import EndBehaviour
+
 __all__ = [
     "EstimateSample",
+    "Failsafe",
+    "FailsafePolicy",
     "FenceGuard",
     "Guard",
     "GuardTrip",
+    "Latches",
     "LinkLossAction",
     "MissionArea",
     "PlausibilityLimits",
@@ -36,6 +41,7 @@ __all__ = [
     "check_flight",
     "check_mission_start",
     "clamp_acceleration",
+    "failsafe_due",
     "link_loss_due",
 ]
 
@@ -197,6 +203,94 @@ def link_loss_due(
     if action is LinkLossAction.CONTINUE or link_down_since_s is None:
         return False
     return now_s - link_down_since_s >= timeout_s
+
+
+@dataclass(frozen=True)
+class Latches:
+    """What the failsafes remember between ticks.
+
+    ``fence_armed``: the measured-position fence is checked once the vehicle flies the path (a
+    transit from outside the field must not trip it); ``battery_acted`` and ``link_acted``: each
+    action is taken once (until a new mission, or until the link is back);
+    ``link_down_since_s``: since when the ground link is down (None: up).
+    """
+
+    fence_armed: bool = False
+    battery_acted: bool = False
+    link_acted: bool = False
+    link_down_since_s: float | None = None
+
+
+@dataclass(frozen=True)
+class Failsafe:
+    """A failsafe to act on: ``action`` hold is a failsafe hold; land or return an end action."""
+
+    code: str
+    text: str
+    action: EndBehaviour
+
+
+@dataclass(frozen=True)
+class FailsafePolicy:
+    """The configured reactions: low-battery threshold and action, link-loss policy."""
+
+    low_battery_fraction: float | None
+    low_battery_action: EndBehaviour
+    link_loss_action: LinkLossAction
+    link_loss_timeout_s: float
+
+
+def failsafe_due(
+    latches: Latches,
+    policy: FailsafePolicy,
+    *,
+    now_s: float,
+    fence: FenceGuard | None,
+    position_xy_m: Vec2,
+    battery_fraction: float | None,
+) -> tuple[Latches, Failsafe | None]:
+    """The first failsafe due now (fence breach, low battery, link loss), and the latches after.
+
+    Examples
+    --------
+    >>> policy = FailsafePolicy(0.2, EndBehaviour.RETURN, LinkLossAction.HOLD, 30.0)
+    >>> latches, due = failsafe_due(Latches(), policy, now_s=5.0, fence=None,
+    ...                             position_xy_m=(0.0, 0.0), battery_fraction=0.15)
+    >>> due.code, due.action.value, latches.battery_acted
+    ('battery.low', 'return', True)
+    >>> failsafe_due(latches, policy, now_s=6.0, fence=None, position_xy_m=(0.0, 0.0),
+    ...              battery_fraction=0.1)[1] is None
+    True
+    """
+    if latches.fence_armed and fence is not None and not fence.measured_ok(position_xy_m):
+        text = (
+            f"measured position is {fence.outside_by_m(position_xy_m):.1f} m outside the field"
+            f" (allowed {fence.margin_m + fence.tolerance_m:.1f} m)"
+        )
+        return latches, Failsafe("fence.breach", text, EndBehaviour.HOLD)
+    threshold = policy.low_battery_fraction
+    if (
+        not latches.battery_acted
+        and battery_fraction is not None
+        and threshold is not None
+        and battery_fraction < threshold
+    ):
+        action = policy.low_battery_action
+        text = f"battery at {battery_fraction:.0%} (below {threshold:.0%}): {action.value}"
+        return dataclasses.replace(latches, battery_acted=True), Failsafe(
+            "battery.low", text, action
+        )
+    if not latches.link_acted and link_loss_due(
+        latches.link_down_since_s, now_s, policy.link_loss_action, policy.link_loss_timeout_s
+    ):
+        loss = policy.link_loss_action
+        text = f"ground link down for {policy.link_loss_timeout_s:.0f} s: {loss.value}"
+        if loss is LinkLossAction.HOLD:
+            due = Failsafe("link.lost_hold", text, EndBehaviour.HOLD)
+        else:
+            due = Failsafe("link.lost_return", text, EndBehaviour.RETURN)
+        return dataclasses.replace(latches, link_acted=True), due
+    return latches, None
 
 
 # --- plausibility ----------------------------------------------------------------------------

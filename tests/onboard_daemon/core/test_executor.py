@@ -392,14 +392,16 @@ def test_every_event_code_in_the_source_is_documented() -> None:
     import inspect
 
     import onboard_daemon.core.executor as module
+    from onboard_daemon.core import safety
 
-    tree = ast.parse(inspect.getsource(module))
+    # The executor's own events, and the failsafes the safety module decides on.
+    nodes = [*ast.walk(ast.parse(inspect.getsource(module)))]
+    nodes += [*ast.walk(ast.parse(inspect.getsource(safety)))]
     codes = set()
-    for node in ast.walk(tree):
-        if (
-            isinstance(node, ast.Call)
-            and isinstance(node.func, ast.Attribute)
-            and node.func.attr in ("_event", "_failsafe")
+    for node in nodes:
+        if isinstance(node, ast.Call) and (
+            (isinstance(node.func, ast.Attribute) and node.func.attr in ("_event", "_failsafe"))
+            or (isinstance(node.func, ast.Name) and node.func.id == "Failsafe")
         ):
             for arg in node.args:
                 if (

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 import pytest
@@ -12,10 +13,13 @@ from hypothesis import strategies as st
 from onboard_daemon.core.executor import ExecutorConfig, MissionExecutor, RequestKind
 from onboard_daemon.core.phases import Phase
 from onboard_daemon.core.safety import (
+    FailsafePolicy,
     FenceGuard,
+    Latches,
     LinkLossAction,
     SafetyError,
     clamp_acceleration,
+    failsafe_due,
     link_loss_due,
 )
 from shared.messages import AckResult, CommandKind, EndBehaviour, EventLevel, MissionLimits
@@ -347,3 +351,32 @@ def test_a_limit_change_that_would_overshoot_the_fence_is_refused() -> None:
     )
     flight.until_phase(Phase.DONE, max_s=600.0)
     assert "fence.reference" not in flight.event_codes()
+
+
+def test_failsafe_decisions_come_in_order_and_each_acts_once() -> None:
+    policy = FailsafePolicy(0.2, EndBehaviour.LAND, LinkLossAction.RETURN, 30.0)
+    fence = FenceGuard.from_ring([(0.0, 0.0), (100.0, 0.0), (100.0, 100.0), (0.0, 100.0)], 5.0)
+    outside = (-20.0, 50.0)
+    down = Latches(fence_armed=True, link_down_since_s=0.0)
+
+    def due(latches: Latches, xy: tuple[float, float], battery: float | None, t_s: float = 40.0):
+        return failsafe_due(
+            latches, policy, now_s=t_s, fence=fence, position_xy_m=xy, battery_fraction=battery
+        )
+
+    # Outside the fence, low battery, link down past its timeout: the breach first, latches kept.
+    latches, first = due(down, outside, 0.1)
+    assert first is not None and (first.code, first.action) == ("fence.breach", EndBehaviour.HOLD)
+    assert latches == down
+    # A transit (fence not armed) from outside: the battery is next, then the link.
+    latches, second = due(replace(down, fence_armed=False), outside, 0.1)
+    assert second is not None and (second.code, second.action) == ("battery.low", EndBehaviour.LAND)
+    latches, third = due(latches, outside, 0.1)
+    assert third is not None and (third.code, third.action) == (
+        "link.lost_return",
+        EndBehaviour.RETURN,
+    )
+    assert due(latches, outside, 0.1)[1] is None  # each acted once
+    # Before the timeout, or with the link up, nothing.
+    assert due(Latches(link_down_since_s=20.0), (50.0, 50.0), None)[1] is None
+    assert due(Latches(), (50.0, 50.0), 0.5)[1] is None
