@@ -14,6 +14,7 @@ from playwright.sync_api import Page, expect
 
 from tests.browser.conftest import GroundServer
 from tests.browser.helpers import (
+    COURSE_RGB,
     LINE_RGB,
     TRAIL_RGB,
     VEHICLE_RGB,
@@ -69,6 +70,8 @@ def test_send_watch_change_pause_and_lose_the_vehicle(
         expect_status(page, "Position", r"^-?\d+\.\d{6}, -?\d+\.\d{6}$")
         first = status_value(page, "Position")
         expect_status(page, "Position", f"^(?!{re.escape(first)}$)")  # it moves
+        expect_status(page, "Course", r"^\d{1,3} °$")  # over the ground, from the velocity
+        assert wait_for_pixels(page, COURSE_RGB, 10) >= 10  # and drawn ahead of the vehicle
         assert wait_for_pixels(page, TRAIL_RGB, 40) >= 40
         assert wait_for_pixels(page, VEHICLE_RGB, 40) >= 40
         assert wait_for_pixels(page, LINE_RGB, 300) >= 300  # the mission is drawn in the fly view
@@ -208,7 +211,7 @@ def test_flight_history_shows_planned_versus_flown(
         assert roles[0] == "fence" and "planned" in roles and roles[-1] == "flown"
 
 
-def test_an_unanswered_command_waits_and_can_be_withdrawn(
+def test_an_unanswered_command_waits_can_be_withdrawn_and_keys_ask_the_same(
     ground: GroundServer, page: Page, one_field_geojson: Path
 ) -> None:
     login(page, ground)
@@ -229,3 +232,21 @@ def test_an_unanswered_command_waits_and_can_be_withdrawn(
         expect(page.get_by_role("list", name="Withdrawn requests")).to_contain_text(
             "pause command cancelled: cancelled by the operator"
         )
+
+        # The keys ask the same, from any view; a P typed into a field is typing.
+        page.get_by_role("tab", name="Plan").click()
+        page.get_by_label("Width (m)", exact=True).focus()
+        page.keyboard.press("p")
+        expect(page.get_by_role("dialog")).to_be_hidden()
+        page.evaluate("document.activeElement.blur()")
+        page.keyboard.press("p")
+        dialog = page.get_by_role("dialog", name="Pause mission")
+        expect(dialog).to_contain_text("uav1")
+        page.keyboard.press("Enter")  # Cancel has the focus: nothing is sent
+        expect(dialog).to_be_hidden()
+        page.get_by_role("tab", name="Fly").click()
+        expect(queue).to_have_text("Nothing waiting.")
+        page.evaluate("document.activeElement.blur()")
+        page.keyboard.press("A")
+        _confirm(page, "Abort mission", "Abort mission")
+        expect(queue).to_contain_text(re.compile(r"abort command · pending"))

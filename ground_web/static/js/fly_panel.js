@@ -2,8 +2,19 @@
 // and the event log.
 
 import { api } from "./api.js";
-import { clock, duration, fixed, latLon, metres, percent } from "./format.js";
+import { clock, courseDeg, duration, fixed, latLon, metres, percent } from "./format.js";
 import { $, confirmAction, fillKv, setOptions, setStatus, toast } from "./ui.js";
+
+// Keyboard shortcuts: the same commands, behind the same confirmation (Cancel has the focus).
+export const SHORTCUTS = { p: "pause", r: "resume", a: "abort" };
+
+/** Whether a key press is typing (in a field or an open dialog), not a shortcut. */
+function isTyping(e) {
+  const t = e.target;
+  if (e.ctrlKey || e.metaKey || e.altKey || e.repeat) return true;
+  if (document.querySelector("dialog[open]")) return true;
+  return Boolean(t && (t.isContentEditable || ["INPUT", "TEXTAREA", "SELECT"].includes(t.tagName)));
+}
 
 const COMMANDS = {
   pause: ["Pause mission", "stops on the path and hovers until you resume.", false],
@@ -38,6 +49,14 @@ export class FlyPanel {
     for (const btn of document.querySelectorAll("[data-command]")) {
       btn.addEventListener("click", () => this.command(btn.dataset.command));
     }
+    document.addEventListener("keydown", (e) => {
+      const kind = SHORTCUTS[e.key.toLowerCase()];
+      if (!kind || isTyping(e)) return;
+      const btn = document.querySelector(`[data-command="${kind}"]`);
+      if (!btn || btn.disabled || !this.vehicleId) return;
+      e.preventDefault();
+      this.command(kind);
+    });
     $("change-form").addEventListener("submit", (e) => {
       e.preventDefault();
       this.changeParameters();
@@ -134,6 +153,7 @@ export class FlyPanel {
       ["Altitude", fixed(t.alt_m, 1, "m")],
       ["Speed", fixed(speed, 1, "m/s")],
       ["Heading", fixed(t.heading_deg, 0, "°")],
+      ["Course", fixed(courseDeg(t.velocity_ned_m_s), 0, "°")],
       ["Mission", missionText, `wide ${m && !m.acked ? "wait" : ""}`],
       ["Flying", flying],
       ["Trail", `${v.trail.length} points`],

@@ -48,3 +48,12 @@ export function dateTime(value) {
   if (Number.isNaN(d.getTime())) return String(value);
   return d.toLocaleString([], { hour12: false, year: "numeric", month: "2-digit", day: "2-digit", hour: "2-digit", minute: "2-digit" });
 }
+
+/** Course over ground in degrees clockwise from north, from a NED velocity; null when slower
+ * than `minSpeed` m/s (a hovering vehicle has no course). */
+export function courseDeg(velocityNed, minSpeed = 0.5) {
+  if (!Array.isArray(velocityNed) || !isNum(velocityNed[0]) || !isNum(velocityNed[1])) return null;
+  const [north, east] = velocityNed;
+  if (Math.hypot(north, east) < minSpeed) return null;
+  return ((Math.atan2(east, north) * 180) / Math.PI + 360) % 360;
+}

@@ -1,5 +1,7 @@
 // Map layers. Each is {visible, draw(ctx, map)} with its data set from outside; drawing only.
 
+import { courseDeg } from "./format.js";
+
 export const COLORS = {
   fenceStroke: "#2e7d32",
   fenceFill: "rgba(46, 125, 50, 0.14)",
@@ -10,6 +12,7 @@ export const COLORS = {
   end: "#37474f",
   trail: "#c2185b",
   reference: "#6a1b9a",
+  course: "#00838f",
   vehicle: "#d32f2f",
   vehicleStale: "#8d99a6",
   plannedGhost: "rgba(21, 101, 192, 0.45)",
@@ -235,6 +238,20 @@ export function vehicleLayer(store) {
           ctx.stroke();
         }
         const [x, y] = map.toScreen(t.lat, t.lon);
+        const course = courseDeg(t.velocity_ned_m_s);
+        if (course !== null) {
+          // Course over ground: where the vehicle moves (the arrow shows where it points).
+          const [north, east] = t.velocity_ned_m_s;
+          const len = Math.min(60, 14 + 4 * Math.hypot(north, east));
+          const c = (course * Math.PI) / 180;
+          ctx.beginPath();
+          ctx.moveTo(x, y);
+          ctx.lineTo(x + len * Math.sin(c), y - len * Math.cos(c));
+          ctx.setLineDash([]);
+          ctx.lineWidth = 2;
+          ctx.strokeStyle = COLORS.course;
+          ctx.stroke();
+        }
         drawVehicle(ctx, x, y, t.heading_deg, store.isLive(v) ? COLORS.vehicle : COLORS.vehicleStale);
         ctx.font = "bold 11px system-ui, sans-serif";
         ctx.textAlign = "left";
