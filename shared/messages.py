@@ -73,6 +73,7 @@ __all__ = [
     "MAX_TURNING_POINTS",
     "MISSION_COMPLETED",
     "PROTOCOL_VERSION",
+    "SEGMENT_KINDS",
     "STOP_COMMANDS",
     "Ack",
     "AckOf",
@@ -174,6 +175,10 @@ class SegmentKind(StrEnum):
 
     LINE = "line"
     CONNECTION = "connection"
+
+
+SEGMENT_KINDS = frozenset(SegmentKind)
+"""The segment kinds, for membership tests on plain strings (``"line" in SEGMENT_KINDS``)."""
 
 
 class TrackerChoice(StrEnum):

@@ -22,6 +22,7 @@ __all__ = [
     "SegmentKind",
 ]
 
+# The values of shared.messages.SegmentKind, as a type for plain strings (a test keeps them equal).
 SegmentKind = Literal["line", "connection"]
 Mode = Literal["default", "paper"]
 

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from shared.messages import SEGMENT_KINDS
 from shared.trajectory.base import Limits, Segment, TrajectoryError, Vec2, check_vec2
 from shared.trajectory.composite import ChainedSegment, TailSegment
 from shared.trajectory.minjerk import ACCEL_PEAK_FACTOR, threshold_length_m
@@ -201,7 +202,7 @@ def moving_start_segment(
     """
     if not isinstance(limits, Limits):
         raise TrajectoryError(f"limits must be a Limits, got {limits!r}")
-    if kind not in ("line", "connection"):
+    if kind not in SEGMENT_KINDS:
         raise TrajectoryError(f"segment kind must be 'line' or 'connection', got {kind!r}")
     start = StartState(
         check_vec2("position_xy_m", position_xy_m),

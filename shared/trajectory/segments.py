@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from shared.messages import SEGMENT_KINDS
 from shared.trajectory.base import Limits, TrajectoryError, TrajectorySample, Vec2, check_vec2
 from shared.trajectory.minjerk import RestToRestProfile, rest_to_rest_profile
 
@@ -35,7 +36,7 @@ class LineSegment:
     direction_xy: Vec2 = field(init=False, default=_ZERO)
 
     def __post_init__(self) -> None:
-        if self.kind not in ("line", "connection"):
+        if self.kind not in SEGMENT_KINDS:
             raise TrajectoryError(f"segment kind must be 'line' or 'connection', got {self.kind!r}")
         start = check_vec2("start_xy_m", self.start_xy_m)
         end = check_vec2("end_xy_m", self.end_xy_m)

@@ -183,3 +183,12 @@ def test_a_field_too_short_for_a_line_is_refused_with_the_reason() -> None:
 def test_a_unit_slip_in_the_width_is_refused() -> None:
     with pytest.raises(CoverageError, match="is the width in metres"):
         plan_coverage(POND_FIELD, _params(width_m=0.001))
+
+
+def test_segment_kinds_are_the_messages_kinds() -> None:
+    from typing import get_args
+
+    from ground_web.coverage.model import SegmentKind as PlanKind
+    from shared.messages import SEGMENT_KINDS
+
+    assert set(get_args(PlanKind)) == set(SEGMENT_KINDS)
