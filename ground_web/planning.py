@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -26,6 +27,15 @@ from ground_web.coverage import (
 )
 from ground_web.fences import Fence, fence_from_geojson
 from shared.geo import GeoPoint, LocalFrame
+from shared.messages import (
+    EndBehaviour,
+    LatLon,
+    Mission,
+    MissionLimits,
+    SegmentKind,
+    StartBehaviour,
+    TrackerChoice,
+)
 
 __all__ = [
     "DEFAULT_ALTITUDE_M",
@@ -33,9 +43,11 @@ __all__ = [
     "DEFAULT_V_MAX_M_S",
     "MAX_BOUNDARY_CROSSINGS",
     "GeoPlan",
+    "MissionOptions",
     "PlanRequest",
     "boundary_crossings",
     "check_complexity",
+    "mission_from_plan",
     "plan_fence",
     "plan_result_json",
 ]
@@ -249,3 +261,58 @@ def plan_result_json(fence_geojson: dict[str, Any], request: PlanRequest) -> dic
     # Round-trip through JSON once so that what is returned now equals what is read back later.
     loaded: dict[str, Any] = json.loads(json.dumps(result, allow_nan=False))
     return loaded
+
+
+@dataclass(frozen=True)
+class MissionOptions:
+    """How a stored plan is flown: the parts of a mission that are not the plan's path."""
+
+    mission_id: str
+    version: int
+    tracker: TrackerChoice = TrackerChoice.IMPROVED
+    start_behaviour: StartBehaviour = StartBehaviour.WAIT_FOR_PILOT
+    end_behaviour: EndBehaviour = EndBehaviour.HOLD
+    fence_margin_m: float = 5.0
+
+
+def mission_from_plan(
+    result: Mapping[str, Any],
+    params: Mapping[str, Any],
+    fence_geojson: Mapping[str, Any],
+    options: MissionOptions,
+) -> Mission:
+    """The mission message for a stored plan (its result, parameters and fence as stored).
+
+    Raises :class:`ValueError` saying what does not fit: turning points and segments that do
+    not match, or a path, altitude or limit the message refuses.
+
+    Examples
+    --------
+    >>> result = {"turning_points": [{"lat": 52.0, "lon": 5.0}, {"lat": 52.0001, "lon": 5.0}],
+    ...           "segments": [{"kind": "line"}]}
+    >>> m = mission_from_plan(result, {"altitude_m": 15.0}, {}, MissionOptions("m-1", 1))
+    >>> m.altitude_m, m.limits.v_max_m_s, [k.value for k in m.segment_kinds], m.fence
+    (15.0, 8.0, ['line'], None)
+    """
+    points = result["turning_points"]
+    kinds = [s["kind"] for s in result.get("segments", [])]
+    if len(kinds) != len(points) - 1:
+        raise ValueError(f"{len(points)} turning points but {len(kinds)} segments")
+    geometry = fence_geojson.get("geometry", fence_geojson)
+    exterior = geometry["coordinates"][0] if geometry.get("type") == "Polygon" else None
+    return Mission(
+        mission_id=options.mission_id,
+        version=options.version,
+        turning_points=tuple(LatLon(lat=p["lat"], lon=p["lon"]) for p in points),
+        segment_kinds=tuple(SegmentKind(k) for k in kinds),
+        altitude_m=float(params.get("altitude_m", DEFAULT_ALTITUDE_M)),
+        limits=MissionLimits(
+            v_max_m_s=float(params.get("v_max_m_s", DEFAULT_V_MAX_M_S)),
+            a_max_m_s2=float(params.get("a_max_m_s2", DEFAULT_A_MAX_M_S2)),
+        ),
+        tracker=options.tracker,
+        start_behaviour=options.start_behaviour,
+        end_behaviour=options.end_behaviour,
+        fence=(tuple(LatLon(lat=c[1], lon=c[0]) for c in exterior[:-1]) if exterior else None),
+        fence_margin_m=options.fence_margin_m,
+    )

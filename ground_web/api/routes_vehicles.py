@@ -35,17 +35,14 @@ from ground_web.hub import (
     UnknownVehicleError,
     VehicleOfflineError,
 )
-from ground_web.planning import DEFAULT_A_MAX_M_S2, DEFAULT_ALTITUDE_M, DEFAULT_V_MAX_M_S
+from ground_web.planning import DEFAULT_ALTITUDE_M, MissionOptions, mission_from_plan
 from ground_web.store import PlanRecord
 from shared.messages import (
     Command,
     CommandKind,
     EndBehaviour,
-    LatLon,
-    MessageError,
     Mission,
     MissionLimits,
-    SegmentKind,
     StartBehaviour,
     TrackerChoice,
 )
@@ -132,44 +129,10 @@ async def get_vehicle(vehicle_id: str, request: Request) -> dict[str, Any]:
         raise HTTPException(404, str(exc)) from None
 
 
-def _mission_body(
-    plan: PlanRecord,
-    *,
-    mission_id: str,
-    version: int,
-    tracker: TrackerChoice,
-    start_behaviour: StartBehaviour,
-    end_behaviour: EndBehaviour,
-    fence_margin_m: float,
-) -> Mission:
-    points = plan.result["turning_points"]
-    kinds = [s["kind"] for s in plan.result.get("segments", [])]
-    if len(kinds) != len(points) - 1:
-        raise HTTPException(
-            409,
-            f"plan {plan.id!r} has {len(points)} turning points but {len(kinds)} segments",
-        )
-    geometry = plan.fence.get("geometry", plan.fence)
-    exterior = geometry["coordinates"][0] if geometry.get("type") == "Polygon" else None
-    params = plan.params
+def _mission_body(plan: PlanRecord, options: MissionOptions) -> Mission:
     try:
-        return Mission(
-            mission_id=mission_id,
-            version=version,
-            turning_points=tuple(LatLon(lat=p["lat"], lon=p["lon"]) for p in points),
-            segment_kinds=tuple(SegmentKind(k) for k in kinds),
-            altitude_m=float(params.get("altitude_m", DEFAULT_ALTITUDE_M)),
-            limits=MissionLimits(
-                v_max_m_s=float(params.get("v_max_m_s", DEFAULT_V_MAX_M_S)),
-                a_max_m_s2=float(params.get("a_max_m_s2", DEFAULT_A_MAX_M_S2)),
-            ),
-            tracker=tracker,
-            start_behaviour=start_behaviour,
-            end_behaviour=end_behaviour,
-            fence=(tuple(LatLon(lat=c[1], lon=c[0]) for c in exterior[:-1]) if exterior else None),
-            fence_margin_m=fence_margin_m,
-        )
-    except (ValueError, MessageError) as exc:
+        return mission_from_plan(plan.result, plan.params, plan.fence, options)
+    except ValueError as exc:
         raise HTTPException(409, f"plan {plan.id!r} cannot be sent as a mission: {exc}") from None
 
 
@@ -210,8 +173,7 @@ async def start_mission(vehicle_id: str, body: MissionStart, request: Request) -
         hub.require_online(vehicle_id)
     except HubError as exc:
         raise hub_http_error(exc) from None
-    mission = _mission_body(
-        plan,
+    options = MissionOptions(
         mission_id="m-" + uuid.uuid4().hex[:16],
         version=1,
         tracker=body.tracker,
@@ -219,6 +181,7 @@ async def start_mission(vehicle_id: str, body: MissionStart, request: Request) -
         end_behaviour=body.end_behaviour,
         fence_margin_m=body.fence_margin_m,
     )
+    mission = _mission_body(plan, options)
     return await _deliver(hub, vehicle_id, mission, plan)
 
 
@@ -265,15 +228,17 @@ async def change_mission(vehicle_id: str, body: MissionChange, request: Request)
         params["replanned_from"] = base.id
         plan = await run_in_threadpool(make_plan, store, base.fence_id, base.fence, params)
     previous = current.body
-    mission = _mission_body(
-        plan,
+    options = MissionOptions(
         mission_id=mission_id,
         version=version,
-        tracker=previous.get("tracker", "improved"),
-        start_behaviour=previous.get("start_behaviour", "wait_for_pilot"),
-        end_behaviour=previous.get("end_behaviour", "hold"),
+        tracker=TrackerChoice(previous.get("tracker", TrackerChoice.IMPROVED)),
+        start_behaviour=StartBehaviour(
+            previous.get("start_behaviour", StartBehaviour.WAIT_FOR_PILOT)
+        ),
+        end_behaviour=EndBehaviour(previous.get("end_behaviour", EndBehaviour.HOLD)),
         fence_margin_m=float(previous.get("fence_margin_m", 5.0)),
     )
+    mission = _mission_body(plan, options)
     return await _deliver(hub, vehicle_id, mission, plan)
 
 
