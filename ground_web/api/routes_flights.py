@@ -201,10 +201,12 @@ def _flight_detail(store: Store, flight: FlightRecord, max_points: int) -> bytes
     features = _planned_features(store, missions)
     flown = track_geojson(decimate(points, max_points))
     flown["properties"]["samples"] = len(points)
+    rings = _fence_rings(store, missions)
     rest = _json_bytes(
         {
             **_summary(store, flight),
             "planned_path": {"type": "FeatureCollection", "features": features},
+            "fence": {"type": "Polygon", "coordinates": rings} if rings else None,
             "stats": stats.to_json_dict(),
             "events": store.events(flight.id),
         }

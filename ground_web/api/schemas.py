@@ -297,5 +297,8 @@ class FlightOut(FlightSummary):
 
     planned_path: dict[str, Any]
     flown_track: dict[str, Any]
+    fence: dict[str, Any] | None = Field(
+        default=None, description="the field flown (GeoJSON Polygon of the last version's plan)"
+    )
     stats: dict[str, float | int | None]
     events: list[dict[str, Any]]

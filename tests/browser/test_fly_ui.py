@@ -15,6 +15,7 @@ from playwright.sync_api import Page, expect
 from tests.browser.conftest import GroundServer
 from tests.browser.helpers import (
     COURSE_RGB,
+    FENCE_RGB,
     LINE_RGB,
     TRAIL_RGB,
     VEHICLE_RGB,
@@ -192,7 +193,9 @@ def test_flight_history_shows_planned_versus_flown(
         plot = page.get_by_role("img", name=re.compile("^Tracking error plot"))
         expect(plot).to_have_attribute("aria-label", re.compile(r"\d+ samples over \d+ s"))
         expect(page.get_by_role("img", name="Planned versus flown plot")).to_be_visible()
-        # the map shows this flight: its planned lines and its flown track
+        # the map shows this flight: its field, its planned lines and its flown track
+        assert detail["fence"]["type"] == "Polygon" and len(detail["fence"]["coordinates"][0]) > 3
+        assert wait_for_pixels(page, FENCE_RGB, 100) >= 100
         assert wait_for_pixels(page, TRAIL_RGB, 100) >= 100
         assert wait_for_pixels(page, LINE_RGB, 100) >= 100
         expect(page.get_by_role("img", name=re.compile("^Map:"))).to_have_attribute(

@@ -64,7 +64,7 @@ new TokenPanel($("fly-vehicle"));
 const flightsPanel = new FlightsPanel({
   onFlight: (flight) => {
     layers.flight.flight = flight;
-    if (flight) fitTo([...geojsonPoints(flight.planned_path), ...geojsonPoints(flight.flown_track)]);
+    if (flight) fitTo([...geojsonPoints(flight.fence), ...geojsonPoints(flight.planned_path), ...geojsonPoints(flight.flown_track)]);
     redraw();
   },
 });

@@ -293,6 +293,11 @@ export function flightLayer() {
     draw(ctx, map) {
       const f = this.flight;
       if (!f) return;
+      if (f.fence) {
+        const fence = fenceLayer();
+        fence.feature = f.fence;
+        fence.draw(ctx, map);
+      }
       ctx.lineJoin = "round";
       const planned = pathLines(asCollection(f.planned_path));
       // versions replaced in flight are drawn faint, the last one in full

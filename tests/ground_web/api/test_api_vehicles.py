@@ -111,6 +111,9 @@ async def test_full_flight(ground: Ground, api: httpx.AsyncClient) -> None:
     coords = flight["flown_track"]["geometry"]["coordinates"]
     assert len(coords) == stats["samples"]
     assert flight["planned_path"]["features"]
+    # The field flown, as the plan's fence.
+    assert flight["fence"]["type"] == "Polygon"
+    assert flight["fence"]["coordinates"][0][0] == flight["fence"]["coordinates"][0][-1]
 
     listed = (await api.get("/api/flights")).json()
     assert [f["id"] for f in listed] == [flight_id]
