@@ -15,8 +15,10 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Literal
+
+from shapely.geometry import Point
 
 from ground_web.coverage import (
     CoverageError,
@@ -41,6 +43,7 @@ __all__ = [
     "DEFAULT_ALTITUDE_M",
     "DEFAULT_A_MAX_M_S2",
     "DEFAULT_V_MAX_M_S",
+    "FAR_START_M",
     "MAX_BOUNDARY_CROSSINGS",
     "GeoPlan",
     "MissionOptions",
@@ -58,6 +61,10 @@ DEFAULT_A_MAX_M_S2 = 3.0
 """Plan acceleration limit when none is given (the paper's a_max)."""
 DEFAULT_ALTITUDE_M = 20.0
 """Flight altitude of a plan that names none."""
+
+FAR_START_M = 1000.0
+"""A start further than this from the field is named in the plan's warnings: the daemon refuses
+missions the vehicle is more than this far from (its ``max_distance_from_field_m`` default)."""
 
 MAX_BOUNDARY_CROSSINGS = 20_000
 """Largest accepted boundary length / working width: up to about 10,000 line pieces.
@@ -238,7 +245,12 @@ def plan_fence(fence: Fence, request: PlanRequest) -> GeoPlan:
         a_max_m_s2=request.a_max_m_s2,
         headland_passes=request.headland_passes,
     )
-    plan = plan_coverage(fence.polygon_enu(), params)
+    field_enu = fence.polygon_enu()
+    plan = plan_coverage(field_enu, params)
+    if start_enu is not None:
+        away_m = field_enu.distance(Point(start_enu))
+        if away_m > FAR_START_M:
+            plan = replace(plan, warnings=(*plan.warnings, _far_start_warning(away_m)))
     if plan.turning_points_enu_m:
         east_m = [p[0] for p in plan.turning_points_enu_m]
         north_m = [p[1] for p in plan.turning_points_enu_m]
@@ -315,4 +327,21 @@ def mission_from_plan(
         end_behaviour=options.end_behaviour,
         fence=(tuple(LatLon(lat=c[1], lon=c[0]) for c in exterior[:-1]) if exterior else None),
         fence_margin_m=options.fence_margin_m,
+    )
+
+
+def _far_start_warning(away_m: float) -> str:
+    """The warning for a start ``away_m`` from the field.
+
+    Examples
+    --------
+    >>> _far_start_warning(9_876_543.0).split(":")[0]
+    'the start is 9877 km from the field'
+    >>> _far_start_warning(1_234.0).split(":")[0]
+    'the start is 1.2 km from the field'
+    """
+    far = f"{away_m / 1000:.0f} km" if away_m >= 10_000 else f"{away_m / 1000:.1f} km"
+    return (
+        f"the start is {far} from the field: is it the right field, or the vehicle's position?"
+        f" The vehicle refuses a mission it is more than {FAR_START_M / 1000:g} km from"
     )

@@ -14,9 +14,11 @@ from tests.browser.helpers import (
     CONNECTION_RGB,
     LINE_RGB,
     count_pixels,
+    expect_status,
     login,
     metric,
     plan_via_api,
+    scripted_vehicle,
     upload_fence,
     wait_for_pixels,
 )
@@ -309,3 +311,19 @@ def test_ui_rides_out_a_ground_station_restart(
         expect(page.get_by_label("Stored fences")).to_contain_text("fiboa_nl_24")
     finally:
         stop_process(proc)
+
+
+def test_a_vehicle_far_from_the_field_is_named_in_the_plans_warnings(
+    ground: GroundServer, page: Page, one_field_geojson: Path
+) -> None:
+    login(page, ground)
+    # The vehicle reports a position in another hemisphere: the plan starts there, and says so.
+    with scripted_vehicle(ground, -33.9, 18.4):
+        expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
+        page.get_by_role("tab", name="Fly").click()
+        expect_status(page, "Position", r"^-33\.9")  # its telemetry has arrived
+        page.get_by_role("tab", name="Plan").click()
+        upload_fence(page, one_field_geojson)
+        expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
+        warnings = page.get_by_role("list", name="Plan warnings")
+        expect(warnings).to_contain_text(re.compile(r"the start is \d{4,5} km from the field"))

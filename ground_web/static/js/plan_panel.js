@@ -167,6 +167,14 @@ export class PlanPanel {
     $("plan-exports").hidden = !plan;
     this.updateSendButton();
     this.onPlan(plan);
+    // What the planner says about the plan (a start far from the field, a narrow neck...).
+    $("plan-warnings").replaceChildren(
+      ...((plan && plan.warnings) || []).map((w) => {
+        const li = document.createElement("li");
+        li.textContent = w;
+        return li;
+      }),
+    );
     if (!plan) return;
     const m = plan.metrics || {};
     const total = (m.line_length_m ?? 0) + (m.connection_length_m ?? 0);

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import xml.etree.ElementTree as ET
 
 import pytest
@@ -45,6 +46,16 @@ def test_auto_direction_and_start(ground: Ground) -> None:
     plan = _plan(ground, bearing_deg="auto", start={"lat": 51.98, "lon": 4.37})
     assert math.isfinite(float(plan["direction_bearing_deg"]))  # type: ignore[arg-type]
     assert plan["params"]["start"] == {"lat": 51.98, "lon": 4.37}  # type: ignore[index]
+
+
+def test_a_start_far_from_the_field_is_a_warning_of_the_plan(ground: Ground) -> None:
+    # A start given in the wrong hemisphere is named; one on the field is not.
+    far = _plan(ground, bearing_deg=0.0, start={"lat": -33.9, "lon": 18.4})
+    (warning,) = [w for w in far["warnings"] if "from the field" in w]  # type: ignore[union-attr]
+    assert re.match(r"^the start is \d{4,5} km from the field: ", warning), warning
+    on_field = far["turning_points"][0]  # type: ignore[index]
+    near = _plan(ground, bearing_deg=0.0, start={"lat": on_field["lat"], "lon": on_field["lon"]})
+    assert not [w for w in near["warnings"] if "from the field" in w]  # type: ignore[union-attr]
 
 
 def test_exports(ground: Ground) -> None:
