@@ -164,9 +164,16 @@ def on_the_path(track: Sequence[TrackPoint]) -> list[bool]:
 
 
 def flight_stats(
-    planned: Planned, track: Sequence[TrackPoint], area_ha: float | None
+    planned: Planned,
+    track: Sequence[TrackPoint],
+    area_ha: float | None,
+    *,
+    completed: bool = True,
 ) -> FlightStats:
     """Statistics of a flight from its planned turning points per version and its flown track.
+
+    The working rate (field area per hour) is given only for a ``completed`` flight: an aborted
+    one did not work the whole field.
 
     Examples
     --------
@@ -176,8 +183,8 @@ def flight_stats(
     >>> s = flight_stats(planned, track, area_ha=1.0)
     >>> s.duration_s, s.mean_error_m, s.max_error_m, round(s.max_path_deviation_m, 2)
     (10.0, 1.0, 1.5, 0.69)
-    >>> s.rate_ha_h
-    360.0
+    >>> s.rate_ha_h, flight_stats(planned, track, area_ha=1.0, completed=False).rate_ha_h
+    (360.0, None)
     """
     frame = _frame(planned, track) if (planned or track) else None
     flown_enu = _enu(frame, [p.lat for p in track], [p.lon for p in track]) if frame else []
@@ -190,7 +197,11 @@ def flight_stats(
         if counts
     ]
     duration_s = (track[-1].t_s - track[0].t_s) if len(track) >= 2 else 0.0
-    rate = area_ha / (duration_s / 3600.0) if area_ha is not None and duration_s > 0 else None
+    rate = (
+        area_ha / (duration_s / 3600.0)
+        if completed and area_ha is not None and duration_s > 0
+        else None
+    )
     return FlightStats(
         samples=len(track),
         duration_s=duration_s,

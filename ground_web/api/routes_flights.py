@@ -28,6 +28,7 @@ from ground_web.flight_report import (
     track_geojson,
 )
 from ground_web.store import FlightRecord, MissionRecord, Store, TelemetryRow
+from shared.messages import MISSION_COMPLETED
 
 MAX_POINTS_LIMIT = 1_000_000
 DEFAULT_MAX_POINTS = 10_000
@@ -197,7 +198,8 @@ def _flight_detail(store: Store, flight: FlightRecord, max_points: int) -> bytes
     """The body of ``GET /api/flights/{id}`` (in a worker thread: it reads the whole track)."""
     missions = store.missions_of_flight(flight.id)
     points = _points(store, flight.id)
-    stats = flight_stats(_planned(missions), points, _area_ha(store, missions))
+    completed = flight.end_reason == MISSION_COMPLETED
+    stats = flight_stats(_planned(missions), points, _area_ha(store, missions), completed=completed)
     features = _planned_features(store, missions)
     flown = track_geojson(decimate(points, max_points))
     flown["properties"]["samples"] = len(points)

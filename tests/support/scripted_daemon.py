@@ -28,6 +28,7 @@ from websockets.exceptions import ConnectionClosed, InvalidHandshake
 
 from shared.geo import GeoPoint, LocalFrame, bearing_deg_from_enu
 from shared.messages import (
+    MISSION_COMPLETED,
     Ack,
     AckOf,
     AckResult,
@@ -315,7 +316,12 @@ class ScriptedDaemon:
         while True:
             next_t += period_s
             await asyncio.sleep(max(0.0, next_t - loop.time()))
-            await self._send(self._step(period_s))
+            was = self.phase
+            body = self._step(period_s)
+            if was != "done" and self.phase == "done" and not self._paused:
+                # As the executor does: the completion event, then the phase.
+                await self._event(MISSION_COMPLETED, "the last segment was flown")
+            await self._send(body)
 
     def _step(self, dt_s: float) -> Telemetry:
         route, mission = self._route, self.mission

@@ -99,7 +99,7 @@ async def test_full_flight(ground: Ground, api: httpx.AsyncClient) -> None:
 
         await _until(ended, timeout_s=60.0)
     flight = (await api.get(f"/api/flights/{flight_id}")).json()
-    assert flight["end_reason"] == "done" and flight["vehicle_id"] == "uav1"
+    assert flight["end_reason"] == "mission.completed" and flight["vehicle_id"] == "uav1"
     assert [v["version"] for v in flight["versions"]] == [1]
     stats = flight["stats"]
     assert stats["samples"] >= 5

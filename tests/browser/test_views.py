@@ -1,0 +1,87 @@
+"""Each view with a vehicle in flight, at the three screen sizes: nothing wider than the screen,
+the map and the view's own controls on show. With ``UPDATE_SCREENSHOTS=1`` the laptop-size run
+writes the README's screenshots (``docs/screenshots/{plan,fly,flights}.png``)."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from pathlib import Path
+from typing import Any
+
+import pytest
+from playwright.sync_api import Page, expect
+
+from tests.browser.conftest import ROOT, VIEWPORTS, GroundServer
+from tests.browser.helpers import (
+    TRAIL_RGB,
+    expect_status,
+    login,
+    scripted_vehicle,
+    table_value,
+    upload_fence,
+    wait_for_pixels,
+)
+
+pytestmark = pytest.mark.browser
+
+DOCS = ROOT / "docs" / "screenshots"
+UPDATE = os.environ.get("UPDATE_SCREENSHOTS") == "1"
+
+
+def _centroid(path: Path) -> tuple[float, float]:
+    props: dict[str, Any] = json.loads(path.read_text())["features"][0]["properties"]
+    return float(props["centroid_lat"]), float(props["centroid_lon"])
+
+
+def _fits(page: Page, width: int) -> None:
+    """Nothing is wider than the screen, and the map is a map, not a strip."""
+    assert page.evaluate("document.documentElement.scrollWidth") <= width
+    box = page.get_by_role("img", name=re.compile("^Map")).bounding_box()
+    assert box is not None and box["height"] >= 200 and box["width"] >= 0.5 * min(width, 800)
+
+
+def _shot(page: Page, name: str, viewport: tuple[int, int]) -> None:
+    if UPDATE and viewport == VIEWPORTS["laptop"]:
+        DOCS.mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=str(DOCS / f"{name}.png"))
+
+
+@pytest.mark.parametrize("viewport", list(VIEWPORTS.values()), ids=list(VIEWPORTS), indirect=True)
+def test_each_view_fits_the_screen_with_a_vehicle_in_flight(
+    ground: GroundServer, page: Page, one_field_geojson: Path, viewport: tuple[int, int]
+) -> None:
+    width, _ = viewport
+    login(page, ground)
+    upload_fence(page, one_field_geojson)
+    with scripted_vehicle(ground, *_centroid(one_field_geojson), speed_m_s=20.0):
+        expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
+        expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
+        _fits(page, width)
+        _shot(page, "plan", viewport)
+
+        send = page.get_by_role("button", name="Send to vehicle")
+        send.click()
+        dialog = page.get_by_role("dialog", name="Send mission")
+        dialog.get_by_role("button", name="Send mission").click()
+        expect_status(page, "Flying", "^v1$")
+        page.wait_for_function("() => document.getElementById('vehicle-progress').value > 0.05")
+        assert wait_for_pixels(page, TRAIL_RGB, 40) >= 40
+        expect(page.get_by_role("button", name="Abort", exact=True)).to_be_visible()
+        _fits(page, width)
+        _shot(page, "fly", viewport)
+
+        page.get_by_role("button", name="Abort", exact=True).click()
+        page.get_by_role("dialog", name="Abort mission").get_by_role(
+            "button", name="Abort mission"
+        ).click()
+        expect(page.locator("#command-state")).to_have_text("abort accepted by uav1.")
+        page.get_by_role("tab", name="Flights").click()
+        page.get_by_role("list", name="Flights").get_by_role("button").first.click()
+        expect(page.get_by_role("table", name="Flight statistics")).to_be_visible()
+        # Aborted after a few per cent: no working rate is claimed for the whole field.
+        assert table_value(page, "Flight statistics", "Working rate") == "—"
+        assert wait_for_pixels(page, TRAIL_RGB, 40) >= 40
+        _fits(page, width)
+        _shot(page, "flights", viewport)
