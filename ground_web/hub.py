@@ -7,6 +7,10 @@ browser cannot stall another.
 
 Delivery rules
 --------------
+The queue's rules (lifetimes, supersedes, ack matching, fates) are decided by the pure
+:class:`~ground_web.delivery.DeliveryQueue`; the hub wires it to the store, the sockets and the
+callers waiting for acks.
+
 * Each vehicle has one queue of requests (mission versions and commands), in the order the
   operator made them. Each request is stamped with a lifetime (``issued_at_s``,
   ``expires_at_s``: ``mission_ttl_s`` / ``command_ttl_s``), sent, and re-sent every
@@ -26,7 +30,8 @@ Delivery rules
 * After a restart of the ground station a stored mission version that was never acknowledged is
   queued again only while its lifetime lasts; otherwise it is marked withdrawn in the store.
   Commands are not stored: they are never re-sent across a restart.
-* Callers wait for the ack with :meth:`Hub.deliver_mission` / :meth:`Hub.send_command`, which
+* Callers queue with :meth:`Hub.queue_mission` / :meth:`Hub.queue_command` and wait for the ack
+  with :meth:`Hub.wait` (:meth:`Hub.deliver_mission` / :meth:`Hub.send_command` do both), which
   raise :class:`VehicleOfflineError`, :class:`RefusedError`, :class:`WithdrawnError` or
   :class:`AckTimeoutError`; the timeout message says when the still-queued request will be
   withdrawn and how to cancel it.
@@ -45,18 +50,24 @@ import secrets
 import sqlite3
 import time
 import uuid
-from collections import OrderedDict, deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from datetime import UTC, datetime
-from enum import StrEnum
 from typing import Any
 
+from ground_web.delivery import (
+    DeliveryQueue,
+    Ended,
+    Request,
+    RequestKey,
+    RequestState,
+    is_accepted,
+    stamp,
+    utc_text,
+)
 from ground_web.settings import GroundSettings
 from ground_web.store import FlightRecord, MissionRecord, Store, TelemetryRow, hash_token
 from shared.messages import (
     MISSION_COMPLETED,
-    STOP_COMMANDS,
     Ack,
     AckOf,
     AckResult,
@@ -81,6 +92,7 @@ __all__ = [
     "HubError",
     "RefusedError",
     "RequestState",
+    "Ticket",
     "UiSubscriber",
     "UnknownRequestError",
     "UnknownVehicleError",
@@ -95,10 +107,6 @@ __all__ = [
 log = logging.getLogger(__name__)
 MAX_BUFFERED_ROWS = 100_000
 """Telemetry rows kept in memory while the database cannot be written."""
-MAX_ENDED_SHOWN = 10
-"""Withdrawn, cancelled and superseded requests kept per vehicle for the views."""
-MAX_ENDED_COMMANDS = 256
-"""Command ids whose fate is remembered, so a late cancel gets a precise answer."""
 
 
 def flight_end(phase: str, *, resumable: bool, active_seen: bool) -> str | None:
@@ -176,27 +184,6 @@ class WithdrawnError(AckTimeoutError):
     """The request's lifetime ended before the vehicle acknowledged it."""
 
 
-class RequestState(StrEnum):
-    """Where a queued request stands; the last three end it without an ack."""
-
-    PENDING = "pending"
-    WAITING = "waiting"  # refused with retry_later: sent again while its lifetime lasts
-    WITHDRAWN = "withdrawn"
-    CANCELLED = "cancelled"
-    SUPERSEDED = "superseded"
-
-
-def utc_text(t_s: float) -> str:
-    """A unix time as a person reads it.
-
-    Examples
-    --------
-    >>> utc_text(1.0e9)
-    '2001-09-09 01:46:40 UTC'
-    """
-    return datetime.fromtimestamp(t_s, UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
-
-
 @dataclass
 class VehicleSession:
     """One open link of one vehicle; the endpoint drains ``outbox`` into its socket."""
@@ -251,47 +238,18 @@ class UiSubscriber:
                     self.dropped += 1
 
 
-@dataclass
-class _Pending:
-    key: tuple[str, str, int | None]  # (of_type, ref_id, version)
-    body: Mission | Command
+@dataclass(frozen=True)
+class Ticket:
+    """A queued request a caller may wait for with :meth:`Hub.wait`."""
+
+    vehicle_id: str
+    key: RequestKey
+    what: str
+    expires_s: float
+    lifetime_s: float
+    cancel_path: str
     future: asyncio.Future[Ack]
-    sent: int = 0
-    waiting: str | None = None  # the vehicle's retry_later reason
-
-    @property
-    def expires_s(self) -> float:
-        expires = self.body.expires_at_s
-        assert expires is not None, "queued requests are always stamped"
-        return expires
-
-    @property
-    def lifetime_s(self) -> float:
-        assert self.body.issued_at_s is not None
-        return self.expires_s - self.body.issued_at_s
-
-    def describe(self) -> str:
-        body = self.body
-        if isinstance(body, Mission):
-            return f"mission {body.mission_id!r} v{body.version}"
-        return f"{body.kind.value} command {body.command_id!r}"
-
-    def view(self) -> dict[str, Any]:
-        body = self.body
-        return {
-            **_identity(body),
-            "state": (RequestState.WAITING if self.waiting else RequestState.PENDING).value,
-            "issued_at_s": body.issued_at_s,
-            "expires_at_s": body.expires_at_s,
-            "copies_sent": self.sent,
-            "note": self.waiting,
-        }
-
-
-def _identity(body: Mission | Command) -> dict[str, Any]:
-    if isinstance(body, Mission):
-        return {"kind": "mission", "id": body.mission_id, "version": body.version, "command": None}
-    return {"kind": "command", "id": body.command_id, "version": None, "command": body.kind.value}
+    flight_id: str | None = None
 
 
 @dataclass
@@ -312,11 +270,22 @@ class _Vehicle:
     hello: dict[str, Any] | None = None
     mission: _MissionState | None = None
     flight_id: str | None = None
-    # The queue, in the operator's order (dicts keep insertion order).
-    pending: dict[tuple[str, str, int | None], _Pending] = field(default_factory=dict)
-    ended: deque[dict[str, Any]] = field(default_factory=lambda: deque(maxlen=MAX_ENDED_SHOWN))
-    command_fates: OrderedDict[str, str] = field(default_factory=OrderedDict)
+    queue: DeliveryQueue = field(default_factory=DeliveryQueue)
+    # The callers waiting for an ack, by the request they wait for.
+    waiters: dict[RequestKey, asyncio.Future[Ack]] = field(default_factory=dict)
     seq: int = 0
+
+    def resolve(self, key: RequestKey, ack: Ack) -> None:
+        future = self.waiters.pop(key, None)
+        if future is not None and not future.done():
+            future.set_result(ack)
+
+    def fail(self, key: RequestKey, error: HubError) -> None:
+        """Give a waiting caller ``error`` (marked retrieved: it may have stopped waiting)."""
+        future = self.waiters.pop(key, None)
+        if future is not None and not future.done():
+            future.set_exception(error)
+            future.exception()
 
 
 class Hub:
@@ -358,16 +327,8 @@ class Hub:
             self._store.set_mission_withdrawn(record.mission_id, record.version, reason, now_s)
             if record.version == 1:
                 self._store.end_flight(record.flight_id, now_s, RequestState.WITHDRAWN.value)
-            vehicle.ended.appendleft(
-                {
-                    "kind": "mission",
-                    "id": record.mission_id,
-                    "version": record.version,
-                    "command": None,
-                    "state": RequestState.WITHDRAWN.value,
-                    "reason": reason,
-                    "at_s": now_s,
-                }
+            vehicle.queue.note_ended(
+                Mission.model_validate(record.body), RequestState.WITHDRAWN, reason, now_s
             )
         if record is not None:
             vehicle.mission = _MissionState(record, acked)
@@ -382,11 +343,7 @@ class Hub:
         state = vehicle.mission
         if state is None or state.acked or vehicle.flight_id != state.record.flight_id:
             return
-        record = state.record
-        key = (AckOf.MISSION.value, record.mission_id, record.version)
-        if key not in vehicle.pending:
-            future: asyncio.Future[Ack] = asyncio.get_running_loop().create_future()
-            vehicle.pending[key] = _Pending(key, Mission.model_validate(record.body), future)
+        vehicle.queue.restore(Mission.model_validate(state.record.body))
 
     async def start(self) -> None:
         for vehicle in self._vehicles.values():
@@ -406,8 +363,8 @@ class Hub:
         for vehicle in self._vehicles.values():
             if vehicle.session is not None:
                 vehicle.session.close(1001, "ground station shutting down")
-            for pending in vehicle.pending.values():
-                _fail(pending, VehicleOfflineError("ground station shutting down"))
+            for key in list(vehicle.waiters):
+                vehicle.fail(key, VehicleOfflineError("ground station shutting down"))
         try:
             self.flush_telemetry()
         except sqlite3.Error as exc:
@@ -418,8 +375,8 @@ class Hub:
         while True:
             # Wake for the next resend or the next lifetime end, whichever is first, so that a
             # request is withdrawn (and the views say so) when its lifetime ends.
-            ends = [p.expires_s for v in self._vehicles.values() for p in v.pending.values()]
-            wake_s = min([next_resend_s, *ends])
+            ends = [v.queue.next_expiry_s() for v in self._vehicles.values()]
+            wake_s = min([next_resend_s, *(e for e in ends if e is not None)])
             await asyncio.sleep(min(max(wake_s - self._clock(), 0.01), 60.0))
             now_s = self._clock()
             resend = now_s >= next_resend_s
@@ -549,8 +506,8 @@ class Hub:
                     "anew if it should fly",
                 )
         # Everything still queued, in order.
-        for pending in list(vehicle.pending.values()):
-            self._transmit(vehicle, pending)
+        for request in vehicle.queue:
+            self._transmit(vehicle, request)
 
     def detach(self, session: VehicleSession) -> None:
         """The socket of ``session`` closed; queued requests stay queued for the next link."""
@@ -612,80 +569,48 @@ class Hub:
                 ),
             )
 
-    def _transmit(self, vehicle: _Vehicle, pending: _Pending) -> None:
-        if self._send(vehicle, pending.body) >= 0:
-            pending.sent += 1
+    def _transmit(self, vehicle: _Vehicle, request: Request) -> None:
+        if self._send(vehicle, request.body) >= 0:
+            request.sent += 1
 
     def tick(self, now_s: float | None = None, *, resend: bool = True) -> None:
         """Withdraw requests whose lifetime is over; re-send the rest (if ``resend``)."""
         now_s = self._clock() if now_s is None else now_s
         for vehicle in self._vehicles.values():
-            for pending in list(vehicle.pending.values()):
-                if pending.future.done() and pending.key in vehicle.pending:
-                    del vehicle.pending[pending.key]
-                elif now_s >= pending.expires_s:
-                    answered = (
-                        f" (the vehicle answered: {pending.waiting})" if pending.waiting else ""
-                    )
-                    self._end_request(
-                        vehicle,
-                        pending,
-                        RequestState.WITHDRAWN,
-                        f"not acknowledged within its lifetime of {pending.lifetime_s:g} s, "
-                        f"withdrawn at {utc_text(pending.expires_s)}{answered}",
-                    )
-                elif resend and vehicle.session is not None:
-                    self._transmit(vehicle, pending)
+            for ended in vehicle.queue.due(now_s):
+                self._on_ended(vehicle, ended)
+            if resend and vehicle.session is not None:
+                for request in vehicle.queue:
+                    self._transmit(vehicle, request)
 
     def resend_due(self) -> None:
         """Withdraw what is over and re-send everything else now."""
         self.tick()
 
-    def _end_request(
-        self,
-        vehicle: _Vehicle,
-        pending: _Pending,
-        state: RequestState,
-        reason: str,
-        *,
-        fall_back: bool = True,
-    ) -> None:
-        """End a queued request without an ack: no copy is sent any more."""
-        vehicle.pending.pop(pending.key, None)
-        now_s = self._clock()
-        error: HubError = (
-            WithdrawnError(f"{pending.describe()} was {state.value}: {reason}")
-            if state is RequestState.WITHDRAWN
-            else HubError(f"{pending.describe()} was {state.value}: {reason}")
-        )
-        _fail(pending, error)
-        entry = {**_identity(pending.body), "state": state.value, "reason": reason, "at_s": now_s}
-        vehicle.ended.appendleft(entry)
-        body = pending.body
-        if isinstance(body, Command):
-            self._remember_fate(vehicle, body.command_id, f"{state.value}: {reason}")
-        else:
-            self._store.set_mission_withdrawn(body.mission_id, body.version, reason, now_s)
+    def _on_ended(self, vehicle: _Vehicle, ended: Ended) -> None:
+        """A queued request ended without an ack: tell its caller, store it, fall back."""
+        error_type = WithdrawnError if ended.state is RequestState.WITHDRAWN else HubError
+        vehicle.fail(ended.key, error_type(ended.message()))
+        body = ended.body
+        if isinstance(body, Mission):
+            self._store.set_mission_withdrawn(
+                body.mission_id, body.version, ended.reason, ended.at_s
+            )
             current = vehicle.mission
-            if fall_back and (
+            if ended.fall_back and (
                 current is not None
                 and (current.record.mission_id, current.record.version)
                 == (body.mission_id, body.version)
             ):
-                self._fall_back(vehicle, current, state.value)
+                self._fall_back(vehicle, current, ended.state.value)
         self._store.add_event(
             vehicle.flight_id,
             vehicle.vehicle_id,
-            now_s,
-            {"level": "warning", "code": f"request_{state.value}",
-             "text": f"{pending.describe()} {state.value}: {reason}"},
+            ended.at_s,
+            {"level": "warning", "code": f"request_{ended.state.value}",
+             "text": f"{ended.describe()} {ended.state.value}: {ended.reason}"},
         )  # fmt: skip
         self._publish_vehicle(vehicle)
-
-    def _remember_fate(self, vehicle: _Vehicle, command_id: str, fate: str) -> None:
-        vehicle.command_fates[command_id] = fate
-        while len(vehicle.command_fates) > MAX_ENDED_COMMANDS:
-            vehicle.command_fates.popitem(last=False)
 
     def _fall_back(self, vehicle: _Vehicle, state: _MissionState, end_reason: str) -> None:
         """The vehicle will not fly ``state``: go back to the newest version it accepted."""
@@ -712,44 +637,32 @@ class Hub:
     # -- inbound bodies ----------------------------------------------------------------------
 
     def _on_ack(self, vehicle: _Vehicle, ack: Ack) -> None:
-        key = (ack.of_type.value, ack.ref_id, ack.version if ack.of_type is AckOf.MISSION else None)
-        pending = vehicle.pending.get(key)
+        request = vehicle.queue.answer(ack)
         if ack.retry_later:
-            # Not ready yet (no home position): keep it queued and send it again. For a request
-            # no longer queued it changes nothing.
-            if pending is not None:
-                pending.waiting = ack.error
+            # Not ready yet (no home position): it stays queued and is sent again. For a
+            # request no longer queued it changes nothing.
+            if request is not None:
                 self._publish_vehicle(vehicle)
             return
-        vehicle.pending.pop(key, None)
-        ok = ack.result in (AckResult.ACCEPTED, AckResult.DUPLICATE)
-        if pending is None and ok:
+        ok = is_accepted(ack)
+        if request is None and ok:
             self._late_ack(vehicle, ack)
         if ack.of_type is AckOf.MISSION and ack.version is not None:
             self._on_mission_ack(vehicle, ack, ok)
-        elif pending is not None:
-            self._remember_fate(vehicle, ack.ref_id, f"acknowledged: {ack.result.value}")
-        if pending is not None and not pending.future.done():
-            pending.future.set_result(ack)
-        if pending is not None:
+        if request is not None:
+            vehicle.resolve(request.key, ack)
             self._publish_vehicle(vehicle)
 
     def _late_ack(self, vehicle: _Vehicle, ack: Ack) -> None:
         """An ack of a request that had ended (withdrawn, cancelled) is the vehicle's truth."""
-        what = (
-            f"mission {ack.ref_id!r} v{ack.version}"
-            if ack.of_type is AckOf.MISSION
-            else f"command {ack.ref_id!r}"
-        )
-        for entry in vehicle.ended:
-            if (entry["id"], entry["version"]) == (ack.ref_id, ack.version):
-                self._warn(
-                    vehicle,
-                    "late_ack",
-                    f"the vehicle {ack.result.value} {what} after it was {entry['state']}; "
-                    "it may act on it: watch it, and send abort to stop it",
-                )
-                return
+        ended = vehicle.queue.ended_entry(ack)
+        if ended is not None:
+            self._warn(
+                vehicle,
+                "late_ack",
+                f"the vehicle {ack.result.value} {ended.describe()} after it was "
+                f"{ended.state.value}; it may act on it: watch it, and send abort to stop it",
+            )
 
     def _on_mission_ack(self, vehicle: _Vehicle, ack: Ack, ok: bool) -> None:
         state = vehicle.mission
@@ -830,9 +743,8 @@ class Hub:
         self._store.end_flight(vehicle.flight_id, self._clock(), reason)
         vehicle.flight_id = None
         # A finished mission is no longer delivered.
-        for key in [k for k, p in vehicle.pending.items() if isinstance(p.body, Mission)]:
-            pending = vehicle.pending.pop(key)
-            _fail(pending, HubError(f"the flight ended ({reason})"))
+        for request in vehicle.queue.drop_missions():
+            vehicle.fail(request.key, HubError(f"the flight ended ({reason})"))
         self._publish_vehicle(vehicle)
 
     # -- outbound requests -------------------------------------------------------------------
@@ -858,44 +770,10 @@ class Hub:
         if self._vehicle(vehicle_id).session is None:
             raise VehicleOfflineError(f"vehicle {vehicle_id!r} is offline (no open link)")
 
-    def _stamp(self, body: Mission | Command, lifetime_s: float) -> Mission | Command:
-        """The body with its lifetime from now (a body already stamped keeps its own)."""
-        if body.expires_at_s is not None:
-            return body
-        now_s = self._clock()
-        return body.model_copy(update={"issued_at_s": now_s, "expires_at_s": now_s + lifetime_s})
-
-    def _supersede(self, vehicle: _Vehicle, newer: Mission | Command) -> None:
-        """End the queued requests that ``newer`` supersedes (see the module docstring)."""
-        if isinstance(newer, Command) and newer.kind not in STOP_COMMANDS:
-            return
-        what = (
-            f"{newer.kind.value} command {newer.command_id!r}"
-            if isinstance(newer, Command)
-            else f"mission {newer.mission_id!r} v{newer.version}"
-        )
-        for pending in list(vehicle.pending.values()):
-            old = pending.body
-            if isinstance(old, Command) and (
-                old.kind in STOP_COMMANDS or isinstance(newer, Mission)
-            ):
-                continue  # a stop is never superseded; a mission leaves commands be
-            # A newer version of the same mission continues its flight: no fall-back.
-            same_flight = isinstance(old, Mission) and (
-                isinstance(newer, Mission) and newer.mission_id == old.mission_id
-            )
-            self._end_request(
-                vehicle,
-                pending,
-                RequestState.SUPERSEDED,
-                f"superseded by {what}",
-                fall_back=not same_flight,
-            )
-
-    async def deliver_mission(
+    def queue_mission(
         self, vehicle_id: str, mission: Mission, plan_id: str, plan: dict[str, Any]
-    ) -> tuple[Ack, str]:
-        """Store, queue and send one mission version; wait for its ack. Returns (ack, flight_id).
+    ) -> Ticket:
+        """Store, queue and send one mission version; :meth:`wait` for its ack.
 
         Version 1 of a new mission id starts a new flight (an open one ends as ``superseded``
         once the vehicle accepts); a higher version must belong to the vehicle's open flight.
@@ -904,10 +782,8 @@ class Hub:
         """
         vehicle = self._vehicle(vehicle_id)
         self.require_online(vehicle_id)
-        stamped = self._stamp(mission, self._settings.mission_ttl_s)
-        assert isinstance(stamped, Mission)
-        mission = stamped
         now_s = self._clock()
+        mission = stamp(mission, now_s, self._settings.mission_ttl_s)
         if mission.version != 1:
             current = vehicle.mission
             if vehicle.flight_id is None or current is None:
@@ -918,7 +794,8 @@ class Hub:
                 )
         # Older queued versions are superseded: stop sending them (before this one is current,
         # so that falling back from them cannot touch it).
-        self._supersede(vehicle, mission)
+        for ended in vehicle.queue.supersede(mission, now_s):
+            self._on_ended(vehicle, ended)
         if mission.version == 1:
             flight_id = "f-" + uuid.uuid4().hex[:16]
             self._store.create_flight(
@@ -942,11 +819,7 @@ class Hub:
         self._store.add_mission(record)
         vehicle.flight_id = flight_id
         vehicle.mission = _MissionState(record, False, plan)
-        key = (AckOf.MISSION.value, mission.mission_id, mission.version)
-        future: asyncio.Future[Ack] = asyncio.get_running_loop().create_future()
-        pending = _Pending(key, mission, future)
-        vehicle.pending[key] = pending
-        self._transmit(vehicle, pending)
+        ticket = self._enqueue(vehicle, mission, f"/api/vehicles/{vehicle_id}/mission", flight_id)
         self._publish(
             {
                 "type": "mission",
@@ -956,48 +829,87 @@ class Hub:
             }
         )
         self._publish_vehicle(vehicle)
-        ack = await self._wait(vehicle, pending, f"/api/vehicles/{vehicle_id}/mission")
-        return ack, flight_id
+        return ticket
 
-    async def send_command(self, vehicle_id: str, command: Command) -> Ack:
-        """Queue and send a command (lifetime ``command_ttl_s``); wait for its ack.
+    async def deliver_mission(
+        self, vehicle_id: str, mission: Mission, plan_id: str, plan: dict[str, Any]
+    ) -> tuple[Ack, str]:
+        """:meth:`queue_mission` and :meth:`wait`: returns (ack, flight_id)."""
+        ticket = self.queue_mission(vehicle_id, mission, plan_id, plan)
+        assert ticket.flight_id is not None
+        return await self.wait(ticket), ticket.flight_id
+
+    def queue_command(self, vehicle_id: str, command: Command) -> Ticket:
+        """Queue and send a command (lifetime ``command_ttl_s``); :meth:`wait` for its ack.
 
         A stop command supersedes the older queued missions and non-stop commands.
         """
         vehicle = self._vehicle(vehicle_id)
         self.require_online(vehicle_id)
-        stamped = self._stamp(command, self._settings.command_ttl_s)
-        assert isinstance(stamped, Command)
-        command = stamped
-        self._supersede(vehicle, command)
-        key = (AckOf.COMMAND.value, command.command_id, None)
-        future: asyncio.Future[Ack] = asyncio.get_running_loop().create_future()
-        pending = _Pending(key, command, future)
-        vehicle.pending[key] = pending
-        self._transmit(vehicle, pending)
+        now_s = self._clock()
+        command = stamp(command, now_s, self._settings.command_ttl_s)
+        for ended in vehicle.queue.supersede(command, now_s):
+            self._on_ended(vehicle, ended)
+        ticket = self._enqueue(
+            vehicle, command, f"/api/vehicles/{vehicle_id}/commands/{command.command_id}"
+        )
         self._publish_vehicle(vehicle)
-        return await self._wait(
-            vehicle, pending, f"/api/vehicles/{vehicle_id}/commands/{command.command_id}"
+        return ticket
+
+    async def send_command(self, vehicle_id: str, command: Command) -> Ack:
+        """:meth:`queue_command` and :meth:`wait`."""
+        return await self.wait(self.queue_command(vehicle_id, command))
+
+    def _enqueue(
+        self,
+        vehicle: _Vehicle,
+        body: Mission | Command,
+        cancel_path: str,
+        flight_id: str | None = None,
+    ) -> Ticket:
+        request = vehicle.queue.push(body)
+        future: asyncio.Future[Ack] = asyncio.get_running_loop().create_future()
+        # A caller still waiting for an older copy of the same id is answered by this one.
+        previous = vehicle.waiters.get(request.key)
+        vehicle.waiters[request.key] = future
+        if previous is not None and not previous.done():
+            future.add_done_callback(lambda done: _relay(done, previous))
+        self._transmit(vehicle, request)
+        return Ticket(
+            vehicle.vehicle_id,
+            request.key,
+            request.describe(),
+            request.expires_s,
+            request.lifetime_s,
+            cancel_path,
+            future,
+            flight_id,
         )
 
-    async def _wait(self, vehicle: _Vehicle, pending: _Pending, cancel_path: str) -> Ack:
+    async def wait(self, ticket: Ticket) -> Ack:
+        """Wait up to ``ack_timeout_s`` for the ack of a queued request.
+
+        Raises :class:`RefusedError` for a refusal, :class:`WithdrawnError` or
+        :class:`HubError` when the request ends unacknowledged, :class:`AckTimeoutError`
+        (the request stays queued) when the time is up.
+        """
         timeout_s = self._settings.ack_timeout_s
-        what = pending.describe()
         try:
-            ack = await asyncio.wait_for(asyncio.shield(pending.future), timeout_s)
+            ack = await asyncio.wait_for(asyncio.shield(ticket.future), timeout_s)
         except TimeoutError:
-            answered = (
-                f"; the vehicle answered: {pending.waiting}" if pending.waiting is not None else ""
-            )
+            request = self._vehicle(ticket.vehicle_id).queue.get(ticket.key)
+            waiting = request.waiting if request is not None else None
+            answered = f"; the vehicle answered: {waiting}" if waiting is not None else ""
             raise AckTimeoutError(
-                f"vehicle {vehicle.vehicle_id!r} did not acknowledge {what} within "
+                f"vehicle {ticket.vehicle_id!r} did not acknowledge {ticket.what} within "
                 f"{timeout_s:g} s{answered}; it stays queued and is sent again until the vehicle "
-                f"acknowledges it, or it is withdrawn at {utc_text(pending.expires_s)} (its "
-                f"lifetime of {pending.lifetime_s:g} s); DELETE {cancel_path} cancels it"
+                f"acknowledges it, or it is withdrawn at {utc_text(ticket.expires_s)} (its "
+                f"lifetime of {ticket.lifetime_s:g} s); DELETE {ticket.cancel_path} cancels it"
             ) from None
         if ack.result in (AckResult.REFUSED, AckResult.ERROR):
             raise RefusedError(
-                f"vehicle {vehicle.vehicle_id!r} {ack.result.value} {what}: {ack.error}", ack
+                f"vehicle {ticket.vehicle_id!r} {ack.result.value} {ticket.what}: {ack.error}",
+                ack,
             )
         return ack
 
@@ -1007,9 +919,9 @@ class Hub:
         Raises :class:`HubError` naming the mission's state when none is queued.
         """
         vehicle = self._vehicle(vehicle_id)
-        for pending in list(vehicle.pending.values()):
-            if isinstance(pending.body, Mission):
-                return self._cancel(vehicle, pending)
+        request = vehicle.queue.mission()
+        if request is not None:
+            return self._cancel(vehicle, request.key)
         state = vehicle.mission
         if state is not None and state.acked:
             raise HubError(
@@ -1022,25 +934,21 @@ class Hub:
     def cancel_command(self, vehicle_id: str, command_id: str) -> dict[str, Any]:
         """Withdraw a queued command; :class:`UnknownRequestError` if the id was never queued."""
         vehicle = self._vehicle(vehicle_id)
-        pending = vehicle.pending.get((AckOf.COMMAND.value, command_id, None))
-        if pending is not None:
-            return self._cancel(vehicle, pending)
-        fate = vehicle.command_fates.get(command_id)
+        key = (AckOf.COMMAND.value, command_id, None)
+        if vehicle.queue.get(key) is not None:
+            return self._cancel(vehicle, key)
+        fate = vehicle.queue.command_fate(command_id)
         if fate is None:
             raise UnknownRequestError(
                 f"no command {command_id!r} was queued for vehicle {vehicle_id!r}"
             )
         raise HubError(f"command {command_id!r} is no longer queued: {fate}")
 
-    def _cancel(self, vehicle: _Vehicle, pending: _Pending) -> dict[str, Any]:
-        self._end_request(
-            vehicle,
-            pending,
-            RequestState.CANCELLED,
-            f"cancelled by the operator ({pending.sent} copies had been sent; if the vehicle "
-            "received one, its late ack is still recorded)",
-        )
-        return dict(vehicle.ended[0])
+    def _cancel(self, vehicle: _Vehicle, key: RequestKey) -> dict[str, Any]:
+        ended = vehicle.queue.cancel(key, self._clock())
+        assert ended is not None, "only a queued request is cancelled"
+        self._on_ended(vehicle, ended)
+        return ended.view()
 
     # -- views and UI ------------------------------------------------------------------------
 
@@ -1067,8 +975,8 @@ class Hub:
             "telemetry": vehicle.telemetry,
             "mission": mission,
             "flight_id": vehicle.flight_id,
-            "queue": [p.view() for p in vehicle.pending.values() if not p.future.done()],
-            "withdrawn": list(vehicle.ended),
+            "queue": [r.view() for r in vehicle.queue],
+            "withdrawn": [e.view() for e in vehicle.queue.ended],
         }
 
     def subscribe(self) -> UiSubscriber:
@@ -1090,11 +998,16 @@ class Hub:
         self._publish({"type": "vehicle", "vehicle": self.vehicle_view(vehicle.vehicle_id)})
 
 
-def _fail(pending: _Pending, error: HubError) -> None:
-    """Give a waiting caller ``error`` (marked retrieved: nobody may be waiting)."""
-    if not pending.future.done():
-        pending.future.set_exception(error)
-        pending.future.exception()
+def _relay(done: asyncio.Future[Ack], to: asyncio.Future[Ack]) -> None:
+    if to.done():
+        return
+    if done.cancelled():
+        to.cancel()
+    elif (error := done.exception()) is not None:
+        to.set_exception(error)
+        to.exception()
+    else:
+        to.set_result(done.result())
 
 
 def hello_from(text: str | bytes) -> tuple[Hello, Envelope]:

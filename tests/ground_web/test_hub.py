@@ -1,4 +1,9 @@
-"""The hub's delivery rules, driven frame by frame through its transport-free interface."""
+"""The hub's delivery rules, driven frame by frame through its transport-free interface.
+
+Requests are queued with ``queue_*`` (no task to start), time is a hand-driven clock and
+``tick()`` stands for the resend loop: no test here sleeps. The queue's own rules are tested
+without an event loop in ``test_delivery.py``.
+"""
 
 from __future__ import annotations
 
@@ -32,14 +37,13 @@ from shared.messages import (
     Event,
     EventLevel,
     Hello,
-    LatLon,
     Mission,
     MissionLimits,
-    SegmentKind,
     Telemetry,
     make_envelope,
     parse_envelope,
 )
+from tests.support.bodies import short_mission
 
 TOKEN = "vehicle-token-0123456789"
 
@@ -57,10 +61,19 @@ def _settings(tmp_path: Path, **overrides: object) -> GroundSettings:
     return GroundSettings.model_validate(values)
 
 
+class _Clock:
+    def __init__(self, t_s: float = 1.0e9) -> None:
+        self.t_s = t_s
+
+    def __call__(self) -> float:
+        return self.t_s
+
+
 @pytest.fixture
 async def hub(tmp_path: Path) -> AsyncIterator[Hub]:
+    """A started hub on a clock that stands still: its resend loop never fires by itself."""
     store = Store.open(tmp_path / "g.sqlite3")
-    hub = Hub(store, _settings(tmp_path))
+    hub = Hub(store, _settings(tmp_path), clock=_Clock())
     hub.register_vehicle("uav1", TOKEN)
     await hub.start()
     yield hub
@@ -68,15 +81,7 @@ async def hub(tmp_path: Path) -> AsyncIterator[Hub]:
     store.close()
 
 
-def _mission(version: int = 1, mission_id: str = "m-1") -> Mission:
-    return Mission(
-        mission_id=mission_id,
-        version=version,
-        turning_points=(LatLon(lat=52.0, lon=5.0), LatLon(lat=52.001, lon=5.0)),
-        segment_kinds=(SegmentKind.LINE,),
-        altitude_m=20.0,
-        limits=MissionLimits(v_max_m_s=5.0, a_max_m_s2=2.0),
-    )
+_mission = short_mission
 
 
 def _frame(body: object, seq: int = 1) -> str:
@@ -140,11 +145,11 @@ async def _start_flight(hub: Hub) -> tuple[VehicleSession, str]:
     """uav1 attached, a mission delivered and accepted: the session and the flight id."""
     session = hub.attach(_hello(), 1)
     mission = _mission()
-    task = asyncio.create_task(hub.deliver_mission("uav1", mission, "plan-1", {}))
-    await asyncio.sleep(0)
+    ticket = hub.queue_mission("uav1", mission, "plan-1", {})
     hub.receive(session, _frame(_ack(mission)))
-    _ack_result, flight_id = await task
-    return session, flight_id
+    await hub.wait(ticket)
+    assert ticket.flight_id is not None
+    return session, ticket.flight_id
 
 
 async def test_authentication_is_exact(hub: Hub) -> None:
@@ -164,37 +169,37 @@ async def test_mission_is_resent_until_acked_then_flight_recorded(hub: Hub) -> N
     session = hub.attach(_hello(), 1)
     assert _drain(session) == ["welcome"]
     mission = _mission()
-    task = asyncio.create_task(hub.deliver_mission("uav1", mission, "plan-1", {}))
-    sent: list[str] = []
-    for _ in range(200):  # several resend intervals, no ack (bounded: 10 s)
-        sent += _drain(session)
-        if sent.count("mission") >= 3:
-            break
-        await asyncio.sleep(0.05)
-    assert sent.count("mission") >= 3
+    ticket = hub.queue_mission("uav1", mission, "plan-1", {})
+    hub.tick()
+    hub.tick()  # two resend intervals, no ack
+    assert _drain(session) == ["mission"] * 3
     hub.receive(session, _frame(_ack(mission), seq=5))
-    ack, flight_id = await task
+    ack = await hub.wait(ticket)
     assert ack.result is AckResult.ACCEPTED
     view = hub.vehicle_view("uav1")
     assert view["mission"] == {"id": "m-1", "version": 1, "plan_id": "plan-1", "acked": True}
-    assert view["flight_id"] == flight_id
-    await asyncio.sleep(0.15)
+    assert view["flight_id"] == ticket.flight_id
+    hub.tick()
     assert "mission" not in _drain(session)  # no more re-sends after the ack
 
 
 async def test_refusal_raises_with_reason_and_ends_the_new_flight(hub: Hub) -> None:
     session = hub.attach(_hello(), 1)
     mission = _mission()
-    task = asyncio.create_task(hub.deliver_mission("uav1", mission, "plan-1", {}))
-    await asyncio.sleep(0)
+    ticket = hub.queue_mission("uav1", mission, "plan-1", {})
     hub.receive(session, _frame(_ack(mission, AckResult.REFUSED)))
     with pytest.raises(RefusedError, match="busy"):
-        await task
+        await hub.wait(ticket)
     assert hub.vehicle_view("uav1")["mission"] is None
     assert hub.vehicle_view("uav1")["flight_id"] is None
 
 
-async def test_timeout_keeps_the_mission_pending_for_redelivery_on_reconnect(hub: Hub) -> None:
+async def test_timeout_keeps_the_mission_pending_for_redelivery_on_reconnect(
+    tmp_path: Path,
+) -> None:
+    store = Store.open(tmp_path / "g.sqlite3")
+    hub = Hub(store, _settings(tmp_path, ack_timeout_s=0.01))
+    hub.register_vehicle("uav1", TOKEN)
     session = hub.attach(_hello(), 1)
     mission = _mission()
     with pytest.raises(AckTimeoutError, match="did not acknowledge"):
@@ -205,13 +210,14 @@ async def test_timeout_keeps_the_mission_pending_for_redelivery_on_reconnect(hub
     assert _drain(again)[:2] == ["welcome", "mission"]
     hub.receive(again, _frame(_ack(mission)))
     assert hub.vehicle_view("uav1")["mission"]["acked"] is True
+    await hub.stop()
+    store.close()
 
 
 async def test_hello_with_the_current_version_counts_as_ack(hub: Hub) -> None:
     session = hub.attach(_hello(), 1)
     mission = _mission()
-    with pytest.raises(AckTimeoutError):
-        await hub.deliver_mission("uav1", mission, "plan-1", {})
+    hub.queue_mission("uav1", mission, "plan-1", {})
     hub.detach(session)
     again = hub.attach(_hello(mission), 1)
     assert _drain(again) == ["welcome"]
@@ -221,17 +227,15 @@ async def test_hello_with_the_current_version_counts_as_ack(hub: Hub) -> None:
 async def test_newer_version_supersedes_and_old_ack_is_ignored(hub: Hub) -> None:
     session = hub.attach(_hello(), 1)
     v1 = _mission(1)
-    task = asyncio.create_task(hub.deliver_mission("uav1", v1, "plan-1", {}))
-    await asyncio.sleep(0)
+    ticket = hub.queue_mission("uav1", v1, "plan-1", {})
     hub.receive(session, _frame(_ack(v1)))
-    await task
+    await hub.wait(ticket)
     v2 = _mission(2)
-    task2 = asyncio.create_task(hub.deliver_mission("uav1", v2, "plan-2", {}))
-    await asyncio.sleep(0)
+    ticket2 = hub.queue_mission("uav1", v2, "plan-2", {})
     hub.receive(session, _frame(_ack(v1)))  # a late copy of the old ack
     assert hub.vehicle_view("uav1")["mission"]["acked"] is False
     hub.receive(session, _frame(_ack(v2)))
-    await task2
+    await hub.wait(ticket2)
     assert hub.vehicle_view("uav1")["mission"]["version"] == 2
 
 
@@ -267,26 +271,23 @@ async def test_an_abort_ends_the_flight_at_done_and_the_completion_event_ends_it
 async def test_command_ack_and_expiry(hub: Hub) -> None:
     session = hub.attach(_hello(), 1)
     command = Command(command_id="c-1", kind=CommandKind.PAUSE)
-    task = asyncio.create_task(hub.send_command("uav1", command))
-    await asyncio.sleep(0)
+    ticket = hub.queue_command("uav1", command)
     ack = Ack(of_type=AckOf.COMMAND, ref_id="c-1", result=AckResult.ACCEPTED)
     hub.receive(session, _frame(ack))
-    assert (await task).result is AckResult.ACCEPTED
-    with pytest.raises(AckTimeoutError):
-        await hub.send_command("uav1", Command(command_id="c-2", kind=CommandKind.RESUME))
+    assert (await hub.wait(ticket)).result is AckResult.ACCEPTED
+    unanswered = hub.queue_command("uav1", Command(command_id="c-2", kind=CommandKind.RESUME))
+    with pytest.raises(AckTimeoutError, match="DELETE /api/vehicles/uav1/commands/c-2"):
+        await asyncio.wait_for(hub.wait(unanswered), 5.0)
 
 
 async def test_a_command_outlives_a_disconnect_and_is_sent_on_reconnect(hub: Hub) -> None:
     session = hub.attach(_hello(), 1)
-    task = asyncio.create_task(
-        hub.send_command("uav1", Command(command_id="c-1", kind=CommandKind.ABORT))
-    )
-    await asyncio.sleep(0)
+    ticket = hub.queue_command("uav1", Command(command_id="c-1", kind=CommandKind.ABORT))
     hub.detach(session)
     again = hub.attach(_hello(), 1)
     assert _drain(again) == ["welcome", "command"]
     hub.receive(again, _frame(Ack(of_type=AckOf.COMMAND, ref_id="c-1", result=AckResult.ACCEPTED)))
-    assert (await task).result is AckResult.ACCEPTED
+    assert (await hub.wait(ticket)).result is AckResult.ACCEPTED
     assert hub.vehicle_view("uav1")["queue"] == []
 
 
@@ -328,8 +329,7 @@ async def test_restart_restores_pending_mission(tmp_path: Path) -> None:
     hub.register_vehicle("uav1", TOKEN)
     await hub.start()
     hub.attach(_hello(), 1)
-    with pytest.raises(AckTimeoutError):
-        await hub.deliver_mission("uav1", _mission(), "plan-1", {})
+    hub.queue_mission("uav1", _mission(), "plan-1", {})
     await hub.stop()
     store.close()
 
@@ -374,24 +374,24 @@ async def test_idle_with_the_mission_resumable_keeps_the_flight_open(hub: Hub) -
 async def test_a_new_mission_ends_the_previous_flight_only_once_accepted(hub: Hub) -> None:
     session = hub.attach(_hello(), 1)
     first = _mission(1, "m-1")
-    task = asyncio.create_task(hub.deliver_mission("uav1", first, "plan-1", {}))
-    await asyncio.sleep(0)
+    ticket = hub.queue_mission("uav1", first, "plan-1", {})
     hub.receive(session, _frame(_ack(first)))
-    _ack_result, first_flight = await task
+    await hub.wait(ticket)
+    first_flight = ticket.flight_id
     refused = _mission(1, "m-2")
-    task = asyncio.create_task(hub.deliver_mission("uav1", refused, "plan-2", {}))
-    await asyncio.sleep(0)
+    ticket = hub.queue_mission("uav1", refused, "plan-2", {})
     hub.receive(session, _frame(_ack(refused, AckResult.REFUSED)))
     with pytest.raises(RefusedError):
-        await task
+        await hub.wait(ticket)
     # Refused: the vehicle still flies the first mission, in the first flight.
     assert hub.vehicle_view("uav1")["flight_id"] == first_flight
     assert hub.vehicle_view("uav1")["mission"]["id"] == "m-1"
     second = _mission(1, "m-3")
-    task = asyncio.create_task(hub.deliver_mission("uav1", second, "plan-3", {}))
-    await asyncio.sleep(0)
+    ticket = hub.queue_mission("uav1", second, "plan-3", {})
     hub.receive(session, _frame(_ack(second)))
-    _ack_result, second_flight = await task
+    await hub.wait(ticket)
+    second_flight = ticket.flight_id
+    assert first_flight is not None
     old = hub._store.get_flight(first_flight)
     assert old is not None and old.end_reason == "superseded"
     assert hub.vehicle_view("uav1")["flight_id"] == second_flight != first_flight
@@ -403,10 +403,9 @@ async def test_telemetry_is_kept_while_the_database_fails(tmp_path: Path) -> Non
     hub.register_vehicle("uav1", TOKEN)
     session = hub.attach(_hello(), 1)
     mission = _mission()
-    task = asyncio.create_task(hub.deliver_mission("uav1", mission, "plan-1", {}))
-    await asyncio.sleep(0)
+    ticket = hub.queue_mission("uav1", mission, "plan-1", {})
     hub.receive(session, _frame(_ack(mission)))
-    await task
+    await hub.wait(ticket)
     for _ in range(3):
         hub.receive(session, _frame(_telemetry()))
     store.close()  # every write fails from now on
@@ -419,14 +418,6 @@ async def test_telemetry_is_kept_while_the_database_fails(tmp_path: Path) -> Non
 
 
 # -- lifetimes, supersede, cancel: time passed in, no sleeps -----------------------------------
-
-
-class _Clock:
-    def __init__(self, t_s: float = 1.0e9) -> None:
-        self.t_s = t_s
-
-    def __call__(self) -> float:
-        return self.t_s
 
 
 @pytest.fixture
@@ -461,8 +452,7 @@ async def test_requests_carry_their_lifetime_and_are_withdrawn_when_it_ends(
 ) -> None:
     hub, clock = timed
     session = hub.attach(_hello(), 1)
-    task = asyncio.create_task(hub.deliver_mission("uav1", _mission(), "plan-1", {}))
-    await asyncio.sleep(0)
+    ticket = hub.queue_mission("uav1", _mission(), "plan-1", {})
     (sent,) = _sent(session)
     assert isinstance(sent, Mission)
     assert (sent.issued_at_s, sent.expires_at_s) == (clock.t_s, clock.t_s + 20.0)
@@ -473,7 +463,7 @@ async def test_requests_carry_their_lifetime_and_are_withdrawn_when_it_ends(
     clock.t_s += 0.1
     hub.tick()
     with pytest.raises(WithdrawnError, match="lifetime of 20 s"):
-        await task
+        await hub.wait(ticket)
     view = hub.vehicle_view("uav1")
     assert view["queue"] == [] and view["mission"] is None and view["flight_id"] is None
     assert view["withdrawn"][0]["state"] == "withdrawn"
@@ -491,28 +481,21 @@ async def test_a_stop_command_supersedes_the_queued_mission_and_is_never_dropped
 ) -> None:
     hub, clock = timed
     session = hub.attach(_hello(), 1)
-    fly = asyncio.create_task(hub.deliver_mission("uav1", _mission(), "plan-1", {}))
-    change = asyncio.create_task(
-        hub.send_command(
-            "uav1",
-            Command(
-                command_id="c-lim",
-                kind=CommandKind.CHANGE_LIMITS,
-                limits=MissionLimits(v_max_m_s=2.0, a_max_m_s2=1.0),
-            ),
-        )
+    fly = hub.queue_mission("uav1", _mission(), "plan-1", {})
+    change = hub.queue_command(
+        "uav1",
+        Command(
+            command_id="c-lim",
+            kind=CommandKind.CHANGE_LIMITS,
+            limits=MissionLimits(v_max_m_s=2.0, a_max_m_s2=1.0),
+        ),
     )
-    await asyncio.sleep(0)
-    abort = asyncio.create_task(
-        hub.send_command("uav1", Command(command_id="c-abort", kind=CommandKind.ABORT))
-    )
-    await asyncio.sleep(0)
+    abort = hub.queue_command("uav1", Command(command_id="c-abort", kind=CommandKind.ABORT))
     for superseded in (fly, change):
         with pytest.raises(HubError, match="superseded by abort command 'c-abort'"):
-            await superseded
+            await hub.wait(superseded)
     # A later mission does not supersede the abort: both stay, in order.
-    later = asyncio.create_task(hub.deliver_mission("uav1", _mission(1, "m-2"), "plan-2", {}))
-    await asyncio.sleep(0)
+    later = hub.queue_mission("uav1", _mission(1, "m-2"), "plan-2", {})
     assert [q["id"] for q in hub.vehicle_view("uav1")["queue"]] == ["c-abort", "m-2"]
     _sent(session)
     clock.t_s += 5.0
@@ -520,8 +503,8 @@ async def test_a_stop_command_supersedes_the_queued_mission_and_is_never_dropped
     assert [type(b).__name__ for b in _sent(session)] == ["Command", "Mission"]
     hub.receive(session, _frame(_command_ack("c-abort")))
     hub.receive(session, _frame(_ack(_mission(1, "m-2"))))
-    assert (await abort).result is AckResult.ACCEPTED
-    await later
+    assert (await hub.wait(abort)).result is AckResult.ACCEPTED
+    await hub.wait(later)
 
 
 async def test_waiting_for_home_keeps_the_mission_queued_until_it_is_accepted(
@@ -530,18 +513,17 @@ async def test_waiting_for_home_keeps_the_mission_queued_until_it_is_accepted(
     hub, clock = timed
     session = hub.attach(_hello(), 1)
     mission = _mission()
-    task = asyncio.create_task(hub.deliver_mission("uav1", mission, "plan-1", {}))
-    await asyncio.sleep(0)
+    ticket = hub.queue_mission("uav1", mission, "plan-1", {})
     not_ready = Ack(of_type=AckOf.MISSION, ref_id="m-1", version=1, result=AckResult.REFUSED,
                     error="waiting for the vehicle's home", retry_later=True)  # fmt: skip
     hub.receive(session, _frame(not_ready))
     (queued,) = hub.vehicle_view("uav1")["queue"]
     assert queued["state"] == "waiting" and "home" in queued["note"]
-    assert not task.done()
+    assert not ticket.future.done()
     clock.t_s += 3.0
     hub.tick()
     hub.receive(session, _frame(_ack(mission)))
-    ack, _flight = await task
+    ack = await hub.wait(ticket)
     assert ack.result is AckResult.ACCEPTED and hub.vehicle_view("uav1")["mission"]["acked"]
 
 
@@ -550,22 +532,19 @@ async def test_cancel_withdraws_queued_requests_with_clear_answers(
 ) -> None:
     hub, _clock = timed
     session = hub.attach(_hello(), 1)
-    task = asyncio.create_task(hub.deliver_mission("uav1", _mission(), "plan-1", {}))
-    resume = asyncio.create_task(
-        hub.send_command("uav1", Command(command_id="c-1", kind=CommandKind.RESUME))
-    )
-    await asyncio.sleep(0)
+    ticket = hub.queue_mission("uav1", _mission(), "plan-1", {})
+    resume = hub.queue_command("uav1", Command(command_id="c-1", kind=CommandKind.RESUME))
     ended = hub.cancel_command("uav1", "c-1")
     assert ended["state"] == "cancelled" and ended["command"] == "resume"
     with pytest.raises(HubError, match="cancelled"):
-        await resume
+        await hub.wait(resume)
     with pytest.raises(HubError, match="no longer queued: cancelled"):
         hub.cancel_command("uav1", "c-1")
     with pytest.raises(UnknownRequestError):
         hub.cancel_command("uav1", "c-never")
     assert hub.cancel_mission("uav1")["id"] == "m-1"
     with pytest.raises(HubError, match="cancelled"):
-        await task
+        await hub.wait(ticket)
     assert hub.vehicle_view("uav1")["flight_id"] is None
     with pytest.raises(HubError, match="no mission waits"):
         hub.cancel_mission("uav1")

@@ -13,23 +13,16 @@ from onboard_daemon.core.freshness import (
     staleness,
 )
 from onboard_daemon.core.persist import PersistError
-from shared.messages import STOP_COMMANDS, AckResult, Command, CommandKind, LatLon, Mission
+from shared.messages import STOP_COMMANDS, AckResult, Command, CommandKind, Mission
 from shared.messages import MissionLimits as Limits
+from tests.support.bodies import short_mission
 
 LIMITS = FreshnessLimits(max_clock_skew_s=2.0, max_age_s=60.0)
 
 
 def _mission(mission_id: str = "m1", version: int = 1) -> Mission:
-    return Mission(
-        mission_id=mission_id,
-        version=version,
-        turning_points=(LatLon(lat=52.0, lon=5.0), LatLon(lat=52.001, lon=5.0)),
-        segment_kinds=("line",),
-        altitude_m=10.0,
-        limits=Limits(v_max_m_s=3.0, a_max_m_s2=1.0),
-        issued_at_s=1000.0,
-        expires_at_s=1020.0,
-    )
+    limits = Limits(v_max_m_s=3.0, a_max_m_s2=1.0)
+    return short_mission(version, mission_id, altitude_m=10.0, limits=limits, issued_at_s=1000.0)
 
 
 @given(
