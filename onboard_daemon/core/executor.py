@@ -170,6 +170,13 @@ class MissionExecutor:
 
     def __init__(self, config: ExecutorConfig) -> None:
         self.config = config
+        # The config is fixed for an executor's life, so its reactions are built once.
+        self._failsafe_policy = FailsafePolicy(
+            config.low_battery_fraction,
+            config.low_battery_action,
+            config.link_loss_action,
+            config.link_loss_timeout_s,
+        )
         self._phase = Phase.IDLE
         self._phase_since_s = 0.0
         self._plan: MissionPlan | None = None
@@ -296,15 +303,12 @@ class MissionExecutor:
         if refusal is not None:
             self._ack_mission(mission, AckResult.REFUSED, refusal)
             return self._finish(vehicle)
-        saved = dict(self.__dict__)
         try:
             self._switch_to(plan, vehicle)
         except MissionError as exc:
-            self._rollback(saved)
             self._ack_mission(mission, AckResult.REFUSED, str(exc))
             return self._finish(vehicle)
         except TrajectoryError as exc:
-            self._rollback(saved)
             self._ack_mission(mission, AckResult.ERROR, f"cannot switch to the new mission: {exc}")
             return self._finish(vehicle)
         self._remember_mission(mission)
@@ -380,7 +384,7 @@ class MissionExecutor:
 
     def _tick_commanding(self, vehicle: VehicleSnapshot) -> None:
         if vehicle.offboard:
-            self._offboard = self._offboard.confirmed()
+            self._offboard = Offboard.confirmed()
         elif self._offboard.is_confirmed:
             if vehicle.pilot_flying:
                 self._pilot_takeover(vehicle)
@@ -665,13 +669,11 @@ class MissionExecutor:
             new_plan = plan.with_limits(limits)
         except MissionError as exc:
             return f"cannot change limits: {exc}"
-        saved = dict(self.__dict__)
+        reason = f"limits changed by command {command.command_id}"
         try:
-            self._replan_same_path(new_plan, f"limits changed by command {command.command_id}")
+            self._replan_same_path(new_plan, reason, limits)
         except (TrajectoryError, MissionError) as exc:
-            self._rollback(saved)
             return f"cannot change limits: {exc}"
-        self._limits_override = limits
         return None
 
     # --- mission switching -----------------------------------------------------------------
@@ -739,69 +741,81 @@ class MissionExecutor:
         self._failsafe(trip.guard.value, trip.text)
 
     def _switch_to(self, plan: MissionPlan, vehicle: VehicleSnapshot) -> None:
-        """Make ``plan`` the mission flown, from whatever the executor is doing."""
-        old = self._plan
-        phase = self._phase
-        same = old is not None and self._resumable and old.same_path(plan)
-        self._limits_override = None
-        if same:
-            self._replan_same_path(plan, f"mission v{plan.mission.version} (same path)")
+        """Make ``plan`` the mission flown, from whatever the executor is doing.
+
+        Planned in full before anything is assigned, as Ruckig adopts an input only once its
+        calculation succeeded: the legs are the only steps that raise (``MissionError``,
+        ``TrajectoryError``), so a switch that fails changes nothing and queues nothing.
+        """
+        old, phase = self._plan, self._phase
+        if old is not None and self._resumable and old.same_path(plan):
+            self._replan_same_path(plan, f"mission v{plan.mission.version} (same path)", None)
             return
+        start = ResumePoint()
+        flying = phase in (Phase.TRANSIT, Phase.COVERAGE)
+        starts = not self._restored_waiting and (
+            phase in (Phase.IDLE, Phase.DONE) or (phase is Phase.ENDING and vehicle.flying)
+        )
+        # Plan: the legs the new plan flies (only these can raise).
+        leg = self._leg
+        transit: Leg | None = None
+        if flying:
+            leg = self._transit_leg(plan, self._commanded_state(), start)
+        elif phase is Phase.PAUSED:
+            assert leg is not None
+            # The same brake; resume then flies to the new path's start.
+            leg = dataclasses.replace(leg, segment_index=0, offset_m=0.0)
+        elif starts and _flies_at_once(plan, vehicle):
+            transit = self._transit_leg(plan, vehicle.state, start)
+        # Adopt: nothing below raises.
+        self._limits_override = None
         self._plan = plan
-        self._resume = self._flown = self._flown_saved = ResumePoint()
+        self._resume = self._flown = self._flown_saved = start
         self._resumable = plan.segment_count > 0
         self._latches = replace(self._latches, fence_armed=False, battery_acted=False)
         self._pending.persist = True
-        if phase in (Phase.TRANSIT, Phase.COVERAGE):
-            state = self._commanded_state()
-            self._leg = self._transit_leg(state, ResumePoint())
-            self._go(Trigger.MISSION, f"switching to mission v{plan.mission.version}")
+        version = plan.mission.version
+        if flying:
+            self._leg = leg
+            self._go(Trigger.MISSION, f"switching to mission v{version}")
         elif phase is Phase.PAUSED:
-            # Resume then flies to the new path's start.
-            assert self._leg is not None
-            self._leg = dataclasses.replace(self._leg, segment_index=0, offset_m=0.0)
+            self._leg = leg
             self._paused_kind = LegKind.TRANSIT
-            self._go(Trigger.MISSION, f"mission v{plan.mission.version} loaded while paused")
+            self._go(Trigger.MISSION, f"mission v{version} loaded while paused")
         elif self._restored_waiting:
             self._event(
                 EventLevel.WARNING,
                 "mission.loaded",
-                f"mission v{plan.mission.version} loaded after a restart; send resume to fly it",
+                f"mission v{version} loaded after a restart; send resume to fly it",
             )
-        elif phase in (Phase.IDLE, Phase.DONE) or (phase is Phase.ENDING and vehicle.flying):
-            self._start_mission(
-                vehicle, f"mission {plan.mission.mission_id} v{plan.mission.version}"
-            )
+        elif starts:
+            self._start_mission(vehicle, f"mission {plan.mission.mission_id} v{version}", transit)
         else:
             # Arming, taking off, waiting, pilot control, failsafe: fly the new plan from its start.
             self._event(
                 EventLevel.INFO,
                 "mission.replaced",
-                f"mission v{plan.mission.version} loaded in phase {phase.value}",
+                f"mission v{version} loaded in phase {phase.value}",
             )
 
-    def _replan_same_path(self, plan: MissionPlan, reason: str) -> None:
-        """Swap in a plan with the same turning points, continuing from the commanded state."""
-        self._plan = plan
-        self._pending.persist = True
+    def _replan_same_path(self, plan: MissionPlan, reason: str, limits: Limits | None) -> None:
+        """Swap in a plan with the same turning points, continuing from the commanded state.
+
+        ``limits`` is the operator's override the plan was built with (None: the mission's own).
+        The leg is planned before anything is assigned, so a failure changes nothing.
+        """
         leg = self._leg
+        new_leg: Leg | None = None
         if self._phase in (Phase.TRANSIT, Phase.COVERAGE) and leg is not None:
-            state = self._commanded_state()
-            if leg.kind is LegKind.SEGMENT:
-                new_leg = self._segment_from_state(leg.segment_index, state)
-                if plan.fence is not None:
-                    # Slower limits can stretch the stop past the line's end, out of the field.
-                    over_m = plan.fence.worst_excursion_m(new_leg.path_xy_m())
-                    if over_m > 0.0:
-                        raise MissionError(
-                            f"switching now would take the vehicle {over_m:.1f} m beyond the"
-                            " fence margin; pause first or change at a turning point"
-                        )
-                self._leg = new_leg
-                self._go(Trigger.REPLAN, reason)
-            else:
-                self._leg = self._transit_leg(state, ResumePoint(leg.segment_index, leg.offset_m))
-                self._go(Trigger.REPLAN, reason)
+            new_leg = self._replanned_leg(plan, leg)
+        self._plan = plan
+        self._limits_override = limits
+        self._pending.persist = True
+        if new_leg is not None:
+            self._leg = new_leg
+            if new_leg.kind is LegKind.SEGMENT:
+                self._arm_fence(True)
+            self._go(Trigger.REPLAN, reason)
         elif self._restored_waiting:
             self._event(
                 EventLevel.WARNING,
@@ -813,13 +827,34 @@ class MissionExecutor:
                 EventLevel.INFO, "mission.replanned", f"{reason} in phase {self._phase.value}"
             )
 
-    def _start_mission(self, vehicle: VehicleSnapshot, reason: str) -> None:
-        """From the ground or hovering: take off, wait for the pilot, or go straight to transit."""
+    def _replanned_leg(self, plan: MissionPlan, leg: Leg) -> Leg:
+        """``leg`` flown on under ``plan`` from the commanded state (assigns nothing)."""
+        state = self._commanded_state()
+        if leg.kind is not LegKind.SEGMENT:
+            return self._transit_leg(plan, state, ResumePoint(leg.segment_index, leg.offset_m))
+        new_leg = self._segment_from_state(plan, leg.segment_index, state)
+        if plan.fence is not None:
+            # Slower limits can stretch the stop past the line's end, out of the field.
+            over_m = plan.fence.worst_excursion_m(new_leg.path_xy_m())
+            if over_m > 0.0:
+                raise MissionError(
+                    f"switching now would take the vehicle {over_m:.1f} m beyond the"
+                    " fence margin; pause first or change at a turning point"
+                )
+        return new_leg
+
+    def _start_mission(
+        self, vehicle: VehicleSnapshot, reason: str, transit: Leg | None = None
+    ) -> None:
+        """From the ground or hovering: take off, wait for the pilot, or go straight to transit.
+
+        ``transit`` is the leg to fly at once if the caller planned it already.
+        """
         plan = self._plan
         assert plan is not None
         behaviour = plan.mission.start_behaviour
-        if vehicle.flying and (vehicle.offboard or behaviour is StartBehaviour.ARM_AND_TAKEOFF):
-            self._start_transit(vehicle, Trigger.OFFBOARD, reason)
+        if _flies_at_once(plan, vehicle):
+            self._start_transit(vehicle, Trigger.OFFBOARD, reason, transit)
         elif behaviour is StartBehaviour.ARM_AND_TAKEOFF and not vehicle.in_air:
             self._request(RequestKind.ARM, reason)
             self._go(Trigger.ARM, reason)
@@ -829,56 +864,69 @@ class MissionExecutor:
                 f"{reason}: waiting for the pilot's takeoff and offboard switch",
             )
 
-    def _start_transit(self, vehicle: VehicleSnapshot, trigger: Trigger, reason: str) -> None:
+    def _start_transit(
+        self, vehicle: VehicleSnapshot, trigger: Trigger, reason: str, leg: Leg | None = None
+    ) -> None:
         """Take over from the measured state and fly to the resume point (turning point 0 for a
-        new mission), asking for offboard mode unless the vehicle is in it already."""
-        self._leg = self._transit_leg(vehicle.state, self._resume)
+        new mission), asking for offboard mode unless the vehicle is in it already.
+
+        ``leg`` is that transit if the caller planned it already (a mission switch plans before
+        it assigns); otherwise it is planned here, before anything is assigned.
+        """
+        if leg is None:
+            plan = self._plan
+            assert plan is not None
+            leg = self._transit_leg(plan, vehicle.state, self._resume)
+        self._leg = leg
         self._arm_fence(False)
         self._restored_waiting = False
         self._pending.reset_tracker = True
         if vehicle.offboard:
-            self._offboard = Offboard().confirmed()
+            self._offboard = Offboard.confirmed()
         else:
             self._offboard = Offboard.asked(self._now_s, vehicle.flight_mode)
             self._request(RequestKind.START_OFFBOARD, reason)
         self._go(trigger, reason)
 
-    def _transit_leg(self, state: LegState, target: ResumePoint) -> Leg:
-        plan = self._plan
-        assert plan is not None
+    def _transit_leg(self, plan: MissionPlan, state: LegState, target: ResumePoint) -> Leg:
         i = min(target.segment_index, plan.segment_count - 1)
         offset = target.distance_along_m if i == target.segment_index else plan.segments[i].length_m
         return self._leg_from_state(
-            LegKind.TRANSIT, target.segment_index, offset, state, plan.point_at(i, offset)
+            plan,
+            LegKind.TRANSIT,
+            target.segment_index,
+            offset,
+            state,
+            target_xy_m=plan.point_at(i, offset),
         )
 
-    def _segment_from_state(self, index: int, state: LegState) -> Leg:
-        """Continue segment ``index`` to its end from any commanded state (on or near it)."""
-        plan = self._plan
-        assert plan is not None
-        self._arm_fence(True)
+    def _segment_from_state(self, plan: MissionPlan, index: int, state: LegState) -> Leg:
+        """Continue segment ``index`` to its end from any commanded state (on or near it).
+
+        The caller arms the fence once it flies the leg.
+        """
         return self._leg_from_state(
+            plan,
             LegKind.SEGMENT,
             index,
             0.0,
             state,
-            plan.segments[index].end_xy_m,
+            target_xy_m=plan.segments[index].end_xy_m,
             segment_kind=plan.kinds[index].value,
         )
 
     def _leg_from_state(
         self,
+        plan: MissionPlan,
         kind: LegKind,
         index: int,
         offset_m: float,
         state: LegState,
-        target_xy_m: tuple[float, float],
         *,
+        target_xy_m: tuple[float, float],
         target_down_m: float | None = None,
         segment_kind: str = "connection",
     ) -> Leg:
-        plan = self._plan
-        assert plan is not None
         return Leg.from_state(
             kind=kind,
             segment_index=index,
@@ -916,7 +964,13 @@ class MissionExecutor:
         stop_down = state.position_ned_m[2] + math.copysign(stopping_distance_m(abs(vz), a_z), vz)
         self._paused_kind = leg.kind
         self._leg = self._leg_from_state(
-            LegKind.BRAKE, leg.segment_index, offset, state, target, target_down_m=stop_down
+            plan,
+            LegKind.BRAKE,
+            leg.segment_index,
+            offset,
+            state,
+            target_xy_m=target,
+            target_down_m=stop_down,
         )
         self._pending.persist = True
         self._go(Trigger.PAUSE, reason)
@@ -927,7 +981,8 @@ class MissionExecutor:
         state = self._commanded_state()
         i = leg.segment_index
         if self._paused_kind is LegKind.SEGMENT and i < plan.segment_count:
-            self._leg = self._segment_from_state(i, state)
+            self._leg = self._segment_from_state(plan, i, state)
+            self._arm_fence(True)
             self._go(Trigger.CONTINUE, reason)
         else:
             target = (
@@ -935,7 +990,7 @@ class MissionExecutor:
                 if self._paused_kind is LegKind.TRANSIT
                 else self._resume
             )
-            self._leg = self._transit_leg(state, target)
+            self._leg = self._transit_leg(plan, state, target)
             self._go(Trigger.RESUME, reason)
 
     def _finish_mission(self) -> None:
@@ -989,19 +1044,6 @@ class MissionExecutor:
     def _arm_fence(self, armed: bool) -> None:
         """Check the measured position against the fence from now on (or stop: a transit)."""
         self._latches = replace(self._latches, fence_armed=armed)
-
-    @property
-    def _failsafe_policy(self) -> FailsafePolicy:
-        c = self.config
-        return FailsafePolicy(
-            c.low_battery_fraction, c.low_battery_action, c.link_loss_action, c.link_loss_timeout_s
-        )
-
-    def _rollback(self, saved: dict[str, object]) -> None:
-        """Undo a half-done switch: every attribute back, events and requests of it dropped."""
-        self.__dict__.clear()
-        self.__dict__.update(saved)
-        self._pending = _Pending()
 
     def _commanded_state(self) -> LegState:
         assert self._leg is not None
@@ -1148,3 +1190,11 @@ class MissionExecutor:
 
 def _sample(vehicle: VehicleSnapshot) -> EstimateSample:
     return EstimateSample(vehicle.t_s, vehicle.position_ned_m, vehicle.velocity_ned_m_s)
+
+
+def _flies_at_once(plan: MissionPlan, vehicle: VehicleSnapshot) -> bool:
+    """Starting ``plan`` goes straight to transit: the vehicle flies, in offboard or with a
+    mission that takes off by itself."""
+    return vehicle.flying and (
+        vehicle.offboard or plan.mission.start_behaviour is StartBehaviour.ARM_AND_TAKEOFF
+    )

@@ -32,7 +32,7 @@ class Offboard:
     Examples
     --------
     >>> o = Offboard.asked(12.0, FlightMode.HOLD)
-    >>> o.state.value, o.asked_s, o.confirmed().state.value
+    >>> o.state.value, o.asked_s, Offboard.confirmed().state.value
     ('asked', 12.0, 'confirmed')
     """
 
@@ -45,7 +45,8 @@ class Offboard:
         """Requested at ``now_s`` with the vehicle in ``mode``."""
         return Offboard(OffboardState.ASKED, now_s, mode)
 
-    def confirmed(self) -> Offboard:
+    @staticmethod
+    def confirmed() -> Offboard:
         """PX4 reports offboard: the executor's setpoints fly the vehicle."""
         return Offboard(OffboardState.CONFIRMED)
 

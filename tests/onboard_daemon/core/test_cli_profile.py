@@ -6,12 +6,15 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from onboard_daemon.cli_profile import main
 
 ROOT = Path(__file__).resolve().parents[3]
+#: Limits 10 m/s, 5 m/s^2; the start 5 m along, at 3 m/s and 1 m/s^2.
+MOVING_START = ("--v-max", "10", "--a-max", "5", "--p0", "5", "--v0", "3", "--a0", "1")
 
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:
@@ -52,23 +55,15 @@ def test_samples_end_on_the_end_state(capsys: pytest.CaptureFixture[str]) -> Non
     assert max(out["v_m_s"]) <= out["peak_velocity_m_s"] + 1e-12
 
 
+def _moving_start(capsys: pytest.CaptureFixture[str], length_m: str, *extra: str) -> dict[str, Any]:
+    """main()'s JSON for a segment of ``length_m`` flown from a :data:`MOVING_START`."""
+    assert main(["--length-m", length_m, *MOVING_START, *extra, "--json"]) == 0
+    out: dict[str, Any] = json.loads(capsys.readouterr().out)
+    return out
+
+
 def test_moving_start(capsys: pytest.CaptureFixture[str]) -> None:
-    args = [
-        "--length-m",
-        "50",
-        "--v-max",
-        "10",
-        "--a-max",
-        "5",
-        "--p0",
-        "5",
-        "--v0",
-        "3",
-        "--a0",
-        "1",
-    ]
-    assert main([*args, "--json"]) == 0
-    out = json.loads(capsys.readouterr().out)
+    out = _moving_start(capsys, "50")
     # Far enough to ramp onto v_max, then cruise and brake as the paper's profile does.
     assert out["kind"] == "piecewise" and out["within_limits"] is True
     assert out["t_s_s"] + out["cruise_s"] == pytest.approx(out["duration_s"])
@@ -78,22 +73,7 @@ def test_moving_start(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_moving_start_near_the_end(capsys: pytest.CaptureFixture[str]) -> None:
-    args = [
-        "--length-m",
-        "10",
-        "--v-max",
-        "10",
-        "--a-max",
-        "5",
-        "--p0",
-        "5",
-        "--v0",
-        "3",
-        "--a0",
-        "1",
-    ]
-    assert main([*args, "--samples", "0.05", "--json"]) == 0
-    out = json.loads(capsys.readouterr().out)
+    out = _moving_start(capsys, "10", "--samples", "0.05")
     assert out["kind"] == "min_jerk" and out["cruise_s"] == 0.0
     assert out["p_m"][0] == 5.0 and out["v_m_s"][0] == 3.0 and out["a_m_s2"][0] == 1.0
     assert out["p_m"][-1] == 10.0 and out["v_m_s"][-1] == 0.0
