@@ -50,7 +50,7 @@ class Method:
     """How one planning method lays out and flies the lines.
 
     ``line_rule`` counts the lines across the field (:func:`.lines.line_family`);
-    ``pieces(geom, width_m, placement)`` places them (the paper's method has its own
+    ``place(geom, width_m, placement)`` places them (the paper's method has its own
     placement and ignores ``placement``); ``order(pieces, start_tq)`` sequences them;
     ``routed`` says whether connections stay inside the field; ``line_lengths(raw, family,
     width_m)`` estimates flown line lengths from the fence's chord lengths, for ranking
@@ -70,10 +70,6 @@ class Method:
     place: Callable[[FieldGeometry, float, Placement], Pieces]
     order: Callable[[Pieces, Start], list[Visit]]
     line_lengths: Callable[[FloatArray, LineFamily, float], FloatArray]
-
-    def pieces(self, geom: FieldGeometry, width_m: float, placement: Placement) -> Pieces:
-        """The line pieces of the field."""
-        return self.place(geom, width_m, placement)
 
 
 PAPER = Method(

@@ -8,11 +8,26 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
-from .lines import FloatArray, Intervals, line_crossings, overlay_intervals, scan_intervals
+from .lines import (
+    FloatArray,
+    IntArray,
+    Intervals,
+    line_crossings,
+    overlay_intervals,
+    scan_intervals,
+)
 from .model import PathSegment, PlanMetrics
 from .pieces import Pieces
 
-__all__ = ["coverage_fractions", "covered_fractions", "path_coverage_fractions", "plan_metrics"]
+__all__ = [
+    "band_breaks",
+    "coverage_fractions",
+    "covered_fractions",
+    "end_crossings",
+    "footprint_rows",
+    "path_coverage_fractions",
+    "plan_metrics",
+]
 
 
 def coverage_fractions(
@@ -62,13 +77,10 @@ def covered_fractions(
     """
     if pieces.count == 0:
         return [0.0 for _ in reaches_m]
-    q_field = np.concatenate([r[:, 1] for r in field_rings_tq])
-    q_lo, q_hi = float(q_field.min()), float(q_field.max())
     half = 0.5 * width_m
     q_lines = pieces.q
-    crossings = _end_crossings(field_rings_tq, pieces, half, reaches_m)
-    breaks = np.unique(np.concatenate((q_lines - half, q_lines + half, q_field, crossings)))
-    breaks = np.unique(np.clip(breaks, q_lo, q_hi))
+    crossings = end_crossings(field_rings_tq, pieces, half, reaches_m)
+    breaks = band_breaks(field_rings_tq, q_lines, half, crossings)
     # Between breaks every interval end is linear in q and none overtakes another, so the
     # covered length is linear too and one sample at the middle of each band is exact.
     step = np.diff(breaks)
@@ -77,13 +89,7 @@ def covered_fractions(
     field_area = float(np.sum((f1 - f0) * step[fk]))
     if field_area <= 0.0:
         return [0.0 for _ in reaches_m]
-    # Samples each footprint spans across the line: |q_sample - q_line| <= half.
-    first = np.searchsorted(q_samples, q_lines - half, side="left")
-    last = np.searchsorted(q_samples, q_lines + half, side="right")
-    counts = last - first
-    owner = np.repeat(np.arange(pieces.count), counts)
-    ck = first[owner] + np.arange(owner.size) - np.repeat(np.cumsum(counts) - counts, counts)
-    ck = ck.astype(np.intp)
+    ck, owner = footprint_rows(q_samples, q_lines, half)
     out = []
     for reach in reaches_m:
         c0, c1 = (pieces.t0 - reach)[owner], (pieces.t1 + reach)[owner]
@@ -129,7 +135,48 @@ def path_coverage_fractions(
     return min(1.0, out[0]), min(1.0, out[1])
 
 
-def _end_crossings(
+def band_breaks(
+    field_rings_tq: Sequence[FloatArray], q_lines: FloatArray, half_m: float, *more: FloatArray
+) -> FloatArray:
+    """Sorted ``q`` of every footprint edge (``q_lines`` +- ``half_m``), every field vertex and
+    every value of ``more``, within the field's extent across the lines.
+
+    Examples
+    --------
+    >>> rect = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 4.0], [0.0, 4.0]])
+    >>> band_breaks([rect], np.array([1.0, 3.5]), 1.0, np.array([3.0])).tolist()
+    [0.0, 2.0, 2.5, 3.0, 4.0]
+    """
+    q_field = np.concatenate([r[:, 1] for r in field_rings_tq])
+    q_lo, q_hi = float(q_field.min()), float(q_field.max())
+    breaks = np.unique(np.concatenate((q_lines - half_m, q_lines + half_m, q_field, *more)))
+    result: FloatArray = np.unique(np.clip(breaks, q_lo, q_hi))
+    return result
+
+
+def footprint_rows(
+    q_samples: FloatArray, q_lines: FloatArray, half_m: float
+) -> tuple[IntArray, IntArray]:
+    """Every (sample line, piece) pair where the piece's footprint spans the sample line
+    across the lines (``|q_sample - q_line| <= half_m``), grouped by piece.
+
+    ``q_samples`` must be sorted.
+
+    Examples
+    --------
+    >>> rows, owner = footprint_rows(np.array([0.5, 1.5, 2.5]), np.array([1.0, 2.5]), 1.0)
+    >>> rows.tolist(), owner.tolist()
+    ([0, 1, 1, 2], [0, 0, 1, 1])
+    """
+    first = np.searchsorted(q_samples, q_lines - half_m, side="left")
+    last = np.searchsorted(q_samples, q_lines + half_m, side="right")
+    counts = last - first
+    owner = np.repeat(np.arange(q_lines.size), counts)
+    rows = first[owner] + np.arange(owner.size) - np.repeat(np.cumsum(counts) - counts, counts)
+    return rows.astype(np.intp), owner
+
+
+def end_crossings(
     field_rings_tq: Sequence[FloatArray], pieces: Pieces, half_m: float, reaches_m: Sequence[float]
 ) -> FloatArray:
     """``q`` of every place where the fence crosses a footprint's end (``t`` = a piece's end
@@ -140,7 +187,7 @@ def _end_crossings(
     >>> from .lines import LineFamily
     >>> tri = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0]])
     >>> p = Pieces(np.array([0]), np.array([1.0]), np.array([4.0]), LineFamily(5, 5, 1, 4.0))
-    >>> _end_crossings([tri], p, 2.0, [0.0]).tolist()
+    >>> end_crossings([tri], p, 2.0, [0.0]).tolist()
     [6.0]
     """
     ends = np.concatenate([e for r in reaches_m for e in (pieces.t0 - r, pieces.t1 + r)])

@@ -16,16 +16,17 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from .lines import FloatArray, overlay_intervals, scan_intervals
-from .metrics import covered_fractions
+from .lines import FloatArray, Intervals, overlay_intervals, scan_intervals
+from .metrics import band_breaks, end_crossings, footprint_rows
 from .model import COVERAGE_TARGET
 from .pieces import END_REACH, Pieces, default_pieces, min_line_m, reflex_corners_tq
 from .swaths import FieldGeometry
 
-__all__ = ["Placement", "block_placement", "grid_placement", "uncovered_parts"]
+__all__ = ["Cover", "Placement", "block_placement", "footprint_cover", "grid_placement"]
 
 Placement = Callable[[FieldGeometry, float], Pieces]
 """``(field geometry, width_m) -> pieces``; the pieces are sorted by line then ``t``."""
@@ -40,19 +41,8 @@ FILL_AIM = COVERAGE_TARGET + 1e-3
 _CANDIDATES = 7
 
 
-def grid_placement(geom: FieldGeometry, width_m: float) -> Pieces:
-    """Every line of the field on one grid (the baseline; see :func:`.pieces.default_pieces`).
-
-    Examples
-    --------
-    >>> from shapely.geometry import Polygon
-    >>> from .lines import LineFrame
-    >>> from .swaths import prepare_field
-    >>> rect = Polygon([(0, 0), (55, 0), (55, 24), (0, 24)])
-    >>> grid_placement(prepare_field(rect, LineFrame.from_direction(1.0, 0.0), 0.0), 4.0).count
-    6
-    """
-    return default_pieces(geom, width_m)
+grid_placement: Placement = default_pieces
+"""Every line of the field on one grid: the baseline, :func:`.pieces.default_pieces` itself."""
 
 
 @dataclass(frozen=True)
@@ -75,58 +65,115 @@ class MissedPart:
         return float(np.min(self.q - 0.5 * self.step)), float(np.max(self.q + 0.5 * self.step))
 
 
+@dataclass(frozen=True)
+class Cover:
+    """How the footprints of some pieces cover the field (see :func:`footprint_cover`)."""
+
+    fraction: float
+    """Covered fraction of the field, as :func:`.metrics.covered_fractions` gives it."""
+    missed: tuple[MissedPart, ...]
+    """The connected parts of the field outside every footprint."""
+
+
 def _samples(
     field_rings_tq: Sequence[FloatArray], q_lines: FloatArray, width_m: float
-) -> tuple[FloatArray, FloatArray]:
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Sample lines across the field: every footprint edge and vertex is a band edge, and no
-    band is higher than a tenth of the width."""
-    q_field = np.concatenate([r[:, 1] for r in field_rings_tq])
-    q_lo, q_hi = float(q_field.min()), float(q_field.max())
-    half = 0.5 * width_m
-    breaks = np.unique(np.concatenate((q_lines - half, q_lines + half, q_field)))
-    breaks = np.unique(np.clip(breaks, q_lo, q_hi))
+    band is higher than a tenth of the width. Returns the lines, their bands' heights and the
+    bands' edges (one more than lines)."""
+    breaks = band_breaks(field_rings_tq, q_lines, 0.5 * width_m)
     heights = np.diff(breaks)
     subdivide = np.maximum(1, np.ceil(heights / (width_m / 10.0))).astype(np.intp)
     band = np.repeat(np.arange(heights.size), subdivide)
     step = heights[band] / subdivide[band]
     within = np.arange(band.size) - np.repeat(np.cumsum(subdivide) - subdivide, subdivide)
-    return breaks[band] + (within + 0.5) * step, step
+    edges = np.append(breaks[band] + within * step, breaks[-1])
+    return breaks[band] + (within + 0.5) * step, step, edges
 
 
-def uncovered_parts(
+def _cut_bands(
+    edges: FloatArray, cuts_q: FloatArray
+) -> tuple[npt.NDArray[np.bool_], FloatArray, FloatArray]:
+    """The bands between consecutive ``edges`` that a cut falls strictly inside, and the
+    middles and heights of the pieces the cuts split those bands into.
+
+    Examples
+    --------
+    >>> cut, q, h = _cut_bands(np.array([0.0, 1.0, 2.0, 3.0]), np.array([1.5, 1.75, 3.0]))
+    >>> cut.tolist(), q.tolist(), h.tolist()
+    ([False, True, False], [1.25, 1.625, 1.875], [0.5, 0.25, 0.25])
+    """
+    band = np.searchsorted(edges, cuts_q, side="right") - 1
+    inside = (band >= 0) & (band < edges.size - 1)
+    band, cuts_q = band[inside], cuts_q[inside]
+    inside = cuts_q > edges[band]
+    cut = np.zeros(edges.size - 1, dtype=bool)
+    cut[band[inside]] = True
+    points = np.unique(np.concatenate((edges[:-1][cut], edges[1:][cut], cuts_q[inside])))
+    middles = 0.5 * (points[:-1] + points[1:])
+    # Between two cut bands may lie one that is not: its middle is already a sample line.
+    band = np.minimum(np.searchsorted(edges, middles, side="right") - 1, cut.size - 1)
+    keep = cut[band]
+    return cut, middles[keep], np.diff(points)[keep]
+
+
+def footprint_cover(
     field_rings_tq: Sequence[FloatArray],
     pieces: Pieces,
     width_m: float,
     reach_m: float | None = None,
-) -> list[MissedPart]:
-    """The connected parts of the field outside every piece's footprint: the square footprint,
-    or with ``reach_m=0`` the flat-ended swath (the footprint reaches ``reach_m`` beyond a
-    piece's ends; half a width by default).
+) -> Cover:
+    """How the pieces' footprints cover the field: the square footprint, or with ``reach_m=0``
+    the flat-ended swath (the footprint reaches ``reach_m`` beyond a piece's ends; half a width
+    by default). One sampling gives both the missed parts and the covered fraction.
+
+    The missed parts are traced on sample lines no further apart than a tenth of the width. The
+    fraction is exact, as :func:`.metrics.covered_fractions` is: a band that no footprint end
+    crossing the fence cuts has a covered length linear in ``q``, so its sample line gives its
+    area; a cut band is weighed by extra lines at the middles of its pieces instead.
 
     Examples
     --------
     >>> from .lines import LineFamily
     >>> rect = np.array([[0.0, 0.0], [20.0, 0.0], [20.0, 8.0], [0.0, 8.0]])
     >>> p = Pieces(np.array([0]), np.array([2.0]), np.array([18.0]), LineFamily(0, 8, 2, 4.0))
-    >>> [round(part.area_m2, 3) for part in uncovered_parts([rect], p, 4.0)]
-    [80.0]
+    >>> cover = footprint_cover([rect], p, 4.0)
+    >>> round(cover.fraction, 6), [round(part.area_m2, 3) for part in cover.missed]
+    (0.5, [80.0])
     """
     half = 0.5 * width_m
     reach = half if reach_m is None else reach_m
     q_lines = pieces.q
-    q_s, step = _samples(field_rings_tq, q_lines, width_m)
-    field = scan_intervals(field_rings_tq, q_s)
-    first = np.searchsorted(q_s, q_lines - half, side="left")
-    last = np.searchsorted(q_s, q_lines + half, side="right")
-    counts = last - first
-    owner = np.repeat(np.arange(pieces.count), counts)
-    ck = first[owner] + np.arange(owner.size) - np.repeat(np.cumsum(counts) - counts, counts)
-    cover = (ck.astype(np.intp), (pieces.t0 - reach)[owner], (pieces.t1 + reach)[owner])
-    gk, g0, g1 = overlay_intervals(field, cover, covered=False)
+    q_s, step, edges = _samples(field_rings_tq, q_lines, width_m)
+    cut, q_x, step_x = _cut_bands(edges, end_crossings(field_rings_tq, pieces, half, (reach,)))
+    # The tracing lines and the extra lines, scanned and overlaid together; a stable sort, so
+    # the tracing lines keep their order.
+    q_all = np.concatenate((q_s, q_x))
+    order = np.argsort(q_all, kind="stable")
+    q_all = q_all[order]
+    field = scan_intervals(field_rings_tq, q_all)
+    rows, owner = footprint_rows(q_all, q_lines, half)
+    footprints = (rows, (pieces.t0 - reach)[owner], (pieces.t1 + reach)[owner])
+    gk, g0, g1 = overlay_intervals(field, footprints, covered=False)
+    weight = np.concatenate((np.where(cut, 0.0, step), step_x))[order]
+    fk, f0, f1 = field
+    field_area = float(np.sum((f1 - f0) * weight[fk]))
+    missed_area = float(np.sum((g1 - g0) * weight[gk]))
+    fraction = max(0.0, 1.0 - missed_area / field_area) if field_area > 0.0 else 0.0
+    traced = order[gk] < q_s.size
+    gk, g0, g1 = order[gk[traced]], g0[traced], g1[traced]
+    return Cover(fraction, _missed_parts(q_s, step, (gk, g0, g1), width_m))
+
+
+def _missed_parts(
+    q_s: FloatArray, step: FloatArray, gaps: Intervals, width_m: float
+) -> tuple[MissedPart, ...]:
+    """The connected parts of the ``gaps`` on the sample lines ``q_s`` (band heights ``step``)."""
+    gk, g0, g1 = gaps
     keep = (g1 - g0) > 1e-3 * width_m
     gk, g0, g1 = gk[keep], g0[keep], g1[keep]
     if gk.size == 0:
-        return []
+        return ()
     # Connected parts: intervals on neighbouring sample lines that overlap along t. The gaps of
     # one sample line are disjoint and sorted, so those of the next line that overlap a gap
     # are a contiguous run, found for every gap at once by searching keys offset per line.
@@ -148,11 +195,11 @@ def uncovered_parts(
     for r in range(n_parts):
         m = order[bounds[r] : bounds[r + 1]]
         parts.append(MissedPart(q_s[gk[m]], step[gk[m]], g0[m], g1[m], areas[r]))
-    return parts
+    return tuple(parts)
 
 
 def _fill_parts(
-    geom: FieldGeometry, parts: list[MissedPart], width_m: float, shortest: float
+    geom: FieldGeometry, parts: Sequence[MissedPart], width_m: float, shortest: float
 ) -> list[tuple[float, float, float]]:
     """Line pieces ``(q, t0, t1)`` whose footprints cover the ``parts``.
 
@@ -257,7 +304,7 @@ def _beside_reflex(part: MissedPart, reflex_tq: FloatArray, width_m: float) -> b
 
 
 def _worth_flying(
-    parts: list[MissedPart],
+    parts: Sequence[MissedPart],
     geom: FieldGeometry,
     reflex_tq: FloatArray,
     width_m: float,
@@ -293,11 +340,10 @@ def fill_leftovers(geom: FieldGeometry, pieces: Pieces, width_m: float) -> Piece
     reflex = reflex_corners_tq(geom.cover_rings)
     reach = 0.0 if geom.flat_ends else 0.5 * width_m
     for _ in range(FILL_ROUNDS):
-        parts = uncovered_parts(geom.cover_rings, pieces, width_m, reach)
-        if not parts:
+        cover = footprint_cover(geom.cover_rings, pieces, width_m, reach)
+        if not cover.missed:
             break
-        (coverage,) = covered_fractions(geom.cover_rings, pieces, width_m, (reach,))
-        chosen = _worth_flying(parts, geom, reflex, width_m, coverage)
+        chosen = _worth_flying(cover.missed, geom, reflex, width_m, cover.fraction)
         extra = _fill_parts(geom, chosen, width_m, shortest)
         if not extra:
             break
@@ -313,6 +359,10 @@ def block_placement(geom: FieldGeometry, width_m: float) -> Pieces:
     >>> from shapely.geometry import Polygon
     >>> from .lines import LineFrame
     >>> from .swaths import prepare_field
+    >>> east = LineFrame.from_direction(1.0, 0.0)
+    >>> rect = prepare_field(Polygon([(0, 0), (55, 0), (55, 24), (0, 24)]), east, 0.0)
+    >>> grid_placement(rect, 4.0).count, block_placement(rect, 4.0).count
+    (6, 6)
     >>> u = Polygon([(0, 0), (150, 0), (150, 250), (105, 250), (105, 40), (45, 40), (45, 250),
     ...              (0, 250)])
     >>> g = prepare_field(u, LineFrame.from_direction(0.0, 1.0), 0.0)

@@ -136,7 +136,7 @@ def draft_in_direction(
         laps, line_geom = band.laps_tq, band.lines
     method = method_of(params)
     if line_geom is not None:
-        pieces = method.pieces(line_geom, params.width_m, placement)
+        pieces = method.place(line_geom, params.width_m, placement)
     else:
         pieces = _no_pieces(params.width_m)
     if pieces.count == 0 and not laps:

@@ -131,6 +131,22 @@ def _choose(
         raise FenceError(f"{raw.where}: the geometry cannot be used ({error})") from None
 
 
+def _check_size(data: bytes, limits: FenceLimits) -> None:
+    """Refuse a file over the size limit before anything reads it.
+
+    Examples
+    --------
+    >>> _check_size(b"POLYGON", FenceLimits(max_bytes=4))
+    Traceback (most recent call last):
+    ...
+    ground_web.fences.model.FenceError: the file is 7 bytes, more than the limit of 4 bytes
+    """
+    if len(data) > limits.max_bytes:
+        raise FenceError(
+            f"the file is {len(data)} bytes, more than the limit of {limits.max_bytes} bytes"
+        )
+
+
 def load_fence(
     data: bytes,
     filename: str,
@@ -156,10 +172,7 @@ def load_fence(
         raise FenceError(f"{filename}: expected the file's bytes, got {type(data).__name__}")
     data = bytes(data)
     try:
-        if len(data) > limits.max_bytes:
-            raise FenceError(
-                f"the file is {len(data)} bytes, more than the limit of {limits.max_bytes} bytes"
-            )
+        _check_size(data, limits)
         if not data.strip():
             raise FenceError("the file is empty")
         return _choose(_parse(data, filename, limits), feature, limits, simplify_m)
@@ -195,10 +208,7 @@ def list_features(data: bytes, filename: str, *, limits: FenceLimits = FenceLimi
     ['#0']
     """
     try:
-        if len(data) > limits.max_bytes:
-            raise FenceError(
-                f"the file is {len(data)} bytes, more than the limit of {limits.max_bytes} bytes"
-            )
+        _check_size(data, limits)
         return selectors(_parse(bytes(data), filename, limits).polygons)
     except FenceError as error:
         raise FenceError(f"{filename}: {error}") from None

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Sequence
 
 import numpy as np
 import shapely
@@ -105,16 +106,25 @@ def _open_and_dedupe(raw: RawPolygon, label: str, ring: RawRing, warnings: list[
     return _Ring(label, kept_points, kept_index, n_given)
 
 
+def _meeting_pairs(geometries: Sequence[shapely.Geometry]) -> list[tuple[int, int]]:
+    """Every pair ``i < j`` of the geometries that intersect or touch, in order.
+
+    Examples
+    --------
+    >>> squares = [shapely.box(0, 0, 1, 1), shapely.box(5, 5, 6, 6), shapely.box(1, 0, 2, 1)]
+    >>> _meeting_pairs(squares)
+    [(0, 2)]
+    """
+    left, right = shapely.STRtree(geometries).query(geometries, predicate="intersects")
+    return [(i, j) for i, j in sorted(zip(left.tolist(), right.tolist(), strict=True)) if j > i]
+
+
 def _find_self_crossing(ring: _Ring) -> tuple[int, int, tuple[float, float]] | None:
     """First pair of edges (i, j) of the ring that cross or touch beyond a shared vertex."""
     xy = ring.xy
     n = len(xy)
     edges = shapely.linestrings(np.stack([xy, np.roll(xy, -1, axis=0)], axis=1))
-    tree = shapely.STRtree(edges)
-    left, right = tree.query(edges, predicate="intersects")
-    for i, j in sorted(zip(left.tolist(), right.tolist(), strict=True)):
-        if j <= i:
-            continue
+    for i, j in _meeting_pairs(edges):
         meet = shapely.intersection(edges[i], edges[j])
         adjacent = j == i + 1 or (i == 0 and j == n - 1)
         if adjacent and meet.geom_type == "Point":
@@ -185,11 +195,7 @@ def _check_holes(raw: RawPolygon, exterior: _Ring, holes: list[_Ring], frame: Lo
         )
     if len(hole_polygons) < 2:
         return
-    tree = shapely.STRtree(hole_polygons)
-    left, right = tree.query(hole_polygons, predicate="intersects")
-    for i, j in sorted(zip(left.tolist(), right.tolist(), strict=True)):
-        if j <= i:
-            continue
+    for i, j in _meeting_pairs(hole_polygons):
         meet = shapely.intersection(hole_polygons[i], hole_polygons[j])
         if shapely.get_dimensions(meet) < 1:
             continue  # holes touching at single points still leave a valid polygon

@@ -1,4 +1,5 @@
-"""The 25 real fields of ``tests/data/fields`` as fences, and random test polygons."""
+"""The 25 real fields of ``tests/data/fields`` as fences, random test polygons, and the checks
+every flyable plan passes."""
 
 from __future__ import annotations
 
@@ -8,8 +9,9 @@ from functools import cache
 from pathlib import Path
 
 from hypothesis import strategies as st
-from shapely.geometry import MultiPoint, Polygon
+from shapely.geometry import LineString, MultiPoint, Point, Polygon
 
+from ground_web.coverage import CoveragePlan
 from ground_web.fences import Fence, load_fence
 
 FIELDS_DIR = Path(__file__).resolve().parents[2] / "data" / "fields"
@@ -82,3 +84,15 @@ def convex_polygons(draw: st.DrawFn) -> Polygon:
     if not isinstance(hull, Polygon) or hull.area < 0.05 * size * size:
         hull = Polygon([(-size, -size), (size, -size), (size, size), (-size, size)])
     return hull
+
+
+def assert_flyable(field: Polygon, plan: CoveragePlan, margin_m: float) -> None:
+    """The path stays inside the fence, clear of the holes, and (unless the plan warns that it
+    cannot) every turning point keeps the margin from the fence."""
+    path = LineString(plan.turning_points_enu_m)
+    assert path.difference(field.buffer(1e-6)).length <= 1e-6
+    for ring in field.interiors:
+        assert path.intersection(Polygon(ring)).length <= 1e-6
+    if not plan.warnings:
+        for xy in plan.turning_points_enu_m:
+            assert field.boundary.distance(Point(xy)) >= margin_m - 1e-6

@@ -25,10 +25,14 @@ from ground_web.coverage import (
     plan_coverage,
 )
 from ground_web.coverage.headland import lap_tolerance_m
+from ground_web.coverage.lines import LineFrame
+from ground_web.coverage.metrics import covered_fractions
 from ground_web.coverage.model import COVERAGE_TARGET
-from ground_web.coverage.placement import FILL_AIM, grid_placement
+from ground_web.coverage.placement import FILL_AIM, footprint_cover, grid_placement
+from ground_web.coverage.swaths import prepare_field
+from shared.geo import enu_from_bearing_deg
 
-from ._fields import convex_polygons, field_names, real_fence, star_polygons
+from ._fields import assert_flyable, convex_polygons, field_names, real_fence, star_polygons
 
 GRID_M = 1e-6
 
@@ -183,17 +187,27 @@ def _path_length(plan: CoveragePlan) -> float:
     return plan.metrics.line_length_m + plan.metrics.connection_length_m
 
 
+def _grid_and_default(
+    field: Polygon, width_m: float, bearing_deg: float
+) -> tuple[CoveragePlan, CoveragePlan] | None:
+    """The field planned on the one grid and by the default placement; None if no line fits."""
+    params = CoverageParams(width_m, Direction.bearing(bearing_deg))
+    try:
+        before = plan_coverage(field, params, grid_placement)
+    except CoverageError:
+        return None
+    return before, plan_coverage(field, params)
+
+
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(convex_polygons(), st.sampled_from([2.0, 5.0, 10.0, 15.0]), st.floats(0.0, 180.0))
 def test_convex_fields_that_reach_the_target_keep_their_plan(
     field: Polygon, width_m: float, bearing_deg: float
 ) -> None:
-    params = CoverageParams(width_m, Direction.bearing(bearing_deg))
-    try:
-        before = plan_coverage(field, params, grid_placement)
-    except CoverageError:
+    plans = _grid_and_default(field, width_m, bearing_deg)
+    if plans is None:
         return
-    after = plan_coverage(field, params)
+    before, after = plans
     assert after.metrics.coverage_fraction >= before.metrics.coverage_fraction - 1e-9
     if before.metrics.coverage_fraction >= FILL_AIM:
         assert after.metrics.lines == before.metrics.lines
@@ -205,17 +219,36 @@ def test_convex_fields_that_reach_the_target_keep_their_plan(
 def test_concave_fields_never_lose_coverage_and_stay_inside(
     field: Polygon, width_m: float, bearing_deg: float
 ) -> None:
-    params = CoverageParams(width_m, Direction.bearing(bearing_deg))
-    try:
-        before = plan_coverage(field, params, grid_placement)
-    except CoverageError:
+    plans = _grid_and_default(field, width_m, bearing_deg)
+    if plans is None:
         return
-    after = plan_coverage(field, params)
+    before, after = plans
     square, _ = measured(field, after, width_m)
     assert square >= before.metrics.coverage_fraction - 1e-6
     assert after.metrics.coverage_fraction == pytest.approx(square, abs=1e-6)
     path = LineString(after.turning_points_enu_m)
     assert path.difference(field.buffer(1e-6)).length <= 1e-6
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    star_polygons(),
+    st.sampled_from([2.0, 5.0, 10.0]),
+    st.floats(0.0, 180.0),
+    st.sampled_from([0.0, 0.5]),
+)
+def test_the_fill_rounds_measure_coverage_as_the_plan_does(
+    field: Polygon, width_m: float, bearing_deg: float, reach: float
+) -> None:
+    # The fill rounds take the fraction from the sampling that traces the missed parts; it
+    # must stay the exact figure the plan reports, or filling would stop short or run on.
+    geom = prepare_field(field, LineFrame.from_direction(*enu_from_bearing_deg(bearing_deg)), 0.0)
+    pieces = grid_placement(geom, width_m)
+    reach_m = reach * width_m
+    (exact,) = covered_fractions(geom.cover_rings, pieces, width_m, (reach_m,))
+    assert footprint_cover(geom.cover_rings, pieces, width_m, reach_m).fraction == pytest.approx(
+        exact, abs=1e-12
+    )
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -227,13 +260,7 @@ def test_headland_laps_are_flyable_and_keep_the_margin(
         plan = plan_coverage(field, _params(width_m, passes=passes, margin_m=margin_m))
     except CoverageError:
         return
-    path = LineString(plan.turning_points_enu_m)
-    assert path.difference(field.buffer(1e-6)).length <= 1e-6
-    for ring in field.interiors:
-        assert path.intersection(Polygon(ring)).length <= 1e-6
-    if not plan.warnings:
-        for xy in plan.turning_points_enu_m:
-            assert field.boundary.distance(Point(xy)) >= margin_m - 1e-6
+    assert_flyable(field, plan, margin_m)
     # Laps are simplified: no more turning points than one per tolerance of fence length.
     tol = lap_tolerance_m(width_m)
     assert (

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import pytest
-from shapely.geometry import LineString, Point, Polygon
 
 from ground_web.coverage import CoverageParams, Direction, plan_coverage
 
-from ._fields import field_names, real_fence
+from ._fields import assert_flyable, field_names, real_fence
 
 
 @pytest.mark.parametrize("margin_m", [0.0, 3.0])
@@ -22,13 +21,7 @@ def test_real_field_plans_stay_inside_and_cover(
             5.0, Direction.bearing(45.0), margin_m=margin_m, v_max_m_s=8.0, a_max_m_s2=3.0
         ),
     )
-    path = LineString(plan.turning_points_enu_m)
-    assert path.difference(field.buffer(1e-6)).length <= 1e-6
-    for ring in field.interiors:
-        assert path.intersection(Polygon(ring)).length <= 1e-6
-    if not plan.warnings:
-        for xy in plan.turning_points_enu_m:
-            assert field.boundary.distance(Point(xy)) >= margin_m - 1e-6
+    assert_flyable(field, plan, margin_m)
     # Connections bend at few corners (the UAV stops at every bend), not at each of the
     # fence's hundreds of vertices; the worst here goes round a 100 m bay of the 57 ha field.
     runs = "".join("L" if s.kind == "line" else "C" for s in plan.segments).split("L")
