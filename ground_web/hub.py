@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import logging
 import secrets
 import sqlite3
@@ -54,6 +55,18 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from ground_web.alerts import (
+    CONDITION_CODES,
+    SILENCE_CODES,
+    Alert,
+    AlertBook,
+    AlertError,
+    AlertLevel,
+    AlertLimits,
+    FieldArea,
+    silence_condition,
+    telemetry_conditions,
+)
 from ground_web.delivery import (
     DeliveryQueue,
     Ended,
@@ -66,6 +79,7 @@ from ground_web.delivery import (
 )
 from ground_web.settings import GroundSettings
 from ground_web.store import FlightRecord, MissionRecord, Store, TelemetryRow, hash_token
+from shared.geo import GeoPoint
 from shared.messages import (
     MISSION_COMPLETED,
     Ack,
@@ -75,6 +89,7 @@ from shared.messages import (
     Envelope,
     ErrorMessage,
     Event,
+    EventLevel,
     Hello,
     MessageError,
     Mission,
@@ -260,6 +275,17 @@ class _MissionState:
     # The vehicle reported a phase other than idle for this mission.
     active_seen: bool = False
 
+    @property
+    def v_max_m_s(self) -> float | None:
+        limits = self.record.body.get("limits")
+        value = limits.get("v_max_m_s") if isinstance(limits, dict) else None
+        return float(value) if isinstance(value, int | float) else None
+
+    @functools.cached_property
+    def field(self) -> FieldArea | None:
+        points = self.record.body.get("turning_points") or []
+        return FieldArea.around([GeoPoint(p["lat"], p["lon"]) for p in points])
+
 
 @dataclass
 class _Vehicle:
@@ -270,6 +296,7 @@ class _Vehicle:
     hello: dict[str, Any] | None = None
     mission: _MissionState | None = None
     flight_id: str | None = None
+    alerts: AlertBook = field(default_factory=lambda: AlertBook(""))
     queue: DeliveryQueue = field(default_factory=DeliveryQueue)
     # The callers waiting for an ack, by the request they wait for.
     waiters: dict[RequestKey, asyncio.Future[Ack]] = field(default_factory=dict)
@@ -304,6 +331,15 @@ class Hub:
         self._subscribers: set[UiSubscriber] = set()
         self._telemetry_buffer: list[TelemetryRow] = []
         self._tasks: list[asyncio.Task[None]] = []
+        self._alert_limits = AlertLimits(
+            tracking_error_m=settings.alert_tracking_error_m,
+            over_speed_margin_m_s=settings.alert_over_speed_margin_m_s,
+            low_battery_fraction=settings.alert_low_battery_fraction,
+            critical_battery_fraction=settings.alert_critical_battery_fraction,
+            eta_max_s=settings.alert_eta_max_s,
+            far_from_field_m=settings.alert_far_from_field_m,
+            silent_s=settings.link_stale_s,
+        )
         for vehicle_id in store.vehicle_ids():
             self._restore(vehicle_id)
 
@@ -313,6 +349,13 @@ class Hub:
         vehicle = _Vehicle(vehicle_id)
         self._vehicles[vehicle_id] = vehicle
         now_s = self._clock()
+        # Ids carry the start time: unique across restarts. Alerts still to be seen come back.
+        vehicle.alerts = AlertBook(
+            vehicle_id,
+            limits=self._alert_limits,
+            id_prefix=f"a{int(now_s * 1000):x}-",
+            kept=[Alert.from_view(v) for v in self._store.shown_alerts(vehicle_id)],
+        )
         while (record := self._store.latest_mission(vehicle_id)) is not None:
             acked = record.ack_result in (AckResult.ACCEPTED, AckResult.DUPLICATE)
             expires = record.body.get("expires_at_s")
@@ -579,6 +622,7 @@ class Hub:
         for vehicle in self._vehicles.values():
             for ended in vehicle.queue.due(now_s):
                 self._on_ended(vehicle, ended)
+            self._check_silence(vehicle, now_s)
             if resend and vehicle.session is not None:
                 for request in vehicle.queue:
                     self._transmit(vehicle, request)
@@ -610,6 +654,17 @@ class Hub:
             {"level": "warning", "code": f"request_{ended.state.value}",
              "text": f"{ended.describe()} {ended.state.value}: {ended.reason}"},
         )  # fmt: skip
+        if ended.state is RequestState.WITHDRAWN:
+            # Nobody may be waiting any more: the operator must learn it did not reach the vehicle.
+            alert = vehicle.alerts.event(
+                ended.at_s,
+                "request_withdrawn",
+                AlertLevel.WARNING,
+                f"{ended.describe()} did not reach the vehicle: {ended.reason}",
+                source="station",
+                flight_id=vehicle.flight_id,
+            )
+            self._alerts_changed(vehicle, [alert])
         self._publish_vehicle(vehicle)
 
     def _fall_back(self, vehicle: _Vehicle, state: _MissionState, end_reason: str) -> None:
@@ -631,8 +686,68 @@ class Hub:
 
     def _warn(self, vehicle: _Vehicle, code: str, text: str) -> None:
         data = {"level": "warning", "code": code, "text": text}
-        self._store.add_event(vehicle.flight_id, vehicle.vehicle_id, self._clock(), data)
+        now_s = self._clock()
+        self._store.add_event(vehicle.flight_id, vehicle.vehicle_id, now_s, data)
         self._publish({"type": "event", "vehicle_id": vehicle.vehicle_id, "event": data})
+        alert = vehicle.alerts.event(
+            now_s, code, AlertLevel.WARNING, text, source="station", flight_id=vehicle.flight_id
+        )
+        self._alerts_changed(vehicle, [alert])
+
+    # -- alerts ------------------------------------------------------------------------------
+
+    def _alerts_changed(self, vehicle: _Vehicle, changed: list[Alert]) -> None:
+        """Record changed alerts in the flight record and show them."""
+        if not changed:
+            return
+        for alert in changed:
+            try:
+                self._store.put_alert(alert.view())
+            except sqlite3.Error as exc:  # shown all the same: the operator must see it
+                log.error("cannot store alert %s of %r: %s", alert.id, vehicle.vehicle_id, exc)
+        self._publish_vehicle(vehicle)
+
+    def _check_telemetry(self, vehicle: _Vehicle, data: dict[str, Any], now_s: float) -> None:
+        state = vehicle.mission
+        conditions = telemetry_conditions(
+            data,
+            self._alert_limits,
+            v_max_m_s=state.v_max_m_s if state is not None else None,
+            field=state.field if state is not None else None,
+        )
+        flight_id = vehicle.flight_id
+        changed = vehicle.alerts.observe(now_s, conditions, CONDITION_CODES, flight_id=flight_id)
+        # Telemetry flows: the link is not silent.
+        changed += vehicle.alerts.observe(now_s, [], SILENCE_CODES, flight_id=flight_id)
+        self._alerts_changed(vehicle, changed)
+
+    def _check_silence(self, vehicle: _Vehicle, now_s: float) -> None:
+        in_air = bool(vehicle.telemetry and vehicle.telemetry.get("in_air"))
+        silent_s = None if vehicle.last_seen_s is None else now_s - vehicle.last_seen_s
+        conditions = silence_condition(
+            silent_s,
+            in_air=in_air,
+            connected=vehicle.session is not None,
+            limits=self._alert_limits,
+        )
+        if conditions or in_air:
+            changed = vehicle.alerts.observe(
+                now_s, conditions, SILENCE_CODES, flight_id=vehicle.flight_id
+            )
+            self._alerts_changed(vehicle, changed)
+
+    def acknowledge_alert(self, vehicle_id: str, alert_id: str) -> list[dict[str, Any]]:
+        """The operator saw an alert (``all``: every one); returns the alerts acknowledged.
+
+        Raises :class:`UnknownRequestError` for an id the vehicle has no alert with.
+        """
+        vehicle = self._vehicle(vehicle_id)
+        try:
+            acked = vehicle.alerts.ack(alert_id, self._clock())
+        except AlertError as exc:
+            raise UnknownRequestError(str(exc)) from None
+        self._alerts_changed(vehicle, acked)
+        return [a.view() for a in acked]
 
     # -- inbound bodies ----------------------------------------------------------------------
 
@@ -714,6 +829,7 @@ class Hub:
             if len(self._telemetry_buffer) >= self._settings.telemetry_flush_rows:
                 self.flush_telemetry()
         self._publish({"type": "telemetry", "vehicle_id": vehicle.vehicle_id, "telemetry": data})
+        self._check_telemetry(vehicle, data, now_s)
         state = vehicle.mission
         if flight_id is None or state is None or telemetry.mission_id != state.record.mission_id:
             return
@@ -727,8 +843,15 @@ class Hub:
 
     def _on_event(self, vehicle: _Vehicle, event: Event) -> None:
         data = event.model_dump(mode="json")
-        self._store.add_event(vehicle.flight_id, vehicle.vehicle_id, self._clock(), data)
+        now_s = self._clock()
+        self._store.add_event(vehicle.flight_id, vehicle.vehicle_id, now_s, data)
         self._publish({"type": "event", "vehicle_id": vehicle.vehicle_id, "event": data})
+        if event.level is not EventLevel.INFO:
+            level = AlertLevel.CRITICAL if event.level is EventLevel.ERROR else AlertLevel.WARNING
+            alert = vehicle.alerts.event(
+                now_s, event.code, level, event.text, source="vehicle", flight_id=vehicle.flight_id
+            )
+            self._alerts_changed(vehicle, [alert])
         if (
             event_ends_flight(event.code)
             and vehicle.mission is not None
@@ -977,6 +1100,7 @@ class Hub:
             "flight_id": vehicle.flight_id,
             "queue": [r.view() for r in vehicle.queue],
             "withdrawn": [e.view() for e in vehicle.queue.ended],
+            "alerts": [a.view() for a in vehicle.alerts.shown()],
         }
 
     def subscribe(self) -> UiSubscriber:

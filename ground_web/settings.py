@@ -88,6 +88,15 @@ class GroundSettings(BaseSettings):
             vehicle_id, sep, token = item.strip().partition("=")
             if not sep or not vehicle_id or not token:
                 raise ValueError(f"expected id=token, got {item.strip()!r}")
+    # The station's own alerts (see ground_web/alerts.py): a tracking error above this (critical
+    # above three times it), a ground speed this far above the mission's limit, a battery below
+    # these fractions, an ETA beyond this, a vehicle this far outside its field.
+    alert_tracking_error_m: float = Field(default=5.0, gt=0)
+    alert_over_speed_margin_m_s: float = Field(default=1.0, ge=0)
+    alert_low_battery_fraction: float = Field(default=0.3, ge=0, le=1)
+    alert_critical_battery_fraction: float = Field(default=0.15, ge=0, le=1)
+    alert_eta_max_s: float = Field(default=12 * 3600.0, gt=0)
+    alert_far_from_field_m: float = Field(default=1000.0, gt=0)
             pairs[vehicle_id] = token
         return pairs
 

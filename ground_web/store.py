@@ -126,6 +126,20 @@ MIGRATIONS: tuple[str, ...] = (
     ALTER TABLE missions ADD COLUMN withdrawn_s REAL;
     ALTER TABLE missions ADD COLUMN withdrawn_reason TEXT;
     """,
+    # 3: alerts the operator had to see, with when they were raised, cleared and acknowledged.
+    """
+    CREATE TABLE alerts (
+        vehicle_id TEXT NOT NULL,
+        id TEXT NOT NULL,
+        flight_id TEXT,
+        raised_s REAL NOT NULL,
+        acked_s REAL,
+        cleared_s REAL,
+        body TEXT NOT NULL,
+        PRIMARY KEY (vehicle_id, id)
+    );
+    CREATE INDEX alerts_flight ON alerts (flight_id, raised_s);
+    """,
 )
 
 
@@ -423,7 +437,7 @@ class Store:
 
     def count(self, table: str) -> int:
         """Rows in a table (for health checks and tests)."""
-        if table not in {"fences", "plans", "missions", "flights", "telemetry", "events"}:
+        if table not in {"fences", "plans", "missions", "flights", "telemetry", "events", "alerts"}:
             raise StoreError(f"unknown table {table!r}")
         return int(self._query(f"SELECT COUNT(*) AS n FROM {table}")[0]["n"])
 
@@ -673,6 +687,38 @@ class Store:
                     _dumps(dict(body)),
                 ),
             )
+
+    def put_alert(self, alert: Mapping[str, Any]) -> None:
+        """Store an alert's view (``ground_web.alerts.Alert.view``), replacing its older state."""
+        with self._tx() as db:
+            db.execute(
+                "INSERT OR REPLACE INTO alerts VALUES (?, ?, ?, ?, ?, ?, ?)",
+                (
+                    alert["vehicle_id"],
+                    alert["id"],
+                    alert.get("flight_id"),
+                    alert["raised_s"],
+                    alert.get("acked_s"),
+                    alert.get("cleared_s"),
+                    _dumps(dict(alert)),
+                ),
+            )
+
+    def alerts(self, flight_id: str) -> list[dict[str, Any]]:
+        """Every alert of a flight, oldest first."""
+        rows = self._query(
+            "SELECT body FROM alerts WHERE flight_id = ? ORDER BY raised_s, rowid", (flight_id,)
+        )
+        return [json.loads(r["body"]) for r in rows]
+
+    def shown_alerts(self, vehicle_id: str) -> list[dict[str, Any]]:
+        """A vehicle's alerts not yet both acknowledged and cleared, oldest first."""
+        rows = self._query(
+            "SELECT body FROM alerts WHERE vehicle_id = ?"
+            " AND (acked_s IS NULL OR cleared_s IS NULL) ORDER BY raised_s, rowid",
+            (vehicle_id,),
+        )
+        return [json.loads(r["body"]) for r in rows]
 
     def events(self, flight_id: str) -> list[dict[str, Any]]:
         rows = self._query(

@@ -32,6 +32,7 @@ __all__ = [
     "enu_from_bearing_deg",
     "enu_to_ned",
     "geodesic_area_m2",
+    "geodesic_distance_m",
     "ned_to_enu",
     "unwrap_lon_deg",
 ]
@@ -241,3 +242,15 @@ def geodesic_area_m2(lat_deg: npt.ArrayLike, lon_deg: npt.ArrayLike) -> float:
         raise GeoError("coordinates must be finite numbers")
     area_m2, _perimeter_m = _WGS84_GEOD.polygon_area_perimeter(lon, lat)
     return abs(float(area_m2))
+
+
+def geodesic_distance_m(a: GeoPoint, b: GeoPoint) -> float:
+    """Distance in metres between two WGS84 points along the ellipsoid.
+
+    Examples
+    --------
+    >>> round(geodesic_distance_m(GeoPoint(0.0, 0.0), GeoPoint(0.0, 1.0)) / 1000, 3)
+    111.319
+    """
+    _fwd, _back, distance_m = _WGS84_GEOD.inv(a.lon_deg, a.lat_deg, b.lon_deg, b.lat_deg)
+    return float(distance_m)

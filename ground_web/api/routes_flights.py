@@ -211,6 +211,7 @@ def _flight_detail(store: Store, flight: FlightRecord, max_points: int) -> bytes
             "fence": {"type": "Polygon", "coordinates": rings} if rings else None,
             "stats": stats.to_json_dict(),
             "events": store.events(flight.id),
+            "alerts": store.alerts(flight.id),
         }
     )
     return rest[:-1] + b',"flown_track":' + _feature_bytes(flown) + b"}"

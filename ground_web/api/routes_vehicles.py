@@ -16,6 +16,7 @@ from ground_web.api.deps import Operator, hub_of, store_of
 from ground_web.api.routes_plans import check_ceiling, make_plan, plan_json
 from ground_web.api.schemas import (
     LINK_ERRORS,
+    AlertOut,
     CommandRequest,
     CommandResult,
     EndedRequest,
@@ -286,5 +287,21 @@ async def cancel_command(vehicle_id: str, command_id: str, request: Request) -> 
     """No further copy is sent. 404 for an id never queued, 409 for one that already ended."""
     try:
         return hub_of(request).cancel_command(vehicle_id, command_id)
+    except HubError as exc:
+        raise hub_http_error(exc) from None
+
+
+@router.post(
+    "/{vehicle_id}/alerts/{alert_id}/ack",
+    summary="Acknowledge an alert (alert_id 'all': every one not yet acknowledged)",
+    response_model=list[AlertOut],
+)
+async def acknowledge_alert(
+    vehicle_id: str, alert_id: str, request: Request
+) -> list[dict[str, Any]]:
+    """Returns the alerts acknowledged now (empty if they were already). An active condition
+    stays listed, as acknowledged, until it clears. 404 for an alert id the vehicle never had."""
+    try:
+        return hub_of(request).acknowledge_alert(vehicle_id, alert_id)
     except HubError as exc:
         raise hub_http_error(exc) from None

@@ -14,6 +14,7 @@ __all__ = [
     "LINK_ERRORS",
     "UPLOAD_ERRORS",
     "AckOut",
+    "AlertOut",
     "CommandRequest",
     "CommandResult",
     "EndedRequest",
@@ -229,6 +230,27 @@ class EndedRequest(BaseModel):
     at_s: float
 
 
+class AlertOut(BaseModel):
+    """An alert that demands the operator's attention (see ``ground_web/alerts.py``)."""
+
+    id: str = Field(description="unique per vehicle")
+    vehicle_id: str
+    flight_id: str | None
+    code: str = Field(description="the check or event code, e.g. low_battery, failsafe.link")
+    level: Literal["warning", "critical"]
+    source: Literal["station", "vehicle"] = Field(
+        description="station: its own checks and warnings; vehicle: the daemon's events"
+    )
+    text: str
+    raised_s: float
+    count: int = Field(description="how many times an event alert was raised before its ack")
+    cleared_s: float | None = Field(description="when its condition ended (events: at once)")
+    acked_s: float | None = Field(description="when the operator acknowledged it")
+    state: Literal["active", "acknowledged", "cleared", "closed"] = Field(
+        description="shown until both acknowledged and cleared (closed)"
+    )
+
+
 class VehicleOut(BaseModel):
     """A vehicle: link state, its last telemetry body and the mission it should fly."""
 
@@ -241,6 +263,9 @@ class VehicleOut(BaseModel):
     flight_id: str | None
     queue: list[QueuedRequest] = Field(description="what is still being offered, in order")
     withdrawn: list[EndedRequest] = Field(description="recent requests that ended unacknowledged")
+    alerts: list[AlertOut] = Field(
+        default_factory=list, description="alerts to show: critical first, then newest first"
+    )
 
 
 class VehicleRegistered(BaseModel):
@@ -302,3 +327,6 @@ class FlightOut(FlightSummary):
     )
     stats: dict[str, float | int | None]
     events: list[dict[str, Any]]
+    alerts: list[AlertOut] = Field(
+        default_factory=list, description="every alert raised during the flight, oldest first"
+    )

@@ -182,9 +182,10 @@ VIEWPORTS = {"laptop": (1440, 900), "small": (1024, 768), "phone": (390, 844)}
 
 
 @pytest.fixture
-def viewport() -> tuple[int, int]:
+def viewport(request: pytest.FixtureRequest) -> tuple[int, int]:
     """The page's size; parametrize ``viewport`` indirectly to check another screen."""
-    return VIEWPORTS["laptop"]
+    size: tuple[int, int] = getattr(request, "param", VIEWPORTS["laptop"])
+    return size
 
 
 @pytest.fixture

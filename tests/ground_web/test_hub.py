@@ -579,3 +579,44 @@ async def test_restart_past_the_lifetime_marks_the_mission_withdrawn(tmp_path: P
     finally:
         await hub.stop()
         store.close()
+
+
+# -- alerts ------------------------------------------------------------------------------------
+
+
+async def test_alerts_from_telemetry_events_and_silence_are_shown_acked_and_recorded(
+    timed: tuple[Hub, _Clock],
+) -> None:
+    hub, clock = timed
+    session, flight_id = await _start_flight(hub)
+    low = _telemetry().model_copy(update={"battery_fraction": 0.2})
+    hub.receive(session, _frame(low))
+    hub.receive(session, _frame(low))  # the same condition: still one alert
+    failsafe = Event(vehicle_id="uav1", t_s=1.0e9, level=EventLevel.ERROR,
+                     code="failsafe.geofence", text="outside the fence: holding")  # fmt: skip
+    hub.receive(session, _frame(failsafe))
+    alerts = hub.vehicle_view("uav1")["alerts"]
+    assert [(a["code"], a["level"], a["state"]) for a in alerts] == [
+        ("failsafe.geofence", "critical", "cleared"),
+        ("low_battery", "warning", "active"),
+    ]
+    # The vehicle falls silent in the air: the station's own check raises a critical alert.
+    clock.t_s += 6.0
+    hub.tick(resend=False)
+    assert hub.vehicle_view("uav1")["alerts"][0]["code"] == "link_silent"
+    with pytest.raises(UnknownRequestError, match="no alert 'nope'"):
+        hub.acknowledge_alert("uav1", "nope")
+    acked = hub.acknowledge_alert("uav1", "all")
+    assert {a["code"] for a in acked} == {"failsafe.geofence", "low_battery", "link_silent"}
+    # Acknowledged and cleared: gone from the view; acknowledged but active: still listed.
+    hub.receive(session, _frame(_telemetry()))
+    clock.t_s += 5.0
+    hub.receive(session, _frame(_telemetry()))
+    assert [a["state"] for a in hub.vehicle_view("uav1")["alerts"]] == []
+    record = hub._store.alerts(flight_id)
+    assert {(a["code"], a["state"]) for a in record} == {
+        ("low_battery", "closed"),
+        ("failsafe.geofence", "closed"),
+        ("link_silent", "closed"),
+    }
+    assert record[-1]["code"] == "link_silent"  # oldest first

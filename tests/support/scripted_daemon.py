@@ -65,6 +65,8 @@ class DaemonScript:
     # Honour start_behaviour "wait_for_pilot" as the daemon does (there is no pilot here): stay
     # in phase "waiting_for_pilot", also when a new version arrives, until an abort.
     waits_for_pilot: bool = False
+    # Battery used per second of coverage (from 0.9): a low-battery alert without waiting long.
+    battery_drain_per_s: float = 0.0
 
 
 @dataclass
@@ -121,6 +123,7 @@ class ScriptedDaemon:
     _route: _Route | None = None
     _s_m: float = 0.0
     _paused: bool = False
+    _battery: float = 0.9
     _seq: int = 0
     _ws: ClientConnection | None = None
     _task: asyncio.Task[None] | None = None
@@ -331,6 +334,7 @@ class ScriptedDaemon:
             moving = self.phase == "coverage" and not self._paused
             if moving:
                 self._s_m = min(self._s_m + self.script.speed_m_s * dt_s, route.length_m)
+                self._battery = max(0.0, self._battery - self.script.battery_drain_per_s * dt_s)
             (x, y), (ux, uy), segment = route.at(self._s_m)
             offset = self.script.offset_amplitude_m * math.sin(self._s_m / 7.0)
             reference = route.frame.point_from_enu(x, y)
@@ -356,7 +360,7 @@ class ScriptedDaemon:
             mode="offboard" if route else "hold",
             armed=route is not None,
             in_air=route is not None,
-            battery_fraction=0.9,
+            battery_fraction=round(self._battery, 4),
             mission_id=mission.mission_id if mission else None,
             mission_version=mission.version if mission else None,
             phase=self.phase,
@@ -379,6 +383,7 @@ async def _main(args: argparse.Namespace) -> int:
         start=(args.lat, args.lon),
         ignore_commands=args.ignore_commands,
         waits_for_pilot=args.waits_for_pilot,
+        battery_drain_per_s=args.battery_drain,
     )
     async with ScriptedDaemon(args.url, args.vehicle, args.token, script):
         with contextlib.suppress(TimeoutError):
@@ -399,6 +404,9 @@ def main(argv: list[str] | None = None) -> int:
         "--ignore-commands", action="store_true", help="never answer commands (a frozen vehicle)"
     )
     parser.add_argument("--waits-for-pilot", action="store_true")
+    parser.add_argument(
+        "--battery-drain", type=float, default=0.0, help="battery fraction used per second flown"
+    )
     return asyncio.run(_main(parser.parse_args(argv)))
 
 

@@ -2,6 +2,7 @@
 // live link to the ground station open.
 
 import { api, getToken, setToken, setUnauthorizedHandler } from "./api.js";
+import { AlertsPanel } from "./alerts_panel.js";
 import { FencePanel } from "./fence_panel.js";
 import { FlightsPanel } from "./flights_panel.js";
 import { FlyPanel } from "./fly_panel.js";
@@ -59,6 +60,7 @@ const fencePanel = new FencePanel(map, {
 });
 
 const flyPanel = new FlyPanel(map, store, { getPlan: () => planPanel.plan });
+new AlertsPanel(store);
 new TokenPanel($("fly-vehicle"));
 
 const flightsPanel = new FlightsPanel({

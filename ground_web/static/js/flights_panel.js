@@ -1,5 +1,6 @@
 // Flights panel: history, one flight's planned-vs-flown map, statistics and error plot.
 
+import { fillFlightAlerts } from "./alerts_panel.js";
 import { api, saveBlob } from "./api.js";
 import { dateTime, duration, fixed, metres } from "./format.js";
 import { drawErrorPlot, parseCsv } from "./plot.js";
@@ -81,6 +82,7 @@ export class FlightsPanel {
       ["Working rate", fixed(s.rate_ha_h, 1, "ha/h")],
       ["Mission versions", Array.isArray(flight.versions) ? flight.versions.map((v) => `v${v.version ?? v}`).join(", ") : String(flight.versions ?? "—")],
     ]);
+    fillFlightAlerts($("flight-alerts"), flight.alerts);
     this.onFlight(flight);
     try {
       const csv = await api.get(`/api/flights/${encodeURIComponent(id)}/track.csv`);

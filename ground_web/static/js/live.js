@@ -27,7 +27,7 @@ export class VehicleStore {
   ensure(id) {
     let v = this.vehicles.get(id);
     if (!v) {
-      v = { id, connected: false, last_seen_s: null, telemetry: null, mission: null, flight_id: null, plan: null, trail: [], receivedAtMs: 0, queue: [], withdrawn: [] };
+      v = { id, connected: false, last_seen_s: null, telemetry: null, mission: null, flight_id: null, plan: null, trail: [], receivedAtMs: 0, queue: [], withdrawn: [], alerts: [] };
       this.vehicles.set(id, v);
     }
     return v;
@@ -53,6 +53,7 @@ export class VehicleStore {
     v.flight_id = data.flight_id ?? null;
     v.queue = data.queue ?? [];
     v.withdrawn = data.withdrawn ?? [];
+    v.alerts = data.alerts ?? [];
     // The last known telemetry shows where the vehicle is, but it is not news: the link state
     // is judged only from telemetry frames as they arrive.
     if (data.telemetry && (!v.telemetry || (data.telemetry.t_s ?? 0) >= (v.telemetry.t_s ?? 0))) {

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import time
 
 from onboard_daemon.adapters.ground_link import GroundLink
-from shared.messages import Ack, AckOf, AckResult, Command, Hello, Mission
+from shared.messages import Ack, AckOf, AckResult, Command, Event, EventLevel, Hello, Mission
 from tests.ground_web.api.conftest import VEHICLE_TOKEN, Ground, upload_fence
 
 
@@ -52,6 +53,36 @@ async def test_daemon_link_receives_and_acks_missions_and_commands(ground: Groun
             response = await api.post("/api/vehicles/uav1/commands", json={"kind": "pause"})
             assert response.status_code == 200, response.text
             assert commands[-1].command_id == response.json()["command_id"]
+            flight_id = (await api.get("/api/vehicles/uav1")).json()["flight_id"]
+            # A vehicle event at error level is an alert: shown, acknowledged over REST, kept
+            # in the flight record.
+            link.send_event(
+                Event(
+                    vehicle_id="uav1",
+                    t_s=time.time(),
+                    level=EventLevel.ERROR,
+                    code="failsafe.battery",
+                    text="battery critical: landing",
+                )
+            )
+            for _ in range(200):
+                alerts = (await api.get("/api/vehicles/uav1")).json()["alerts"]
+                if alerts:
+                    break
+                await asyncio.sleep(0.05)
+            (alert,) = alerts
+            assert (alert["code"], alert["level"], alert["source"]) == (
+                "failsafe.battery",
+                "critical",
+                "vehicle",
+            )
+            missing = await api.post("/api/vehicles/uav1/alerts/a-none/ack")
+            assert missing.status_code == 404 and "no alert 'a-none'" in missing.text
+            acked = await api.post(f"/api/vehicles/uav1/alerts/{alert['id']}/ack")
+            assert acked.status_code == 200 and acked.json()[0]["state"] == "closed"
+            assert (await api.get("/api/vehicles/uav1")).json()["alerts"] == []
+            detail = (await api.get(f"/api/flights/{flight_id}")).json()
+            assert [a["id"] for a in detail["alerts"]] == [alert["id"]]
     finally:
         task.cancel()
         with contextlib.suppress(asyncio.CancelledError):

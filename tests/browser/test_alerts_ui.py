@@ -1,0 +1,61 @@
+"""The alert area: raised by the station's own checks while a vehicle flies, unmissable in every
+view and at every screen size, acknowledged by the operator, kept in the flight record."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+from playwright.sync_api import Page, expect
+
+from tests.browser.conftest import VIEWPORTS, GroundServer
+from tests.browser.helpers import login, scripted_vehicle, upload_fence
+
+pytestmark = pytest.mark.browser
+
+
+def _centroid(path: Path) -> tuple[float, float]:
+    props = json.loads(path.read_text())["features"][0]["properties"]
+    return float(props["centroid_lat"]), float(props["centroid_lon"])
+
+
+@pytest.mark.parametrize("viewport", list(VIEWPORTS.values()), ids=list(VIEWPORTS), indirect=True)
+def test_a_low_battery_is_an_alert_until_acknowledged_and_stays_in_the_flight_record(
+    ground: GroundServer, page: Page, one_field_geojson: Path, viewport: tuple[int, int]
+) -> None:
+    width, _ = viewport
+    login(page, ground)
+    upload_fence(page, one_field_geojson)
+    alerts = page.get_by_role("region", name="Alerts")
+    expect(alerts).to_be_hidden()  # nothing to see: no empty banner
+    # 0.9 -> below 0.3 after 6 s of coverage, below 0.15 after 7.5 s.
+    lat, lon = _centroid(one_field_geojson)
+    with scripted_vehicle(ground, lat, lon, speed_m_s=3.0, extra_args=("--battery-drain", "0.1")):
+        expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
+        page.get_by_role("button", name="Send to vehicle").click()
+        page.get_by_role("dialog", name="Send mission").get_by_role(
+            "button", name="Send mission"
+        ).click()
+        # Raised as a warning, escalated to critical, one alert all along.
+        battery = alerts.get_by_role("listitem").filter(has_text="battery at")
+        expect(battery).to_have_count(1, timeout=20_000)
+        expect(battery.locator(".alert-level")).to_have_text("Critical", timeout=20_000)
+        expect(battery).to_have_count(1)
+        expect(page).to_have_title(re.compile(r"^\(1\) "))
+        assert page.evaluate("document.documentElement.scrollWidth") <= width
+        # It is above every view, not only the Fly view.
+        page.get_by_role("tab", name="Plan").click()
+        expect(battery).to_be_visible()
+        battery.get_by_role("button", name=re.compile("^Acknowledge")).click()
+        # Acknowledged, but the battery is still low: listed, no longer counted.
+        expect(battery).to_contain_text("acknowledged, still active")
+        expect(battery.get_by_role("button")).to_have_count(0)
+        expect(page).not_to_have_title(re.compile(r"^\("))
+        page.get_by_role("tab", name="Flights").click()
+        page.get_by_role("list", name="Flights").get_by_role("button").first.click()
+        record = page.get_by_role("list", name="Alerts of the flight")
+        expect(record).to_contain_text("Critical: battery at")
+        expect(record).to_contain_text("acknowledged")
+        assert page.evaluate("document.documentElement.scrollWidth") <= width
