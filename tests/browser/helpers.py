@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 import subprocess
 import sys
@@ -69,42 +70,40 @@ def expect_status(page: Page, term: str, pattern: str) -> None:
     expect(dd.locator("xpath=following-sibling::dd[1]")).to_have_text(re.compile(pattern))
 
 
+# Counts the map canvas's pixels within a tolerance of a colour: what is really drawn.
+_COUNT_PIXELS_JS = """(r, g, b, tol) => {
+    const c = document.getElementById('map');
+    const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+    let n = 0;
+    for (let i = 0; i < d.length; i += 4) {
+        if (Math.abs(d[i] - r) <= tol && Math.abs(d[i + 1] - g) <= tol &&
+            Math.abs(d[i + 2] - b) <= tol) n++;
+    }
+    return n;
+}"""
+
+
 def count_pixels(page: Page, rgb: tuple[int, int, int], tolerance: int = 24) -> int:
     """Pixels of the map canvas within ``tolerance`` of a colour (what is really drawn)."""
     return int(
-        page.evaluate(
-            """([r, g, b, tol]) => {
-                const c = document.getElementById('map');
-                const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
-                let n = 0;
-                for (let i = 0; i < d.length; i += 4) {
-                    if (Math.abs(d[i] - r) <= tol && Math.abs(d[i + 1] - g) <= tol &&
-                        Math.abs(d[i + 2] - b) <= tol) n++;
-                }
-                return n;
-            }""",
-            [*rgb, tolerance],
-        )
+        page.evaluate(f"([r, g, b, tol]) => ({_COUNT_PIXELS_JS})(r, g, b, tol)", [*rgb, tolerance])
     )
 
 
 def wait_for_pixels(page: Page, rgb: tuple[int, int, int], at_least: int) -> int:
     """Poll the canvas (bounded by Playwright's timeout) until a colour shows."""
     page.wait_for_function(
-        """([r, g, b, tol, want]) => {
-            const c = document.getElementById('map');
-            const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
-            let n = 0;
-            for (let i = 0; i < d.length; i += 4) {
-                if (Math.abs(d[i] - r) <= tol && Math.abs(d[i + 1] - g) <= tol &&
-                    Math.abs(d[i + 2] - b) <= tol) n++;
-            }
-            return n >= want;
-        }""",
+        f"([r, g, b, tol, want]) => ({_COUNT_PIXELS_JS})(r, g, b, tol) >= want",
         arg=[*rgb, 24, at_least],
         polling=250,
     )
     return count_pixels(page, rgb)
+
+
+def field_centroid(path: Path) -> tuple[float, float]:
+    """(lat, lon) of the first feature of a project field file (its ``centroid_*`` properties)."""
+    props: dict[str, Any] = json.loads(path.read_text())["features"][0]["properties"]
+    return float(props["centroid_lat"]), float(props["centroid_lon"])
 
 
 def plan_via_api(ground: GroundServer, body: dict[str, Any]) -> dict[str, Any]:

@@ -3,7 +3,6 @@ view and at every screen size, acknowledged by the operator, kept in the flight 
 
 from __future__ import annotations
 
-import json
 import re
 from pathlib import Path
 
@@ -11,14 +10,9 @@ import pytest
 from playwright.sync_api import Page, expect
 
 from tests.browser.conftest import VIEWPORTS, GroundServer
-from tests.browser.helpers import login, scripted_vehicle, upload_fence
+from tests.browser.helpers import field_centroid, login, scripted_vehicle, upload_fence
 
 pytestmark = pytest.mark.browser
-
-
-def _centroid(path: Path) -> tuple[float, float]:
-    props = json.loads(path.read_text())["features"][0]["properties"]
-    return float(props["centroid_lat"]), float(props["centroid_lon"])
 
 
 @pytest.mark.parametrize("viewport", list(VIEWPORTS.values()), ids=list(VIEWPORTS), indirect=True)
@@ -31,7 +25,7 @@ def test_a_low_battery_is_an_alert_until_acknowledged_and_stays_in_the_flight_re
     alerts = page.get_by_role("region", name="Alerts")
     expect(alerts).to_be_hidden()  # nothing to see: no empty banner
     # 0.9 -> below 0.3 after 6 s of coverage, below 0.15 after 7.5 s.
-    lat, lon = _centroid(one_field_geojson)
+    lat, lon = field_centroid(one_field_geojson)
     with scripted_vehicle(ground, lat, lon, speed_m_s=3.0, extra_args=("--battery-drain", "0.1")):
         expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
         page.get_by_role("button", name="Send to vehicle").click()

@@ -12,7 +12,14 @@ import pytest
 from playwright.sync_api import Page, expect
 
 from tests.browser.conftest import FIELDS, VIEWPORTS, GroundServer, start_server, stop_process
-from tests.browser.helpers import expect_status, login, metric, scripted_vehicle, upload_fence
+from tests.browser.helpers import (
+    expect_status,
+    field_centroid,
+    login,
+    metric,
+    scripted_vehicle,
+    upload_fence,
+)
 
 pytestmark = pytest.mark.browser
 
@@ -53,11 +60,6 @@ def _preload(ground: GroundServer) -> dict[str, Any]:
         }
         plan: dict[str, Any] = client.post("/api/plans", json=body).json()
         return plan
-
-
-def _centroid(path: Path) -> tuple[float, float]:
-    props: dict[str, Any] = json.loads(path.read_text())["features"][0]["properties"]
-    return float(props["centroid_lat"]), float(props["centroid_lon"])
 
 
 def _in_view(page: Page, selector: str) -> bool:
@@ -121,7 +123,7 @@ def test_send_asks_first_and_a_waiting_vehicle_takes_off_when_asked(
 ) -> None:
     login(page, ground)
     upload_fence(page, one_field_geojson)
-    with scripted_vehicle(ground, *_centroid(one_field_geojson), waits_for_pilot=True):
+    with scripted_vehicle(ground, *field_centroid(one_field_geojson), waits_for_pilot=True):
         expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
         expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
         send = page.get_by_role("button", name="Send to vehicle")
@@ -159,7 +161,7 @@ def test_results_and_follow_do_not_outlive_their_mission(
 ) -> None:
     login(page, ground)
     upload_fence(page, one_field_geojson)
-    with scripted_vehicle(ground, *_centroid(one_field_geojson), speed_m_s=8.0):
+    with scripted_vehicle(ground, *field_centroid(one_field_geojson), speed_m_s=8.0):
         expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
         page.get_by_role("tab", name="Fly").click()
         # No mission yet: no segment counter, no progress text.

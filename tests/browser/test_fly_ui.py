@@ -7,7 +7,6 @@ import io
 import json
 import re
 from pathlib import Path
-from typing import Any
 
 import pytest
 from playwright.sync_api import Page, expect
@@ -21,6 +20,7 @@ from tests.browser.helpers import (
     VEHICLE_RGB,
     colour_centroid,
     expect_status,
+    field_centroid,
     login,
     next_frame,
     scripted_vehicle,
@@ -30,11 +30,6 @@ from tests.browser.helpers import (
 )
 
 pytestmark = pytest.mark.browser
-
-
-def _centroid(path: Path) -> tuple[float, float]:
-    props: dict[str, Any] = json.loads(path.read_text())["features"][0]["properties"]
-    return float(props["centroid_lat"]), float(props["centroid_lon"])
 
 
 def _send_plan(page: Page) -> None:
@@ -61,7 +56,7 @@ def test_send_watch_change_pause_and_lose_the_vehicle(
 ) -> None:
     login(page, ground)
     upload_fence(page, one_field_geojson)
-    with scripted_vehicle(ground, *_centroid(one_field_geojson), speed_m_s=15.0) as vehicle:
+    with scripted_vehicle(ground, *field_centroid(one_field_geojson), speed_m_s=15.0) as vehicle:
         expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
         _send_plan(page)
 
@@ -154,7 +149,7 @@ def test_flight_history_shows_planned_versus_flown(
 ) -> None:
     login(page, ground)
     upload_fence(page, one_field_geojson)
-    with scripted_vehicle(ground, *_centroid(one_field_geojson), speed_m_s=20.0):
+    with scripted_vehicle(ground, *field_centroid(one_field_geojson), speed_m_s=20.0):
         expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
         _send_plan(page)
         page.wait_for_function("() => document.getElementById('vehicle-progress').value > 0.15")
@@ -218,7 +213,7 @@ def test_an_unanswered_command_waits_can_be_withdrawn_and_keys_ask_the_same(
     ground: GroundServer, page: Page, one_field_geojson: Path
 ) -> None:
     login(page, ground)
-    lat, lon = _centroid(one_field_geojson)
+    lat, lon = field_centroid(one_field_geojson)
     with scripted_vehicle(ground, lat, lon, extra_args=("--ignore-commands",)):
         expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
         page.get_by_role("tab", name="Fly").click()

@@ -4,11 +4,9 @@ writes the README's screenshots (``docs/screenshots/{plan,fly,flights}.png``).""
 
 from __future__ import annotations
 
-import json
 import os
 import re
 from pathlib import Path
-from typing import Any
 
 import pytest
 from playwright.sync_api import Page, expect
@@ -17,6 +15,7 @@ from tests.browser.conftest import ROOT, VIEWPORTS, GroundServer
 from tests.browser.helpers import (
     TRAIL_RGB,
     expect_status,
+    field_centroid,
     login,
     scripted_vehicle,
     table_value,
@@ -28,11 +27,6 @@ pytestmark = pytest.mark.browser
 
 DOCS = ROOT / "docs" / "screenshots"
 UPDATE = os.environ.get("UPDATE_SCREENSHOTS") == "1"
-
-
-def _centroid(path: Path) -> tuple[float, float]:
-    props: dict[str, Any] = json.loads(path.read_text())["features"][0]["properties"]
-    return float(props["centroid_lat"]), float(props["centroid_lon"])
 
 
 def _fits(page: Page, width: int) -> None:
@@ -55,7 +49,7 @@ def test_each_view_fits_the_screen_with_a_vehicle_in_flight(
     width, _ = viewport
     login(page, ground)
     upload_fence(page, one_field_geojson)
-    with scripted_vehicle(ground, *_centroid(one_field_geojson), speed_m_s=20.0):
+    with scripted_vehicle(ground, *field_centroid(one_field_geojson), speed_m_s=20.0):
         expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
         expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
         _fits(page, width)

@@ -43,7 +43,7 @@ from shared.messages import (
     make_envelope,
     parse_envelope,
 )
-from tests.support.bodies import short_mission
+from tests.support.bodies import hello_body, short_mission, telemetry_body
 
 TOKEN = "vehicle-token-0123456789"
 
@@ -89,14 +89,7 @@ def _frame(body: object, seq: int = 1) -> str:
 
 
 def _hello(mission: Mission | None = None) -> Hello:
-    return Hello(
-        vehicle_id="uav1",
-        token=TOKEN,
-        software_version="test",
-        mission_id=mission.mission_id if mission else None,
-        mission_version=mission.version if mission else None,
-        state="idle",
-    )
+    return hello_body("uav1", TOKEN, mission)
 
 
 def _drain(session: VehicleSession) -> list[str]:
@@ -111,17 +104,11 @@ def _drain(session: VehicleSession) -> list[str]:
 def _telemetry(
     phase: str = "coverage", mission_id: str | None = "m-1", *, resumable: bool = False
 ) -> Telemetry:
-    return Telemetry(
-        vehicle_id="uav1",
-        t_s=1.0e9,
-        lat=52.0,
-        lon=5.0,
+    return telemetry_body(
+        "uav1",
         alt_m=20.0,
         velocity_ned_m_s=(1.0, 0.0, 0.0),
-        heading_deg=0.0,
         mode="offboard",
-        armed=True,
-        in_air=True,
         mission_id=mission_id,
         mission_version=1,
         phase=phase,

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from shared.messages import LatLon, Mission, MissionLimits, SegmentKind
+from typing import Any
+
+from shared.messages import Hello, LatLon, Mission, MissionLimits, SegmentKind, Telemetry
 
 
 def short_mission(
@@ -25,3 +27,36 @@ def short_mission(
         issued_at_s=issued_at_s,
         expires_at_s=None if issued_at_s is None else issued_at_s + lifetime_s,
     )
+
+
+def hello_body(
+    vehicle_id: str, token: str, held: Mission | None = None, software_version: str = "test"
+) -> Hello:
+    """The hello of an idle vehicle that holds ``held`` (or no mission)."""
+    return Hello(
+        vehicle_id=vehicle_id,
+        token=token,
+        software_version=software_version,
+        mission_id=held.mission_id if held else None,
+        mission_version=held.version if held else None,
+        state="idle",
+    )
+
+
+def telemetry_body(vehicle_id: str, **fields: Any) -> Telemetry:
+    """A telemetry frame of a vehicle hovering at (52, 5), 10 m up; ``fields`` override."""
+    values: dict[str, Any] = {
+        "vehicle_id": vehicle_id,
+        "t_s": 1.0e9,
+        "lat": 52.0,
+        "lon": 5.0,
+        "alt_m": 10.0,
+        "velocity_ned_m_s": (0.0, 0.0, 0.0),
+        "heading_deg": 0.0,
+        "mode": "hold",
+        "armed": True,
+        "in_air": True,
+        "phase": "idle",
+        **fields,
+    }
+    return Telemetry.model_validate(values)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import AsyncIterator, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -138,6 +138,13 @@ def make_settings(data_dir: Path, **overrides: object) -> GroundSettings:
         **overrides,
     }
     return GroundSettings.model_validate(values)
+
+
+@pytest.fixture
+async def api(ground: Ground) -> AsyncIterator[httpx.AsyncClient]:
+    """An async REST client of the running station, with the operator token."""
+    async with ground.async_client() as client:
+        yield client
 
 
 @pytest.fixture

@@ -7,7 +7,6 @@ import csv
 import io
 import json
 import math
-from collections.abc import AsyncIterator
 
 import httpx
 import pytest
@@ -16,12 +15,6 @@ from websockets.asyncio.client import connect
 from shared.messages import Command, Mission
 from tests.ground_web.api.conftest import VEHICLE_TOKEN, Ground, upload_fence
 from tests.support.scripted_daemon import DaemonScript, ScriptedDaemon
-
-
-@pytest.fixture
-async def api(ground: Ground) -> AsyncIterator[httpx.AsyncClient]:
-    async with ground.async_client() as client:
-        yield client
 
 
 async def _plan_id(ground: Ground, width_m: float = 20.0) -> str:

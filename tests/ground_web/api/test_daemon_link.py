@@ -9,6 +9,7 @@ import time
 from onboard_daemon.adapters.ground_link import GroundLink
 from shared.messages import Ack, AckOf, AckResult, Command, Event, EventLevel, Hello, Mission
 from tests.ground_web.api.conftest import VEHICLE_TOKEN, Ground, upload_fence
+from tests.support.bodies import hello_body
 
 
 async def test_daemon_link_receives_and_acks_missions_and_commands(ground: Ground) -> None:
@@ -16,15 +17,7 @@ async def test_daemon_link_receives_and_acks_missions_and_commands(ground: Groun
     commands: list[Command] = []
 
     def hello() -> Hello:
-        current = held[-1] if held else None
-        return Hello(
-            vehicle_id="uav1",
-            token=VEHICLE_TOKEN,
-            software_version="link-test",
-            mission_id=current.mission_id if current else None,
-            mission_version=current.version if current else None,
-            state="idle",
-        )
+        return hello_body("uav1", VEHICLE_TOKEN, held[-1] if held else None, "link-test")
 
     def handle(body: Mission | Command) -> Ack:
         if isinstance(body, Mission):

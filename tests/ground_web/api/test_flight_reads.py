@@ -10,7 +10,7 @@ import asyncio
 import csv
 import io
 import json
-from collections.abc import AsyncIterator, Iterator
+from collections.abc import Iterator
 
 import httpx
 import pytest
@@ -19,13 +19,6 @@ from ground_web.api.routes_flights import DEFAULT_MAX_POINTS, _feature_bytes
 from ground_web.flight_report import TrackPoint, track_geojson
 from tests.ground_web.api.conftest import Ground
 from tests.support.load import add_long_flight
-
-
-@pytest.fixture
-async def api(ground: Ground) -> AsyncIterator[httpx.AsyncClient]:
-    async with ground.async_client() as client:
-        yield client
-
 
 # -- long flights ----------------------------------------------------------------------------
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 import asyncio
 import json
 import time
-from collections.abc import AsyncIterator
 
 import httpx
 import pytest
@@ -19,12 +18,6 @@ from websockets.exceptions import ConnectionClosedError
 from ground_web.api.ws import HELLO_MAX_BYTES, MESSAGE_TOO_BIG
 from shared.messages import Hello, Telemetry, make_envelope
 from tests.ground_web.api.conftest import VEHICLE_TOKEN, Ground
-
-
-@pytest.fixture
-async def api(ground: Ground) -> AsyncIterator[httpx.AsyncClient]:
-    async with ground.async_client() as client:
-        yield client
 
 
 def _hello(token: str = VEHICLE_TOKEN) -> str:

@@ -9,7 +9,6 @@ from __future__ import annotations
 import asyncio
 import json
 import os
-from collections.abc import AsyncIterator
 from pathlib import Path
 
 import httpx
@@ -21,12 +20,6 @@ from tests.support.load import jagged_fence_geojson
 
 # Plans for over a second of CPU within the complexity bound (about 4,500 crossings at 5 m).
 HEAVY_FENCE = jagged_fence_geojson(500, 300.0)
-
-
-@pytest.fixture
-async def api(ground: Ground) -> AsyncIterator[httpx.AsyncClient]:
-    async with ground.async_client() as client:
-        yield client
 
 
 def _upload(ground: Ground, feature: dict[str, object]) -> str:

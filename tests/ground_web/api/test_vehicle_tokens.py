@@ -3,20 +3,12 @@
 from __future__ import annotations
 
 import asyncio
-from collections.abc import AsyncIterator
 from pathlib import Path
 
 import httpx
-import pytest
 
 from tests.ground_web.api.conftest import VEHICLE_TOKEN, Ground, make_settings
 from tests.support.scripted_daemon import ScriptedDaemon
-
-
-@pytest.fixture
-async def api(ground: Ground) -> AsyncIterator[httpx.AsyncClient]:
-    async with ground.async_client() as client:
-        yield client
 
 
 async def _refused(ground: Ground, vehicle_id: str, token: str) -> bool:

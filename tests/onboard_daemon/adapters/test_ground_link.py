@@ -29,6 +29,7 @@ from shared.messages import (
     Telemetry,
 )
 from tests.onboard_daemon.adapters.ground_server import TestGround
+from tests.support.bodies import telemetry_body
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -54,20 +55,7 @@ def _mission(version: int = 1) -> Mission:
 
 
 def _telemetry(i: int) -> Telemetry:
-    return Telemetry(
-        vehicle_id="uav-1",
-        t_s=float(i),
-        lat=52.0,
-        lon=5.0,
-        alt_m=10.0,
-        velocity_ned_m_s=(0.0, 0.0, 0.0),
-        heading_deg=0.0,
-        mode="hold",
-        armed=True,
-        in_air=True,
-        phase="idle",
-        segment_index=i,
-    )
+    return telemetry_body("uav-1", t_s=float(i), segment_index=i)
 
 
 class Vehicle:
