@@ -58,7 +58,7 @@ sys.path.insert(0, str(ROOT))
 from ground_web.demo_stack import SIM_VEHICLE_DRAG_PER_S, SIM_VEHICLE_RESPONSE_LAG_S  # noqa: E402
 from onboard_daemon.adapters.mavsdk_vehicle import MavsdkVehicle  # noqa: E402
 from onboard_daemon.core.phases import Phase  # noqa: E402
-from shared.messages import AckResult  # noqa: E402
+from shared.messages import AckResult, Mission  # noqa: E402
 from tests.onboard_daemon.adapters.daemon_harness import (  # noqa: E402
     TOKEN,
     FieldPiece,
@@ -415,16 +415,21 @@ async def _measure(  # noqa: PLR0917 (the flight's description, in its natural o
     )
 
 
-async def fly_px4(
-    wind: str, tracker: str, piece: FieldPiece, args: argparse.Namespace, fit: StepFit
-) -> Figures:
-    mission = piece.mission(
-        mission_id=f"px4w{wind}{tracker}",
+def _mission(piece: FieldPiece, mission_id: str, tracker: str, args: argparse.Namespace) -> Mission:
+    """The same mission for both vehicles: the field piece at the benchmark's limits."""
+    return piece.mission(
+        mission_id=mission_id,
         tracker=tracker,
         v_max_m_s=args.v_max,
         a_max_m_s2=args.a_max,
         altitude_m=ALTITUDE_M,
     )
+
+
+async def fly_px4(
+    wind: str, tracker: str, piece: FieldPiece, args: argparse.Namespace, fit: StepFit
+) -> Figures:
+    mission = _mission(piece, f"px4w{wind}{tracker}", tracker, args)
     with (
         px4_running(piece, float(wind), start=args.start_px4) as truth,
         tempfile.TemporaryDirectory(prefix="flight-px4-") as tmp,
@@ -448,13 +453,7 @@ async def fly_px4(
 async def fly_sim(
     wind: str, tracker: str, piece: FieldPiece, args: argparse.Namespace, fit: StepFit
 ) -> Figures:
-    mission = piece.mission(
-        mission_id=f"simw{wind}{tracker}",
-        tracker=tracker,
-        v_max_m_s=args.v_max,
-        a_max_m_s2=args.a_max,
-        altitude_m=ALTITUDE_M,
-    )
+    mission = _mission(piece, f"simw{wind}{tracker}", tracker, args)
     wind_args = (
         ("--wind-m-s", wind, "--wind-from-deg", str(WIND_FROM_DEG)) if float(wind) > 0 else ()
     )
