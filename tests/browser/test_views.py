@@ -61,6 +61,10 @@ def test_each_view_fits_the_screen_with_a_vehicle_in_flight(
         dialog.get_by_role("button", name="Send mission").click()
         expect_status(page, "Flying", "^v1$")
         page.wait_for_function("() => document.getElementById('vehicle-progress').value > 0.05")
+        # The ground covered so far is drawn, and said to a screen reader.
+        expect(page.get_by_role("img", name=re.compile("^Map"))).to_have_attribute(
+            "aria-label", re.compile(r"covered: [1-9]\d* of \d+ lines")
+        )
         assert wait_for_pixels(page, TRAIL_RGB, 40) >= 40
         expect(page.get_by_role("button", name="Abort", exact=True)).to_be_visible()
         _fits(page, width)

@@ -6,7 +6,7 @@ import { AlertsPanel } from "./alerts_panel.js";
 import { FencePanel } from "./fence_panel.js";
 import { FlightsPanel } from "./flights_panel.js";
 import { FlyPanel } from "./fly_panel.js";
-import { fenceLayer, flightLayer, planLayer, startLayer, vehicleLayer } from "./layers.js";
+import { coveredLayer, fenceLayer, flightLayer, planLayer, startLayer, vehicleLayer } from "./layers.js";
 import { LiveLink, VehicleStore } from "./live.js";
 import { MapView } from "./map.js";
 import { PlanPanel } from "./plan_panel.js";
@@ -19,6 +19,7 @@ const store = new VehicleStore();
 
 const layers = {
   fence: map.addLayer(fenceLayer()),
+  covered: map.addLayer(coveredLayer(store)), // under the path: what is left stays in full
   plan: map.addLayer(planLayer()),
   mission: map.addLayer(planLayer()), // the selected vehicle's mission, in the Fly view
   flight: map.addLayer(flightLayer()),
@@ -110,6 +111,8 @@ function redraw() {
   layers.plan.visible = activeTab === "plan";
   layers.start.visible = activeTab === "plan";
   layers.mission.visible = activeTab === "fly";
+  layers.covered.visible = activeTab === "fly";
+  layers.covered.vehicleId = v ? v.id : null;
   layers.mission.plan = v ? v.plan : null;
   layers.flight.visible = activeTab === "flights";
   layers.vehicles.visible = activeTab !== "flights";
@@ -130,6 +133,11 @@ function describeMap() {
       const t = v.telemetry;
       if (t && Number.isFinite(t.lat)) parts.push(`vehicle ${v.id} at ${t.lat.toFixed(6)}, ${t.lon.toFixed(6)} heading ${Math.round(t.heading_deg ?? 0)}°, flown track ${v.trail.length} points`);
     }
+  }
+  if (layers.covered.visible) {
+    const lines = (layers.mission.plan?.segments || []).filter((seg) => seg.kind === "line").length;
+    const covered = layers.covered.covered().length;
+    if (lines) parts.push(`covered: ${covered} of ${lines} lines (the line in flight counts once begun)`);
   }
   const f = layers.flight.visible ? layers.flight.flight : null;
   if (f) parts.push(`flight ${f.id}: planned path and flown track of ${geojsonPoints(f.flown_track).length} points`);

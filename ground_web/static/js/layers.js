@@ -16,6 +16,7 @@ export const COLORS = {
   vehicle: "#d32f2f",
   vehicleStale: "#8d99a6",
   plannedGhost: "rgba(21, 101, 192, 0.45)",
+  covered: "rgba(0, 137, 123, 0.30)",
 };
 
 // ---------- geometry helpers ----------
@@ -176,6 +177,69 @@ export function planLayer() {
         const [sx, sy] = map.toScreen(tps[0].lat, tps[0].lon);
         marker(ctx, sx, sy, 9, COLORS.start, "S");
       }
+    },
+  };
+}
+
+/** Metres between two {lat, lon} points (equirectangular: segments are short). */
+function metresBetween(a, b) {
+  const R = 6371008.8;
+  const k = Math.PI / 180;
+  const x = (b.lon - a.lon) * k * Math.cos(((a.lat + b.lat) / 2) * k);
+  const y = (b.lat - a.lat) * k;
+  return R * Math.hypot(x, y);
+}
+
+/**
+ * The ground covered so far along a mission: the lines flown (and the part of the current line)
+ * as bands of the working width. From the mission's turning points and the vehicle's reported
+ * segment and distance along it; `covered` returns the pieces as [[from, to], ...] {lat, lon}.
+ */
+export function coveredLayer(store) {
+  return {
+    vehicleId: null,
+    visible: true,
+    covered() {
+      const v = this.vehicleId ? store.vehicles.get(this.vehicleId) : null;
+      const t = v && v.telemetry;
+      const plan = v && v.plan;
+      const tps = (plan && plan.turning_points) || [];
+      const segments = (plan && plan.segments) || [];
+      if (!t || !v.mission || t.mission_id !== v.mission.id || tps.length < 2) return [];
+      const done = t.phase === "done";
+      const current = done ? segments.length : Math.min(t.segment_index ?? 0, segments.length);
+      const pieces = [];
+      for (let i = 0; i < current; i++) {
+        if (segments[i]?.kind === "line") pieces.push([tps[i], tps[i + 1]]);
+      }
+      // the line being flown, up to where the vehicle is along it
+      if (!done && t.phase === "coverage" && segments[current]?.kind === "line") {
+        const a = tps[current];
+        const b = tps[current + 1];
+        const f = Math.min(1, Math.max(0, (t.distance_along_m ?? 0) / Math.max(metresBetween(a, b), 1e-6)));
+        if (f > 0) pieces.push([a, { lat: a.lat + f * (b.lat - a.lat), lon: a.lon + f * (b.lon - a.lon) }]);
+      }
+      return pieces;
+    },
+    draw(ctx, map) {
+      const v = this.vehicleId ? store.vehicles.get(this.vehicleId) : null;
+      const widthM = v && v.plan && v.plan.params && v.plan.params.width_m;
+      if (!Number.isFinite(widthM)) return;
+      const pieces = this.covered();
+      if (!pieces.length) return;
+      ctx.save();
+      ctx.lineCap = "butt";
+      ctx.lineWidth = Math.max(2, widthM / map.groundMpp());
+      ctx.strokeStyle = COLORS.covered;
+      ctx.beginPath();
+      for (const [a, b] of pieces) {
+        const [x0, y0] = map.toScreen(a.lat, a.lon);
+        const [x1, y1] = map.toScreen(b.lat, b.lon);
+        ctx.moveTo(x0, y0);
+        ctx.lineTo(x1, y1);
+      }
+      ctx.stroke(); // one path: overlapping bands do not darken
+      ctx.restore();
     },
   };
 }
