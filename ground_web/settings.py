@@ -12,9 +12,10 @@ import json
 from pathlib import Path
 from typing import Annotated
 
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
+from ground_web.tiles.grid import template_problem
 from shared.messages import StartBehaviour
 
 __all__ = ["GroundSettings"]
@@ -42,7 +43,23 @@ class GroundSettings(BaseSettings):
     operator_token: str | None = Field(default=None, min_length=16)
     # Vehicle id -> link token. Registered (hashed) at start-up; more can be added over REST.
     vehicle_tokens: Annotated[dict[str, str], NoDecode] = Field(default_factory=dict)
+    # Offline maps: the browser loads every tile from the station (/tiles/{z}/{x}/{y}), which
+    # answers from an MBTiles file, then its cache, then this upstream XYZ template ({z}, {x},
+    # {y} or {-y}, optional {s}). tile_url is the older name of tile_source_url.
+    tile_source_url: str | None = None
     tile_url: str | None = None
+    tile_source_attribution: str | None = Field(default=None, max_length=300)
+    tile_source_max_zoom: int = Field(default=19, ge=0, le=24)
+    # Sent to the upstream; its usage policy may ask for contact details in it.
+    tile_user_agent: str | None = Field(default=None, min_length=8, max_length=300)
+    tile_fetch_timeout_s: float = Field(default=10.0, gt=0, le=120)
+    # After the upstream could not be reached, tiles the station lacks fail at once for this long.
+    tile_source_retry_s: float = Field(default=30.0, ge=0, le=3600)
+    # The tiles in the cache take at most this many MB (10**6 bytes); 0 keeps none.
+    tile_cache_max_mb: float = Field(default=500.0, ge=0)
+    # An MBTiles file to serve first; without it, one can be uploaded (PUT /api/tiles/mbtiles).
+    tile_mbtiles_path: Path | None = None
+    tile_mbtiles_max_upload_mb: float = Field(default=2000.0, gt=0)
     # Browser origins besides the station's own address that may open /ws/ui, for example
     # '["https://field.example.org"]' when a reverse proxy serves the UI under another name.
     ui_allowed_origins: Annotated[list[str], NoDecode] = Field(default_factory=list)
@@ -71,6 +88,15 @@ class GroundSettings(BaseSettings):
     plan_cpu_limit_s: int = Field(default=30, ge=1)
     # Highest altitude above home a plan may fly; plans and missions above it are refused (422).
     ceiling_m: float = Field(default=120.0, gt=0, le=1000)
+    # The station's own alerts (see ground_web/alerts.py): a tracking error above this (critical
+    # above three times it), a ground speed this far above the mission's limit, a battery below
+    # these fractions, an ETA beyond this, a vehicle this far outside its field.
+    alert_tracking_error_m: float = Field(default=5.0, gt=0)
+    alert_over_speed_margin_m_s: float = Field(default=1.0, ge=0)
+    alert_low_battery_fraction: float = Field(default=0.3, ge=0, le=1)
+    alert_critical_battery_fraction: float = Field(default=0.15, ge=0, le=1)
+    alert_eta_max_s: float = Field(default=12 * 3600.0, gt=0)
+    alert_far_from_field_m: float = Field(default=1000.0, gt=0)
 
     @field_validator("vehicle_tokens", mode="before")
     @classmethod
@@ -88,15 +114,6 @@ class GroundSettings(BaseSettings):
             vehicle_id, sep, token = item.strip().partition("=")
             if not sep or not vehicle_id or not token:
                 raise ValueError(f"expected id=token, got {item.strip()!r}")
-    # The station's own alerts (see ground_web/alerts.py): a tracking error above this (critical
-    # above three times it), a ground speed this far above the mission's limit, a battery below
-    # these fractions, an ETA beyond this, a vehicle this far outside its field.
-    alert_tracking_error_m: float = Field(default=5.0, gt=0)
-    alert_over_speed_margin_m_s: float = Field(default=1.0, ge=0)
-    alert_low_battery_fraction: float = Field(default=0.3, ge=0, le=1)
-    alert_critical_battery_fraction: float = Field(default=0.15, ge=0, le=1)
-    alert_eta_max_s: float = Field(default=12 * 3600.0, gt=0)
-    alert_far_from_field_m: float = Field(default=1000.0, gt=0)
             pairs[vehicle_id] = token
         return pairs
 
@@ -111,6 +128,25 @@ class GroundSettings(BaseSettings):
             return json.loads(text)
         return [item.strip() for item in text.split(",") if item.strip()]
 
+    @field_validator("tile_source_url", "tile_url", mode="before")
+    @classmethod
+    def _usable_template(cls, value: object) -> object:
+        if isinstance(value, str):
+            value = value.strip() or None
+            problem = None if value is None else template_problem(value)
+            if problem is not None:
+                raise ValueError(f"the tile template {problem}")
+        return value
+
+    @model_validator(mode="after")
+    def _one_tile_source(self) -> GroundSettings:
+        both = self.tile_source_url is not None and self.tile_url is not None
+        if both and self.tile_source_url != self.tile_url:
+            raise ValueError(
+                "tile_url is the older name of tile_source_url: set one of them, not both"
+            )
+        return self
+
     @field_validator("vehicle_tokens")
     @classmethod
     def _tokens_long_enough(cls, value: dict[str, str]) -> dict[str, str]:
@@ -123,3 +159,13 @@ class GroundSettings(BaseSettings):
     def database_path(self) -> Path:
         """Where the SQLite database lives."""
         return self.data_dir / "ground.sqlite3"
+
+    @property
+    def tile_upstream(self) -> str | None:
+        """The upstream XYZ template, under either of its names."""
+        return self.tile_source_url or self.tile_url
+
+    @property
+    def tiles_dir(self) -> Path:
+        """Where the tile cache and an uploaded MBTiles file live."""
+        return self.data_dir / "tiles"

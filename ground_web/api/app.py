@@ -21,13 +21,22 @@ from fastapi.staticfiles import StaticFiles
 from starlette.requests import ClientDisconnect
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from ground_web.api import routes_fences, routes_flights, routes_plans, routes_vehicles, ws
+from ground_web.api import (
+    routes_fences,
+    routes_flights,
+    routes_plans,
+    routes_tiles,
+    routes_vehicles,
+    ws,
+)
 from ground_web.api.deps import OPERATOR_TOKEN_KEY
 from ground_web.api.docs import install_offline_docs
 from ground_web.api.security import SecurityHeaders
 from ground_web.hub import Hub
 from ground_web.settings import GroundSettings
 from ground_web.store import Store, hash_token
+from ground_web.tiles.lru import mb_to_bytes
+from ground_web.tiles.service import TileService
 from shared.messages import describe_errors
 
 __all__ = [
@@ -48,6 +57,11 @@ def _version() -> str:
         return version("field-inspection")
     except PackageNotFoundError:
         return "0+unknown"
+
+
+def _user_agent() -> str:
+    """How the station names itself to an upstream tile server (its policy may ask for it)."""
+    return f"field-inspection-ground/{_version()} (offline map cache of a ground station)"
 
 
 def ensure_operator_token(store: Store, configured: str | None) -> str | None:
@@ -120,17 +134,19 @@ class BodyLimit:
     The content length is checked first; chunked bodies are counted as they arrive.
     """
 
-    def __init__(self, app: ASGIApp, max_bytes: int) -> None:
+    def __init__(self, app: ASGIApp, max_bytes: int, larger: dict[str, int] | None = None) -> None:
         self.app = app
         self.max_bytes = max_bytes
+        self.larger = larger or {}  # path -> its own limit (an MBTiles upload)
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
+        max_bytes = self.larger.get(scope.get("path", ""), self.max_bytes)
         for name, value in scope.get("headers", ()):
-            if name == b"content-length" and value.isdigit() and int(value) > self.max_bytes:
-                await self._too_large(send, int(value))
+            if name == b"content-length" and value.isdigit() and int(value) > max_bytes:
+                await self._too_large(send, int(value), max_bytes)
                 return
         seen = 0
         started = refused = False
@@ -140,12 +156,12 @@ class BodyLimit:
             message = await receive()
             if message["type"] == "http.request":
                 seen += len(message.get("body", b""))
-                if seen > self.max_bytes and not refused:
+                if seen > max_bytes and not refused:
                     # Answer now and tell the app the client is gone: frameworks turn
                     # exceptions raised here into their own 400.
                     refused = True
                     if not started:
-                        await self._too_large(send, seen)
+                        await self._too_large(send, seen, max_bytes)
                     return {"type": "http.disconnect"}
             return message
 
@@ -162,11 +178,11 @@ class BodyLimit:
             if not refused:
                 raise
 
-    async def _too_large(self, send: Send, size: int) -> None:
+    async def _too_large(self, send: Send, size: int, max_bytes: int) -> None:
         response = JSONResponse(
             {
                 "detail": f"request body of {size} bytes or more exceeds the limit of "
-                f"{self.max_bytes} bytes"
+                f"{max_bytes} bytes"
             },
             status_code=413,
         )
@@ -200,13 +216,18 @@ def create_app(
                     announce_operator_token(generated, settings.data_dir)
             for warning in apply_environment_tokens(store, settings.vehicle_tokens, time.time()):
                 log.warning("%s", warning)
+            tiles = TileService.open(settings, user_agent=_user_agent())
             hub = Hub(store, settings)
-            await hub.start()
-            app.state.store, app.state.hub, app.state.settings = store, hub, settings
             try:
-                yield
+                await hub.start()
+                app.state.store, app.state.hub, app.state.settings = store, hub, settings
+                app.state.tiles = tiles
+                try:
+                    yield
+                finally:
+                    await hub.stop()
             finally:
-                await hub.stop()
+                await tiles.aclose()
         finally:
             store.close()
 
@@ -225,9 +246,11 @@ def create_app(
         return JSONResponse({"detail": describe_validation_error(exc)}, status_code=422)
 
     @app.get("/api/config", tags=["meta"], summary="UI configuration (no auth)")
-    async def config() -> dict[str, Any]:
+    async def config(request: Request) -> dict[str, Any]:
+        tiles = await routes_tiles.tiles_of(request).describe()
         return {
-            "tile_url": settings.tile_url,
+            "tile_url": tiles["url"],  # always the station's own /tiles/{z}/{x}/{y}, or None
+            "tiles": tiles,
             "version": _version(),
             "default_start_behaviour": settings.default_start_behaviour.value,
         }
@@ -238,10 +261,15 @@ def create_app(
         return {"status": "ok", "schema_version": store.schema_version()}
 
     # Room for the multipart framing around the largest accepted file.
-    app.add_middleware(BodyLimit, max_bytes=settings.max_upload_bytes + 64 * 1024)
-    # Added last, so it runs outermost: the 413 of BodyLimit gets the headers too.
-    app.add_middleware(SecurityHeaders, tile_url=settings.tile_url)
-    for module in (routes_fences, routes_plans, routes_vehicles, routes_flights, ws):
+    app.add_middleware(
+        BodyLimit,
+        max_bytes=settings.max_upload_bytes + 64 * 1024,
+        larger={"/api/tiles/mbtiles": mb_to_bytes(settings.tile_mbtiles_max_upload_mb)},
+    )
+    # Added last, so it runs outermost: the 413 of BodyLimit gets the headers too. Tiles come
+    # from the station itself, so the policy names no other host.
+    app.add_middleware(SecurityHeaders)
+    for module in (routes_fences, routes_plans, routes_vehicles, routes_flights, routes_tiles, ws):
         app.include_router(module.router)
     if STATIC_DIR.is_dir():
         app.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="static")

@@ -30,26 +30,7 @@ _STATIC_HEADERS = (
 )
 
 
-def _tile_source(tile_url: str | None) -> str | None:
-    """The CSP source of an XYZ tile template ({s} subdomains become a wildcard).
-
-    Examples
-    --------
-    >>> _tile_source("https://{s}.tile.example.org/{z}/{x}/{y}.png")
-    'https://*.tile.example.org'
-    >>> _tile_source("/tiles/{z}/{x}/{y}.png") is None
-    True
-    """
-    if not tile_url:
-        return None
-    parts = urlsplit(tile_url.replace("{s}", "*"))
-    if parts.scheme not in ("http", "https") or not parts.netloc:
-        return None  # a relative template is served by the station itself: 'self'
-    return f"{parts.scheme}://{parts.netloc}"
-
-
 def content_security_policy(
-    tile_url: str | None = None,
     script_hashes: Iterable[str] = (),
     docs_page: bool = False,
 ) -> str:
@@ -63,10 +44,8 @@ def content_security_policy(
     >>> "'unsafe-inline'" in content_security_policy(docs_page=True)
     True
     """
+    # Map tiles come from the station (/tiles), whatever their upstream: no other image host.
     images = ["'self'", "data:", "blob:"]
-    tiles = _tile_source(tile_url)
-    if tiles:
-        images.append(tiles)
     scripts = ["'self'", *(f"'sha256-{h}'" for h in script_hashes)]
     styles = ["'self'", "'unsafe-inline'"] if docs_page else ["'self'"]
     directives = [
@@ -105,10 +84,9 @@ class SecurityHeaders:
     allowed by hash; everything else streams through untouched.
     """
 
-    def __init__(self, app: ASGIApp, tile_url: str | None = None) -> None:
+    def __init__(self, app: ASGIApp) -> None:
         self.app = app
-        self.tile_url = tile_url
-        self.default_csp = content_security_policy(tile_url).encode("ascii")
+        self.default_csp = content_security_policy().encode("ascii")
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
@@ -137,7 +115,7 @@ class SecurityHeaders:
             if message.get("more_body", False):
                 return
             page = b"".join(body)
-            csp = content_security_policy(self.tile_url, inline_script_hashes(page), docs_page)
+            csp = content_security_policy(inline_script_hashes(page), docs_page)
             headers = MutableHeaders(scope=start)
             headers["content-security-policy"] = csp
             if "content-length" in headers and scope.get("method") != "HEAD":

@@ -14,7 +14,7 @@ import { geojsonPoints } from "./projection.js";
 import { TokenPanel } from "./token_panel.js";
 import { $, toast } from "./ui.js";
 
-const map = new MapView($("map"), { readout: $("map-readout") });
+const map = new MapView($("map"), { readout: $("map-readout"), attribution: $("map-attribution") });
 const store = new VehicleStore();
 
 const layers = {
@@ -301,8 +301,10 @@ async function start() {
 async function boot() {
   try {
     const config = await api.get("/api/config");
+    for (const warning of config.tiles?.warnings || []) toast(`Map tiles: ${warning}`);
     if (config.tile_url) {
-      map.setTileUrl(config.tile_url);
+      // always the station's /tiles: it answers from an MBTiles file, its cache or the upstream
+      map.setTileUrl(config.tile_url, config.tiles || {});
       const toggle = $("tiles-toggle");
       toggle.hidden = false;
       toggle.setAttribute("aria-pressed", "true");

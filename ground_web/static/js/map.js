@@ -9,12 +9,19 @@ const MAX_MPP = 40_000;
 const CLICK_SLOP_PX = 4;
 const TILE_PX = 256;
 const TILE_CACHE_MAX = 400;
+const TILE_RETRY_MS = 15_000; // a tile the station could not serve (offline, not cached) is asked again
+const ANCESTOR_LEVELS = 6; // a missing tile is drawn from a loaded tile up to this many zooms coarser
+// Tiles load a few at a time, newest view first: the browser keeps about six connections to the
+// station, and an operator's command must never wait behind tiles the station is fetching.
+const TILE_LOADS_MAX = 4;
 
 export class MapView {
-  constructor(canvas, { readout = null } = {}) {
+  constructor(canvas, { readout = null, attribution = null } = {}) {
     this.canvas = canvas;
     this.ctx = canvas.getContext("2d");
     this.readout = readout;
+    this.attribution = attribution; // element that credits the tiles while they are shown
+    this.tileMaxZoom = 19;
     this.center = project(52.0, 5.0);
     this.mpp = 1.5;
     this.layers = [];
@@ -22,6 +29,9 @@ export class MapView {
     this.tileUrl = null;
     this.tilesOn = false;
     this.tileCache = new Map();
+    this.tileQueue = []; // entries waiting to load, the newest last
+    this.tileLoads = 0;
+    this.tileFrame = 0; // counts tile renders; an entry remembers the last one that showed it
     this.gridOrigin = null; // {lat, lon}: grid labels are metres east / north of it
     this.listeners = new Set();
     this.onUserPan = null; // called when a person drags the map (e.g. to stop following)
@@ -101,15 +111,24 @@ export class MapView {
   }
 
   // ---------- tiles ----------
-  setTileUrl(template) {
+  /** `source` is /api/config's `tiles`: `max_zoom` (deeper views scale its tiles up), `attribution`. */
+  setTileUrl(template, source = {}) {
     this.tileUrl = template || null;
     this.tilesOn = Boolean(template);
+    if (Number.isInteger(source.max_zoom)) this.tileMaxZoom = Math.max(0, Math.min(24, source.max_zoom));
+    if (this.attribution) this.attribution.textContent = source.attribution || "";
+    this.showAttribution();
     this.requestRender();
   }
 
   setTilesOn(on) {
     this.tilesOn = Boolean(on && this.tileUrl);
+    this.showAttribution();
     this.requestRender();
+  }
+
+  showAttribution() {
+    if (this.attribution) this.attribution.hidden = !(this.tilesOn && this.attribution.textContent);
   }
 
   tile(z, x, y) {
@@ -117,26 +136,54 @@ export class MapView {
     const wx = ((x % n) + n) % n; // wrap across the antimeridian
     const key = `${z}/${wx}/${y}`;
     let entry = this.tileCache.get(key);
+    if (entry && entry.failedAt && performance.now() - entry.failedAt > TILE_RETRY_MS) {
+      this.tileCache.delete(key);
+      entry = null;
+    }
     if (!entry) {
-      const img = new Image();
-      entry = { img, ok: false };
-      img.onload = () => {
-        entry.ok = true;
-        this.requestRender();
-      };
-      img.src = this.tileUrl
+      const src = this.tileUrl
         .replace("{z}", z)
         .replace("{x}", wx)
         .replace("{y}", y)
         .replace("{s}", "abc"[(wx + y) % 3]);
+      entry = { key, src, img: new Image(), ok: false, failedAt: 0, seen: 0 };
       this.tileCache.set(key, entry);
+      this.tileQueue.push(entry);
       if (this.tileCache.size > TILE_CACHE_MAX) this.tileCache.delete(this.tileCache.keys().next().value);
     }
+    entry.seen = this.tileFrame;
     return entry;
   }
 
+  /** Start queued tile loads up to the limit; a tile no longer on show is dropped, not loaded. */
+  pumpTiles() {
+    while (this.tileLoads < TILE_LOADS_MAX && this.tileQueue.length) {
+      const entry = this.tileQueue.pop();
+      if (this.tileCache.get(entry.key) !== entry) continue; // evicted meanwhile
+      if (entry.seen !== this.tileFrame || !this.tilesOn) {
+        this.tileCache.delete(entry.key);
+        continue;
+      }
+      this.tileLoads++;
+      const done = () => {
+        this.tileLoads--;
+        this.pumpTiles();
+      };
+      entry.img.onload = () => {
+        entry.ok = true;
+        done();
+        this.requestRender();
+      };
+      entry.img.onerror = () => {
+        entry.failedAt = performance.now();
+        done();
+      };
+      entry.img.src = entry.src;
+    }
+  }
+
   drawTiles(ctx) {
-    const z = Math.max(0, Math.min(19, Math.round(Math.log2(WORLD_SIZE_M / (TILE_PX * this.mpp)))));
+    const z = Math.max(0, Math.min(this.tileMaxZoom, Math.round(Math.log2(WORLD_SIZE_M / (TILE_PX * this.mpp)))));
     const tileM = WORLD_SIZE_M / 2 ** z;
     const half = WORLD_SIZE_M / 2;
     const left = this.center.x - (this.width / 2) * this.mpp;
@@ -148,15 +195,31 @@ export class MapView {
     const y0 = Math.max(0, Math.floor((half - top) / tileM));
     const y1 = Math.min(2 ** z - 1, Math.floor((half - bottom) / tileM));
     const sizePx = tileM / this.mpp;
+    this.tileFrame++;
     for (let tx = x0; tx <= x1; tx++) {
       for (let ty = y0; ty <= y1; ty++) {
         const entry = this.tile(z, tx, ty);
-        if (!entry.ok) continue;
         const sx = this.width / 2 + (tx * tileM - half - this.center.x) / this.mpp;
         const sy = this.height / 2 - (half - ty * tileM - this.center.y) / this.mpp;
         // +0.5 px overlap hides hairline seams between tiles
-        ctx.drawImage(entry.img, sx, sy, sizePx + 0.5, sizePx + 0.5);
+        if (entry.ok) ctx.drawImage(entry.img, sx, sy, sizePx + 0.5, sizePx + 0.5);
+        else this.drawAncestor(ctx, z, tx, ty, sx, sy, sizePx + 0.5);
       }
+    }
+    this.pumpTiles();
+  }
+
+  /** Fill a tile not (yet) loaded with the matching part of a coarser one already loaded. */
+  drawAncestor(ctx, z, tx, ty, sx, sy, sizePx) {
+    const n = 2 ** z;
+    const wx = ((tx % n) + n) % n;
+    for (let up = 1; up <= Math.min(z, ANCESTOR_LEVELS); up++) {
+      const k = 2 ** up;
+      const entry = this.tileCache.get(`${z - up}/${Math.floor(wx / k)}/${Math.floor(ty / k)}`);
+      if (!entry || !entry.ok) continue;
+      const part = entry.img.naturalWidth / k;
+      ctx.drawImage(entry.img, (wx % k) * part, (ty % k) * part, part, part, sx, sy, sizePx, sizePx);
+      return;
     }
   }
 

@@ -61,14 +61,17 @@ def test_docs_pages_allow_their_own_inline_script_by_hash(ground: Ground) -> Non
     assert head.status_code == 200 and "content-security-policy" in head.headers
 
 
-def test_tile_server_is_allowed_for_images(tmp_path: Path) -> None:
+def test_a_tile_source_adds_no_host_to_the_policy(tmp_path: Path) -> None:
+    """The browser loads tiles from the station's /tiles, which fetches them upstream."""
     ground = Ground(
         tmp_path, make_settings(tmp_path, tile_url="https://{s}.tiles.example.org/{z}/{x}/{y}.png")
     )
     ground.start()
     try:
-        csp = _directives(ground.client(token=None).get("/").headers["content-security-policy"])
-        assert "https://*.tiles.example.org" in csp["img-src"]
+        client = ground.client(token=None)
+        csp = _directives(client.get("/").headers["content-security-policy"])
+        assert csp["img-src"] == ["'self'", "data:", "blob:"]
+        assert client.get("/api/config").json()["tile_url"] == "/tiles/{z}/{x}/{y}"
     finally:
         ground.stop()
 

@@ -1,0 +1,177 @@
+"""Offline maps in Chromium: every tile comes from the station, with its attribution on the map.
+
+The upstream is a real tile server on 127.0.0.1 (``tests/ground_web/tiles/upstream_server.py``);
+the station is ``python -m ground_web serve`` as an operator starts it. The browser's own cache
+is switched off, so a tile that shows after the upstream has stopped came from the station.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import re
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+from matplotlib import image as mpimg
+from playwright.sync_api import Page, expect
+
+from tests.browser.conftest import GroundServer, start_server, stop_process
+from tests.browser.helpers import login, upload_fence
+from tests.ground_web.tiles.upstream_server import UpstreamServer, png, write_mbtiles
+
+pytestmark = pytest.mark.browser
+
+UPSTREAM_RGB = (40, 170, 190)
+MBTILES_RGB = (200, 120, 40)
+ATTRIBUTION = "© Test Tiles contributors"
+
+
+@pytest.fixture
+def upstream() -> Iterator[UpstreamServer]:
+    server = UpstreamServer(image=png(UPSTREAM_RGB, size=256, compressed=True))
+    try:
+        yield server
+    finally:
+        server.stop()
+
+
+@pytest.fixture
+def proxying_ground(tmp_path: Path, upstream: UpstreamServer) -> Iterator[GroundServer]:
+    server, proc = start_server(
+        tmp_path / "ground-data",
+        tmp_path / "ground.log",
+        extra_env={
+            "FIELD_GROUND_TILE_SOURCE_URL": upstream.url_template,
+            "FIELD_GROUND_TILE_SOURCE_ATTRIBUTION": ATTRIBUTION,
+            "FIELD_GROUND_TILE_SOURCE_RETRY_S": "0",
+        },
+    )
+    try:
+        yield server
+    finally:
+        stop_process(proc)
+
+
+def _no_browser_cache(page: Page) -> None:
+    """Route the tile requests through Playwright, which turns Chromium's HTTP cache off."""
+    page.route("**/tiles/**", lambda route: route.continue_())
+
+
+def _fraction(page: Page, rgb: tuple[int, int, int]) -> float:
+    """Share of the map's pixels (from a real screenshot) that are of one colour."""
+    shot = page.get_by_role("img", name=re.compile("^Map")).screenshot()
+    pixels = (mpimg.imread(io.BytesIO(shot), format="png")[..., :3] * 255).round()
+    return float(np.all(np.abs(pixels - np.array(rgb)) <= 6, axis=-1).mean())
+
+
+def _poll(page: Page, condition: Callable[[], bool], tries: int = 150) -> bool:
+    """Check a condition repeatedly (bounded), letting the page run in between."""
+    for _ in range(tries):
+        if condition():
+            return True
+        page.wait_for_timeout(100)
+    return condition()
+
+
+def test_tiles_come_from_the_station_and_stay_when_the_network_goes(
+    proxying_ground: GroundServer, upstream: UpstreamServer, page: Page, one_field_geojson: Path
+) -> None:
+    _no_browser_cache(page)
+    urls: list[str] = []
+    sources: list[str] = []
+    page.on("request", lambda request: urls.append(request.url))
+    page.on(
+        "response",
+        lambda response: (
+            "/tiles/" in response.url
+            and response.ok
+            and sources.append(response.headers.get("x-tile-source", ""))
+        ),
+    )
+    login(page, proxying_ground)
+    upload_fence(page, one_field_geojson)
+    expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
+    assert _poll(page, lambda: _fraction(page, UPSTREAM_RGB) > 0.2)
+    attribution = page.get_by_label("Map tiles attribution")
+    expect(attribution).to_be_visible()
+    expect(attribution).to_have_text(ATTRIBUTION)
+
+    tile_urls = [u for u in urls if "/tiles/" in u]
+    assert tile_urls and all(u.startswith(f"{proxying_ground.base_url}/tiles/") for u in tile_urls)
+    assert not [u for u in urls if f":{upstream.port}" in u]  # the browser never asks upstream
+    assert upstream.total() > 0 and "upstream" in sources
+    assert all(ua.startswith("field-inspection-ground/") for ua in upstream.user_agents)
+
+    toggle = page.get_by_role("button", name="Background tiles")
+    toggle.click()
+    expect(attribution).to_be_hidden()
+    toggle.click()
+    expect(attribution).to_be_visible()
+
+    upstream.stop()  # the field: no network; the station serves what it has cached
+    sources.clear()
+    page.reload()
+    expect(page.get_by_role("status", name="Live link")).to_have_text("Live: connected")
+    assert _poll(page, lambda: _fraction(page, UPSTREAM_RGB) > 0.2)
+    assert sources and set(sources) == {"cache"}
+    expect(attribution).to_have_text(ATTRIBUTION)
+
+
+def _lonlat_tile(lon_deg: float, lat_deg: float, z: int) -> tuple[int, int]:
+    n = 2**z
+    lat = math.radians(lat_deg)
+    x = int((lon_deg + 180.0) / 360.0 * n)
+    y = int((1.0 - math.asinh(math.tan(lat)) / math.pi) / 2.0 * n)
+    return x, y
+
+
+def _mbtiles_around(path: Path, geojson: Path, zooms: range) -> Path:
+    """An MBTiles file of one colour covering the field with a wide margin (rows in TMS order)."""
+    ring = json.loads(geojson.read_text())["features"][0]["geometry"]["coordinates"][0]
+    lons, lats = [p[0] for p in ring], [p[1] for p in ring]
+    margin_deg = 0.03
+    image = png(MBTILES_RGB, size=256, compressed=True)
+    tiles = {}
+    for z in zooms:
+        x0, y0 = _lonlat_tile(min(lons) - margin_deg, max(lats) + margin_deg, z)
+        x1, y1 = _lonlat_tile(max(lons) + margin_deg, min(lats) - margin_deg, z)
+        for x in range(x0, x1 + 1):
+            for y in range(y0, y1 + 1):
+                tiles[(z, x, 2**z - 1 - y)] = image
+    metadata = {
+        "name": "Farm survey",
+        "format": "png",
+        "minzoom": str(zooms.start),
+        "maxzoom": str(zooms.stop - 1),
+        "attribution": "<a href='https://farm.example'>&copy; Farm Survey 2024</a>",
+    }
+    return write_mbtiles(path, tiles, metadata)
+
+
+def test_an_uploaded_mbtiles_file_is_the_map_with_no_upstream_at_all(
+    ground: GroundServer, page: Page, one_field_geojson: Path, tmp_path: Path
+) -> None:
+    mbtiles = _mbtiles_around(tmp_path / "farm.mbtiles", one_field_geojson, range(12, 17))
+    with ground.client() as client:
+        loaded = client.put("/api/tiles/mbtiles", content=mbtiles.read_bytes())
+    assert loaded.status_code == 200, loaded.text
+    assert loaded.json()["tiles"]["max_zoom"] == 16
+    zooms: list[int] = []
+    page.on(
+        "request",
+        lambda request: (m := re.search(r"/tiles/(\d+)/", request.url)) and zooms.append(int(m[1])),
+    )
+    login(page, ground)
+    expect(page.get_by_role("button", name="Background tiles")).to_have_attribute(
+        "aria-pressed", "true"
+    )
+    upload_fence(page, one_field_geojson)
+    expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
+    # the view is deeper than zoom 16: the file's deepest tiles are drawn scaled up
+    assert _poll(page, lambda: _fraction(page, MBTILES_RGB) > 0.2)
+    assert zooms and max(zooms) == 16
+    expect(page.get_by_label("Map tiles attribution")).to_have_text("© Farm Survey 2024")
