@@ -216,7 +216,8 @@ def bearing_deg_from_enu(east: float, north: float) -> float:
     """
     if east == 0.0 and north == 0.0:
         raise GeoError("a zero vector has no bearing")
-    return math.degrees(math.atan2(east, north)) % 360.0
+    bearing = math.degrees(math.atan2(east, north)) % 360.0
+    return 0.0 if bearing >= 360.0 else bearing  # a tiny negative angle rounds up to 360.0
 
 
 _WGS84_GEOD = Geod(ellps="WGS84")

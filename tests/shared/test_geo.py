@@ -82,6 +82,8 @@ def test_bearings() -> None:
         assert bearing_deg_from_enu(east, north) == pytest.approx(bearing)
     with pytest.raises(GeoError):
         bearing_deg_from_enu(0.0, 0.0)
+    # A hair west of north is 359.99...; less than a float can hold below 360 is north, not 360.
+    assert bearing_deg_from_enu(-1e-79, 1.0) == 0.0
 
 
 @pytest.mark.parametrize(
