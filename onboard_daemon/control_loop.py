@@ -9,7 +9,9 @@ Every tick (default 50 Hz, on absolute deadlines of the event loop's monotonic c
    reference is flown on the executor's reference clock, which this loop slows when the vehicle
    cannot follow (:mod:`onboard_daemon.core.timescale`, event ``tracker.slowed``);
 4. the watchdog is fed, and the executor's one-shot requests (arm, takeoff, offboard, hold...)
-   go to a worker task, in order, so a slow command never delays the next setpoint.
+   go to a worker task, in order, so a slow command never delays the next setpoint;
+5. the wind readout (:mod:`onboard_daemon.core.wind_estimate`) takes the tracker's disturbance
+   estimate while the vehicle flies this loop's setpoints in offboard, and is cleared otherwise.
 
 The loop never raises out of a tick: an exception is logged, reported once as an event, and the
 tick sends nothing (the watchdog holds the vehicle if that goes on). It measures its own period
@@ -56,6 +58,7 @@ from onboard_daemon.core.tracker import (
     TrackerLimits,
     make_tracker,
 )
+from onboard_daemon.core.wind_estimate import WindFilter, wind_of
 from onboard_daemon.loop_timing import Deadlines, LoopTimingStats
 from onboard_daemon.watchdog import SafetyWatchdog, WatchdogTrip
 from shared.messages import clip_text
@@ -227,6 +230,7 @@ class ControlLoop:
         self.last_output: ExecutorOutput | None = None
         self.last_setpoint_ned_m_s2: Vec3 | None = None
         self.last_drag_fit: DragFit | None = None  # from the last completed mission
+        self.wind = WindFilter()  # the operator's wind readout; its estimate is None if unknown
         self.setpoints_sent = 0
         self._last_tick_s: float | None = None
         self._reset_pending = True
@@ -310,11 +314,33 @@ class ControlLoop:
         elif self.watchdog.engaged:
             # Not ours to command any more (pilot, PX4 mode, mission over): stop guarding.
             self.watchdog.disengage()
+        commanded = out.reference is not None and self._tripped is None
+        self._update_wind(tel, now_s, dt_s, commanded=commanded)
         self._queue_requests(out.requests)
         if out.mission_completed:
             # Before the completion goes out: the ground station closes the flight on it.
             self._report_drag_fit()
         self._on_output(out)
+
+    @property
+    def wind_ned_m_s(self) -> tuple[float, float] | None:
+        """The smoothed wind estimate (north, east) in m/s for telemetry, or None."""
+        return self.wind.wind_ned_m_s
+
+    def _update_wind(
+        self, tel: VehicleTelemetry, now_s: float, dt_s: float | None, *, commanded: bool
+    ) -> None:
+        # The disturbance estimate means something only while PX4 flies the setpoints the
+        # tracker computed: not while the pilot flies (the waiting-for-pilot stream), not on
+        # stale telemetry (the tracker was not updated), not on the ground.
+        tracking = (
+            commanded
+            and tel.flight_mode is FlightMode.OFFBOARD
+            and tel.armed
+            and tel.in_air
+            and tel.position_age_s(now_s) <= self.config.telemetry_timeout_s
+        )
+        self.wind = self.wind.update(wind_of(self.tracker, tracking=tracking), dt_s)
 
     def _report_drag_fit(self) -> None:
         """After a mission, say what drag the improved tracker's observer saw in cruise.

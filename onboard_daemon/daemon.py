@@ -376,6 +376,7 @@ class Daemon:
             out.progress if out is not None else None,
             link_rtt_ms=self.link.rtt_ms,
             frame_of=self._frame,
+            wind_ned_m_s=self.loop.wind_ned_m_s,
         )
 
     def _frame(self, origin: GeoPoint) -> LocalFrame:

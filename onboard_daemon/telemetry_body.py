@@ -14,7 +14,7 @@ from onboard_daemon.adapters.vehicle_port import VehicleTelemetry
 from onboard_daemon.core.phases import Phase
 from onboard_daemon.core.progress import Progress
 from shared.geo import GeoPoint, LocalFrame
-from shared.messages import Telemetry
+from shared.messages import MAX_WIND_M_S, Telemetry
 
 __all__ = ["ExecutorState", "telemetry_body"]
 
@@ -37,6 +37,12 @@ def _finite_or_none(value: float | None) -> float | None:
     return None if value is None or not math.isfinite(value) else value
 
 
+def _wind_or_none(wind: tuple[float, float] | None) -> tuple[float, float] | None:
+    if wind is None or not all(math.isfinite(c) for c in wind):
+        return None
+    return wind if math.hypot(wind[0], wind[1]) <= MAX_WIND_M_S else None
+
+
 def telemetry_body(
     vehicle_id: str,
     t_s: float,
@@ -46,13 +52,17 @@ def telemetry_body(
     *,
     link_rtt_ms: float | None,
     frame_of: Callable[[GeoPoint], LocalFrame] = LocalFrame,
+    wind_ned_m_s: tuple[float, float] | None = None,
 ) -> Telemetry | None:
     """The telemetry body, or None until the vehicle's position and velocity are known.
 
     ``progress`` is the executor's last output's (None before its first tick). Values a message
     cannot carry are made safe: a missing or non-finite altitude reads 0, the heading is
     clipped to +-360 degrees, the progress fraction to 0..1, a non-finite ETA or tracking error
-    is None; the reference is shown only once the local origin is known.
+    is None; the reference is shown only once the local origin is known. ``wind_ned_m_s`` is the
+    control loop's smoothed wind estimate (north, east; see
+    :mod:`onboard_daemon.core.wind_estimate`), passed through; a non-finite one, or one faster
+    than the message allows, is None.
 
     Examples
     --------
@@ -60,8 +70,11 @@ def telemetry_body(
     ...                      rel_alt_m=float("nan"))
     >>> e = ExecutorState(Phase.IDLE, None, None, False)
     >>> body = telemetry_body("uav1", 1.0e9, v, e, None, link_rtt_ms=None)
-    >>> body.alt_m, body.phase, body.segment_count, body.reference_lat
-    (0.0, 'idle', 0, None)
+    >>> body.alt_m, body.phase, body.segment_count, body.reference_lat, body.wind_ned_m_s
+    (0.0, 'idle', 0, None, None)
+    >>> telemetry_body("uav1", 1.0e9, v, e, None, link_rtt_ms=None,
+    ...                wind_ned_m_s=(1.5, -2.0)).wind_ned_m_s
+    (1.5, -2.0)
     >>> telemetry_body("uav1", 1.0e9, VehicleTelemetry(), e, None, link_rtt_ms=None) is None
     True
     """
@@ -102,4 +115,5 @@ def telemetry_body(
         reference_lat=ref_lat,
         reference_lon=ref_lon,
         resumable=executor.resumable,
+        wind_ned_m_s=_wind_or_none(wind_ned_m_s),
     )

@@ -52,11 +52,13 @@ True
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable, Collection, Mapping, Sequence
 from enum import StrEnum
 from typing import Annotated, Any, Literal
 
 from pydantic import (
+    AfterValidator,
     BaseModel,
     ConfigDict,
     Field,
@@ -71,6 +73,7 @@ __all__ = [
     "MAX_MESSAGE_BYTES",
     "MAX_TEXT_CHARS",
     "MAX_TURNING_POINTS",
+    "MAX_WIND_M_S",
     "MISSION_COMPLETED",
     "PROTOCOL_VERSION",
     "SEGMENT_KINDS",
@@ -116,6 +119,9 @@ _MAX_SEQ = 2**53 - 1  # exact in a JavaScript number, so the browser can show it
 _MAX_VERSION = 2**31 - 1
 MAX_TEXT_CHARS = 1000
 """Longest free text (event texts, ack and error messages) a message carries."""
+MAX_WIND_M_S = 50.0
+"""Largest wind speed ``Telemetry.wind_ned_m_s`` carries: twice a Beaufort 10 storm (25 m/s),
+far above any wind a quadrotor flies in; a larger estimate is a fault, not a wind."""
 
 
 def clip_text(text: str) -> str:
@@ -157,6 +163,20 @@ Token = Annotated[str, StringConstraints(strict=True, min_length=1, max_length=5
 EventCode = Annotated[str, StringConstraints(strict=True, pattern=r"^[a-z][a-z0-9_.]{0,63}$")]
 StrictBool = Annotated[bool, Field(strict=True)]
 Vector3 = tuple[FiniteFloat, FiniteFloat, FiniteFloat]
+WindComponent = Annotated[
+    float, Field(strict=True, allow_inf_nan=False, ge=-MAX_WIND_M_S, le=MAX_WIND_M_S)
+]
+
+
+def _bounded_speed(value: tuple[float, float]) -> tuple[float, float]:
+    speed = math.hypot(value[0], value[1])
+    if speed > MAX_WIND_M_S:
+        raise ValueError(f"wind speed {speed:.3g} m/s exceeds {MAX_WIND_M_S:g} m/s")
+    return value
+
+
+WindNE = Annotated[tuple[WindComponent, WindComponent], AfterValidator(_bounded_speed)]
+"""A horizontal wind (north, east) in m/s, finite, at most :data:`MAX_WIND_M_S` in speed."""
 
 
 class _Informational(BaseModel):
@@ -425,6 +445,13 @@ class Telemetry(_Informational):
     reference (None when nothing is commanded); ``resumable`` that the mission is unfinished and
     waits for ``resume`` (a restarted daemon, a landing with the mission unfinished), so an
     ``idle`` phase does not end it.
+
+    ``wind_ned_m_s`` is the vehicle's *estimate* of the horizontal wind, (north, east) in m/s:
+    the velocity of the air, so ``(0, 5)`` blows towards the east, *from* the west. The daemon
+    derives it from its tracker's disturbance observer and the configured drag
+    (:mod:`onboard_daemon.core.wind_estimate`), smoothed over seconds; it also absorbs any
+    steady model error. None when there is no estimate (paper tracker, drag not configured, not
+    flying its own setpoints, estimate not settled yet) and from vehicles older than the field.
     """
 
     type: Literal["telemetry"] = "telemetry"
@@ -452,6 +479,7 @@ class Telemetry(_Informational):
     reference_lat: Latitude | None = None
     reference_lon: Longitude | None = None
     resumable: StrictBool = False
+    wind_ned_m_s: WindNE | None = None
 
 
 class Event(_Informational):

@@ -26,7 +26,8 @@ It has no integral action: a steady disturbance ``d`` (drag, wind) leaves a stea
   with both poles at ``-observer_rad_s``. The setpoint subtracts the estimate ``d_hat``, so a
   constant wind leaves no steady error. Because the prediction uses the *clamped* setpoint, the
   estimate does not wind up while the output saturates; it is also clamped to
-  ``disturbance_max_m_s2``;
+  ``disturbance_max_m_s2``. :mod:`onboard_daemon.core.wind_estimate` turns it into the
+  operator's wind readout (``d / drag_per_s``);
 * an optional integral of the position error (``ki_per_s3``) for biases the velocity does not show,
   integrated only while the output is not saturated (conditional integration) and clamped;
 * a velocity-aware saturation: given ``speed_max_m_s`` (the mission's v_max), the acceleration
@@ -267,12 +268,22 @@ class Tracker:
         self._a_applied = (0.0, 0.0)  # lagged setpoint: what the vehicle actually flies
         self._last_cmd = (0.0, 0.0)  # last horizontal setpoint sent
         self._cruise_s = 0.0  # how long the reference has been in steady cruise
+        self._observed_s = 0.0  # observer time since the last full reset
         self.calibration = DragCalibration()
 
     @property
     def disturbance_ned_m_s2(self) -> Vec3:
         """The current horizontal disturbance estimate (improved tracker; zero for the paper's)."""
         return (self._dist_n, self._dist_e, 0.0)
+
+    @property
+    def observed_s(self) -> float:
+        """How long (in ticks' ``dt_s``) the observer has run since the last full reset.
+
+        Its estimate has settled a few ``1 / observer_rad_s`` after that reset; zero for the
+        paper's tracker, which has no observer.
+        """
+        return self._observed_s
 
     def reset(self, *, keep_disturbance: bool = True) -> None:
         """Restart the observer from the next measurement; see the module notes for when."""
@@ -282,6 +293,7 @@ class Tracker:
         if not keep_disturbance:
             self._dist_n = self._dist_e = self._int_n = self._int_e = 0.0
             self._last_cmd = (0.0, 0.0)
+            self._observed_s = 0.0
 
     def take_drag_calibration(self) -> DragCalibration:
         """What the drag calibration has gathered so far; it starts afresh from here."""
@@ -314,6 +326,7 @@ class Tracker:
         step = 0.0 < dt_s <= MAX_STEP_S  # False for NaN too
         if improved and step:
             self._observe(v, dt_s)
+            self._observed_s += dt_s
         en, ee, ez = p_ref[0] - p[0], p_ref[1] - p[1], p_ref[2] - p[2]
         an = g.ka * a_ref[0] + g.kp_per_s2 * en + g.kv_per_s * (v_ref[0] - v[0])
         ae = g.ka * a_ref[1] + g.kp_per_s2 * ee + g.kv_per_s * (v_ref[1] - v[1])

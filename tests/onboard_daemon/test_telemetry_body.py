@@ -84,3 +84,17 @@ def test_values_a_message_cannot_carry_are_made_safe(
     body = telemetry_body("uav1", 1.0e9, _vehicle(**vehicle), FLYING, progress, link_rtt_ms=None)
     assert body is not None
     assert getattr(body, field) == expected
+
+
+def test_the_wind_estimate_is_passed_through_and_made_safe() -> None:
+    body = telemetry_body(
+        "uav1", 1.0e9, _vehicle(), FLYING, None, link_rtt_ms=None, wind_ned_m_s=(2.2, -1.5)
+    )
+    assert body is not None and body.wind_ned_m_s == (2.2, -1.5)
+    unknown = telemetry_body("uav1", 1.0e9, _vehicle(), FLYING, None, link_rtt_ms=None)
+    assert unknown is not None and unknown.wind_ned_m_s is None
+    for bad in ((math.nan, 0.0), (0.0, math.inf), (40.0, 40.0)):  # 56.6 m/s: beyond the wire's
+        body = telemetry_body(
+            "uav1", 1.0e9, _vehicle(), FLYING, None, link_rtt_ms=None, wind_ned_m_s=bad
+        )
+        assert body is not None and body.wind_ned_m_s is None, bad

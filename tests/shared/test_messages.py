@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -285,6 +286,49 @@ def test_unknown_fields_ignored_in_informational_bodies_only() -> None:
     assert isinstance(env.body, Hello)
     with pytest.raises(MessageError, match=r"body\.extra"):
         parse_envelope(_frame({"type": "command", "command_id": "c", "kind": "pause", "extra": 1}))
+
+
+_OLD_TELEMETRY = {
+    # A telemetry body as vehicles sent it before the wind estimate existed.
+    "type": "telemetry",
+    "vehicle_id": "uav1",
+    "t_s": 1.7e9,
+    "lat": 52.0,
+    "lon": 5.0,
+    "alt_m": 10.0,
+    "velocity_ned_m_s": [1.0, 2.0, -0.5],
+    "heading_deg": 90.0,
+    "mode": "offboard",
+    "armed": True,
+    "in_air": True,
+    "phase": "coverage",
+}
+
+
+def test_telemetry_carries_the_wind_estimate_and_old_frames_still_parse() -> None:
+    old = parse_envelope(_frame(_OLD_TELEMETRY))
+    assert isinstance(old.body, Telemetry) and old.body.wind_ned_m_s is None
+    windy = parse_envelope(_frame({**_OLD_TELEMETRY, "wind_ned_m_s": [2.2, -1]}))
+    assert isinstance(windy.body, Telemetry) and windy.body.wind_ned_m_s == (2.2, -1.0)
+    again = parse_envelope(make_envelope(windy.body, seq=1, sent_at_s=1.7e9).to_json())
+    assert again.body == windy.body
+    # A receiver that predates the field ignores it (informational bodies ignore extras).
+    assert json.loads(again.to_json())["body"]["wind_ned_m_s"] == [2.2, -1.0]
+
+
+@pytest.mark.parametrize(
+    ("wind", "fragment"),
+    [
+        ([40.0, 40.0], "field 'body.wind_ned_m_s': wind speed 56.6 m/s exceeds 50 m/s"),
+        ([60.0, 0.0], "field 'body.wind_ned_m_s.0': Input should be less than or equal to 50"),
+        ([1.0], "field 'body.wind_ned_m_s.1': Field required"),
+        ([1.0, "2"], "field 'body.wind_ned_m_s.1': Input should be a valid number"),
+        ([1.0, 2.0, 3.0], "field 'body.wind_ned_m_s'"),
+    ],
+)
+def test_a_bad_wind_estimate_is_refused_with_the_field_named(wind: Any, fragment: str) -> None:
+    with pytest.raises(MessageError, match=re.escape(fragment)):
+        parse_envelope(_frame({**_OLD_TELEMETRY, "wind_ned_m_s": wind}))
 
 
 def test_make_envelope_validates_header() -> None:

@@ -67,6 +67,8 @@ class DaemonScript:
     waits_for_pilot: bool = False
     # Battery used per second of coverage (from 0.9): a low-battery alert without waiting long.
     battery_drain_per_s: float = 0.0
+    # The wind estimate (north, east, m/s) to report while flying a mission, as the daemon does.
+    wind_ned_m_s: tuple[float, float] | None = None
 
 
 @dataclass
@@ -374,6 +376,7 @@ class ScriptedDaemon:
             tracking_error_m=error_m,
             reference_lat=reference.lat_deg if reference else None,
             reference_lon=reference.lon_deg if reference else None,
+            wind_ned_m_s=self.script.wind_ned_m_s if route else None,
         )
 
 
@@ -384,6 +387,7 @@ async def _main(args: argparse.Namespace) -> int:
         ignore_commands=args.ignore_commands,
         waits_for_pilot=args.waits_for_pilot,
         battery_drain_per_s=args.battery_drain,
+        wind_ned_m_s=args.wind,
     )
     async with ScriptedDaemon(args.url, args.vehicle, args.token, script):
         with contextlib.suppress(TimeoutError):
@@ -407,7 +411,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--battery-drain", type=float, default=0.0, help="battery fraction used per second flown"
     )
+    parser.add_argument(
+        "--wind",
+        type=_north_east,
+        default=None,
+        metavar="NORTH,EAST",
+        help="wind estimate to report while flying, m/s (the air's velocity)",
+    )
     return asyncio.run(_main(parser.parse_args(argv)))
+
+
+def _north_east(text: str) -> tuple[float, float]:
+    north, east = (float(part) for part in text.split(","))
+    return north, east
 
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@
 // and the event log.
 
 import { api } from "./api.js";
-import { clock, courseDeg, duration, fixed, latLon, metres, percent } from "./format.js";
+import { clock, courseDeg, duration, fixed, latLon, metres, percent, wind } from "./format.js";
 import { $, confirmAction, fillKv, setOptions, setStatus, toast } from "./ui.js";
 
 // Keyboard shortcuts: the same commands, behind the same confirmation (Cancel has the focus).
@@ -154,6 +154,7 @@ export class FlyPanel {
       ["Speed", fixed(speed, 1, "m/s")],
       ["Heading", fixed(t.heading_deg, 0, "°")],
       ["Course", fixed(courseDeg(t.velocity_ned_m_s), 0, "°")],
+      ["Wind", windNode(t.wind_ned_m_s)],
       ["Mission", missionText, `wide ${m && !m.acked ? "wait" : ""}`],
       ["Flying", flying],
       ["Trail", `${v.trail.length} points`],
@@ -330,6 +331,20 @@ function progressText(t, fraction) {
   if (t.segment_index >= t.segment_count) return `${percent(fraction, 0)} of the path · path flown`;
   const along = Number.isFinite(t.distance_along_m) ? ` · ${metres(t.distance_along_m)} into segment ${t.segment_index + 1}` : "";
   return `${percent(fraction, 0)} of the path${along}`;
+}
+
+// The vehicle's own estimate (telemetry wind_ned_m_s, the air's north/east velocity), so say so.
+const WIND_TITLE =
+  "The vehicle's estimate of the wind, from its tracking: the steady push its controller " +
+  "corrects for, divided by its configured drag. It blows from the direction shown. " +
+  "— while it has none (not flying its mission in offboard, drag not configured, " +
+  "the paper's tracker, the first seconds of a flight).";
+
+function windNode(windNe) {
+  const span = document.createElement("span");
+  span.textContent = wind(windNe);
+  span.title = WIND_TITLE;
+  return span;
 }
 
 function batteryNode(fraction) {

@@ -57,3 +57,30 @@ export function courseDeg(velocityNed, minSpeed = 0.5) {
   if (Math.hypot(north, east) < minSpeed) return null;
   return ((Math.atan2(east, north) * 180) / Math.PI + 360) % 360;
 }
+
+const COMPASS_POINTS = ["N", "NE", "E", "SE", "S", "SW", "W", "NW"];
+
+/** The nearest of the eight compass points to a bearing in degrees ("" if not a number). */
+export function compassPoint(deg) {
+  if (!isNum(deg)) return "";
+  return COMPASS_POINTS[Math.round((((deg % 360) + 360) % 360) / 45) % 8];
+}
+
+/** Where a wind blows FROM, degrees clockwise from north in [0, 360) (the meteorological
+ * convention), from the air's (north, east) velocity in m/s; null when unknown or dead calm. */
+export function windFromDeg(windNe) {
+  if (!Array.isArray(windNe) || !isNum(windNe[0]) || !isNum(windNe[1])) return null;
+  const [north, east] = windNe;
+  if (north === 0 && east === 0) return null;
+  return ((Math.atan2(-east, -north) * 180) / Math.PI + 360) % 360;
+}
+
+/** A wind readout from the air's (north, east) velocity in m/s: "3.1 m/s from 225° (SW)";
+ * under `calm` m/s (Beaufort 0) no direction, "0.3 m/s (calm)"; "—" when unknown. */
+export function wind(windNe, calm = 0.5) {
+  if (!Array.isArray(windNe) || !isNum(windNe[0]) || !isNum(windNe[1])) return dash;
+  const speed = Math.hypot(windNe[0], windNe[1]);
+  const from = windFromDeg(windNe);
+  if (speed < calm || from === null) return `${speed.toFixed(1)} m/s (calm)`;
+  return `${speed.toFixed(1)} m/s from ${Math.round(from) % 360}° (${compassPoint(from)})`;
+}

@@ -1,0 +1,58 @@
+"""The wind readout of the Fly view, against a scripted vehicle that reports a wind estimate."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+from playwright.sync_api import Locator, Page, expect
+
+from tests.browser.conftest import VIEWPORTS, GroundServer
+from tests.browser.helpers import expect_status, login, scripted_vehicle, upload_fence
+
+pytestmark = pytest.mark.browser
+
+
+def _centroid(path: Path) -> tuple[float, float]:
+    props = json.loads(path.read_text())["features"][0]["properties"]
+    return float(props["centroid_lat"]), float(props["centroid_lon"])
+
+
+def _wind_value(page: Page) -> Locator:
+    dt = page.locator("#vehicle-status dt", has_text=re.compile("^Wind$"))
+    return dt.locator("xpath=following-sibling::dd[1]")
+
+
+@pytest.mark.parametrize(
+    "viewport", [VIEWPORTS["laptop"], VIEWPORTS["phone"]], ids=["laptop", "phone"], indirect=True
+)
+def test_the_fly_view_shows_the_vehicles_wind_estimate(
+    ground: GroundServer, page: Page, one_field_geojson: Path, viewport: tuple[int, int]
+) -> None:
+    login(page, ground)
+    upload_fence(page, one_field_geojson)
+    # 2.2 m/s north and 2.2 m/s east: the air moves to the north-east, from the south-west.
+    wind = ("--wind", "2.2,2.2")
+    with scripted_vehicle(ground, *_centroid(one_field_geojson), extra_args=wind):
+        expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
+        page.get_by_role("tab", name="Fly").click()
+        expect_status(page, "Link", "^online")
+        expect_status(page, "Wind", "^—$")  # not flying: the vehicle has no estimate
+        value = _wind_value(page)
+        expect(value.locator("span")).to_have_attribute(
+            "title", re.compile(r"vehicle's estimate of the wind, from its tracking")
+        )
+
+        page.get_by_role("tab", name="Plan").click()
+        expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
+        page.get_by_role("button", name="Send to vehicle").click()
+        dialog = page.get_by_role("dialog", name="Send mission")
+        dialog.get_by_role("button", name="Send mission").click()
+        expect(page.get_by_role("tab", name="Fly")).to_have_attribute("aria-selected", "true")
+
+        expect_status(page, "Wind", r"^3\.1 m/s from 225° \(SW\)$")
+        expect(value.locator("span")).to_have_attribute("title", re.compile("estimate"))
+        # The longer readout still fits the screen, on a phone too.
+        assert page.evaluate("document.documentElement.scrollWidth") <= viewport[0]
