@@ -18,7 +18,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Any, Literal
 
-from shapely.geometry import Point
+import numpy as np
+import numpy.typing as npt
+import shapely
+from shapely.geometry import LineString, Point, mapping
+from shapely.geometry.base import BaseGeometry
 
 from ground_web.coverage import (
     CoverageError,
@@ -28,6 +32,7 @@ from ground_web.coverage import (
     plan_coverage,
 )
 from ground_web.fences import Fence, fence_from_geojson
+from ground_web.flown_cover import CoveredRun
 from shared.geo import GeoPoint, LocalFrame
 from shared.messages import (
     EndBehaviour,
@@ -99,6 +104,8 @@ class PlanRequest:
     v_max_m_s: float = DEFAULT_V_MAX_M_S
     a_max_m_s2: float = DEFAULT_A_MAX_M_S2
     headland_passes: int = 0
+    # Ground flown already (a change in flight): only what is left is planned.
+    covered: tuple[CoveredRun, ...] = ()
 
     def direction(self) -> Direction:
         """The direction asked for; :class:`CoverageError` if more than one was given."""
@@ -133,6 +140,8 @@ class GeoPlan:
     turning_points: tuple[GeoPoint, ...]
     plan: CoveragePlan
     frame: LocalFrame
+    # The ground covered before, in the frame's ENU metres (a plan of what is left).
+    covered_enu: BaseGeometry | None = None
 
     def to_json_dict(self) -> dict[str, Any]:
         """The ``plan --json`` object: turning points, segments, metrics, direction.
@@ -160,7 +169,20 @@ class GeoPlan:
             "direction_bearing_deg": self.plan.direction_bearing_deg,
             "spacing_m": self.plan.spacing_m,
             "warnings": list(self.plan.warnings),
+            "covered": self._covered_geojson(),
         }
+
+    def _covered_geojson(self) -> dict[str, Any] | None:
+        """The ground covered before, as GeoJSON in WGS84 (None for a plan of a whole field)."""
+        covered = self.covered_enu
+        if covered is None or covered.is_empty:
+            return None
+
+        def to_lon_lat(xy: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+            lat, lon = self.frame.to_geo(xy[:, 0], xy[:, 1])
+            return np.column_stack((lon, lat))
+
+        return dict(mapping(shapely.transform(covered.simplify(0.05), to_lon_lat)))
 
     def path_geojson(self) -> dict[str, Any]:
         """The path as a FeatureCollection of LineStrings, one per run of segments of one kind."""
@@ -218,6 +240,26 @@ def check_complexity(fence: Fence, width_m: float) -> None:
         )
 
 
+def covered_area_enu(frame: LocalFrame, runs: tuple[CoveredRun, ...]) -> BaseGeometry:
+    """The ground ``runs`` swept, in ``frame``'s ENU metres: each run's track buffered by half
+    its width with square ends (a square footprint centred on the vehicle, as the planner's
+    coverage counts).
+
+    Examples
+    --------
+    >>> frame = LocalFrame(GeoPoint(52.0, 5.0))
+    >>> run = CoveredRun(4.0, (GeoPoint(52.0, 5.0), GeoPoint(52.0009, 5.0)))
+    >>> round(covered_area_enu(frame, (run,)).area)  # (100.1 + 4) m x 4 m
+    417
+    """
+    swaths = []
+    for run in runs:
+        east, north = frame.to_enu([p.lat_deg for p in run.points], [p.lon_deg for p in run.points])
+        track = LineString(list(zip(east.tolist(), north.tolist(), strict=True)))
+        swaths.append(track.buffer(0.5 * run.width_m, cap_style="square", join_style="mitre"))
+    return shapely.union_all(swaths)
+
+
 def plan_fence(fence: Fence, request: PlanRequest) -> GeoPlan:
     """Plan a coverage path over ``fence`` in its own local frame.
 
@@ -246,7 +288,18 @@ def plan_fence(fence: Fence, request: PlanRequest) -> GeoPlan:
         headland_passes=request.headland_passes,
     )
     field_enu = fence.polygon_enu()
+    covered_enu = None
+    if request.covered:
+        covered_enu = covered_area_enu(frame, request.covered).intersection(field_enu)
+        params = replace(params, covered_enu=covered_enu)
     plan = plan_coverage(field_enu, params)
+    if covered_enu is not None:
+        left_ha = (field_enu.area - covered_enu.area) / 1e4
+        note = (
+            f"planned what is left: {left_ha:.2f} ha of the field's {field_enu.area / 1e4:.2f} ha "
+            "were not covered yet (strips thinner than a quarter of the width are not chased)"
+        )
+        plan = replace(plan, warnings=(*plan.warnings, note))
     if start_enu is not None:
         away_m = field_enu.distance(Point(start_enu))
         if away_m > FAR_START_M:
@@ -258,7 +311,7 @@ def plan_fence(fence: Fence, request: PlanRequest) -> GeoPlan:
         points = tuple(GeoPoint(a, o) for a, o in zip(lat.tolist(), lon.tolist(), strict=True))
     else:
         points = ()
-    return GeoPlan(points, plan, frame)
+    return GeoPlan(points, plan, frame, covered_enu)
 
 
 def plan_result_json(fence_geojson: dict[str, Any], request: PlanRequest) -> dict[str, Any]:

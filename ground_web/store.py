@@ -666,6 +666,17 @@ class Store:
                 )
         return samples
 
+    def coverage_samples(self, flight_id: str) -> list[tuple[float, float, float, int, int]]:
+        """(t_s, lat, lon, mission_version, segment_index) of the rows flown in phase coverage,
+        in order: the ground the vehicle covered (SQLite filters on the stored body)."""
+        rows = self._read(
+            "SELECT t_s, lat, lon, mission_version, json_extract(body, '$.segment_index')"
+            " FROM telemetry WHERE flight_id = ? AND json_extract(body, '$.phase') = 'coverage'"
+            " AND mission_version IS NOT NULL ORDER BY received_s, rowid",
+            (flight_id,),
+        )
+        return [(r[0], r[1], r[2], int(r[3]), int(r[4] or 0)) for r in rows]
+
     def track_count(self, flight_id: str) -> int:
         """How many telemetry rows a flight has (from the index, without reading them)."""
         rows = self._read("SELECT COUNT(*) FROM telemetry WHERE flight_id = ?", (flight_id,))

@@ -20,6 +20,7 @@ from ground_web.api.schemas import ERRORS, PlanCreate
 from ground_web.coverage import CoverageError
 from ground_web.exports import ExportError, plan_geojson, plan_kml, plan_qgc
 from ground_web.fences import FenceError
+from ground_web.flown_cover import CoveredRun
 from ground_web.hub import UnknownVehicleError
 from ground_web.plan_pool import PlanCpuLimitError, PlanPool
 from ground_web.planning import PlanRequest, plan_result_json
@@ -36,7 +37,9 @@ def plan_json(record: PlanRecord) -> dict[str, Any]:
     return {
         "id": record.id,
         "fence_id": record.fence_id,
-        "params": record.params,
+        # The flown runs a plan of what is left was made from stay in the store; the plan's
+        # "covered" area shows them.
+        "params": {k: v for k, v in record.params.items() if k != "covered"},
         **record.result,
         "fence": record.fence,
         "created_at": iso_utc(record.created_s),
@@ -67,6 +70,7 @@ def _plan_request(params: dict[str, Any]) -> PlanRequest:
         start=GeoPoint(float(start["lat"]), float(start["lon"])) if start else None,
         v_max_m_s=float(params.get("v_max_m_s", 8.0)),
         a_max_m_s2=float(params.get("a_max_m_s2", 3.0)),
+        covered=tuple(CoveredRun.from_json(run) for run in params.get("covered", ())),
     )
 
 

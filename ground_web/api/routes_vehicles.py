@@ -37,6 +37,7 @@ from ground_web.hub import (
     VehicleOfflineError,
 )
 from ground_web.planning import DEFAULT_ALTITUDE_M, MissionOptions, mission_from_plan
+from ground_web.remainder_plan import remainder_params
 from ground_web.store import PlanRecord
 from shared.messages import (
     Command,
@@ -206,7 +207,7 @@ async def change_mission(vehicle_id: str, body: MissionChange, request: Request)
         raise HTTPException(
             409, f"vehicle {vehicle_id!r} flies no mission; start one with POST first"
         )
-    mission_id, version, _flight_id = following
+    mission_id, version, flight_id = following
     if body.plan_id is not None:
         plan = store.get_plan(body.plan_id)
         if plan is None:
@@ -222,11 +223,11 @@ async def change_mission(vehicle_id: str, body: MissionChange, request: Request)
             raise HTTPException(
                 409, f"vehicle {vehicle_id!r} has sent no position yet; cannot re-plan from it"
             )
-        params = dict(base.params)
         changes = body.model_dump(exclude_none=True, exclude={"plan_id"}, mode="json")
-        params.update(changes)
-        params["start"] = {"lat": telemetry["lat"], "lon": telemetry["lon"]}
-        params["replanned_from"] = base.id
+        hub.flush_telemetry()  # what was flown up to now is in the store
+        params = await run_in_threadpool(
+            remainder_params, store, base, changes, flight_id, telemetry
+        )
         plan = await run_in_threadpool(make_plan, store, base.fence_id, base.fence, params)
     previous = current.body
     options = MissionOptions(

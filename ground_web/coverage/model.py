@@ -7,6 +7,8 @@ from dataclasses import dataclass
 from enum import StrEnum
 from typing import Literal
 
+from shapely.geometry.base import BaseGeometry
+
 from shared.geo import bearing_deg_from_enu, enu_from_bearing_deg
 
 from .errors import CoverageError
@@ -138,6 +140,12 @@ class CoverageParams:
     headland_passes
         Laps along the fence and around holes, at the working width, flown before the lines;
         the lines then cover the area inside them (default mode only).
+    covered_enu
+        Ground covered already (a change in flight): only what is left is planned
+        (:mod:`.remainder`), and the coverage fractions count both.
+    sliver_fraction
+        With ``covered_enu``: uncovered strips thinner than this share of the width are not
+        chased.
 
     Examples
     --------
@@ -153,6 +161,8 @@ class CoverageParams:
     v_max_m_s: float | None = None
     a_max_m_s2: float | None = None
     headland_passes: int = 0
+    covered_enu: BaseGeometry | None = None
+    sliver_fraction: float = 0.25
 
     def __post_init__(self) -> None:
         if _finite("width_m", self.width_m) <= 0.0:
@@ -191,6 +201,12 @@ class CoverageParams:
             value = getattr(self, name)
             if value is not None and _finite(name, value) <= 0.0:
                 raise CoverageError(f"{name} must be positive, got {value!r}")
+        if self.covered_enu is not None and not isinstance(self.covered_enu, BaseGeometry):
+            raise CoverageError(f"covered_enu must be a shapely geometry, got {self.covered_enu!r}")
+        if not 0.0 <= _finite("sliver_fraction", self.sliver_fraction) < 1.0:
+            raise CoverageError(
+                f"sliver_fraction must be from 0 to less than 1, got {self.sliver_fraction!r}"
+            )
 
     @property
     def has_limits(self) -> bool:

@@ -21,6 +21,7 @@ from .model import CoverageParams, CoveragePlan, PathSegment, SegmentKind, clean
 from .order import Visit
 from .pieces import Pieces
 from .placement import Placement, block_placement
+from .remainder import covered_fraction, to_line_frame, uncovered_laps, uncovered_pieces
 from .routing import Connector
 from .swaths import FieldGeometry, prepare_field
 from .timing import durations_s, estimate_durations_s
@@ -73,7 +74,15 @@ class Draft:
         return float(estimate_durations_s(lengths, v, a).sum())
 
     def coverage(self) -> tuple[float, float]:
-        """Footprint coverage (square, flat-ended swath) of the draft's line segments."""
+        """Footprint coverage (square, flat-ended swath) of the draft's line segments (and of
+        the ground covered before, when the draft plans what is left)."""
+        covered = self.params.covered_enu
+        if covered is not None:
+            covered_tq = to_line_frame(covered, self.geom.frame)
+            share = covered_fraction(
+                self.geom.field_tq, covered_tq, self.pieces, self.params.width_m
+            )
+            return share, share
         if self.has_laps:
             pts = self.geom.frame.to_tq(np.asarray(self.plan.turning_points_enu_m))
             kinds = [seg.kind for seg in self.plan.segments]
@@ -139,6 +148,17 @@ def draft_in_direction(
         pieces = method.place(line_geom, params.width_m, placement)
     else:
         pieces = _no_pieces(params.width_m)
+    if params.covered_enu is not None:
+        # A change in flight: only what is not covered yet is flown.
+        covered_tq = to_line_frame(params.covered_enu, frame)
+        sliver_m = params.sliver_fraction * params.width_m
+        pieces = uncovered_pieces(pieces, covered_tq, params.width_m, sliver_m)
+        laps = uncovered_laps(laps, covered_tq, params.width_m)
+        if pieces.count == 0 and not laps:
+            raise CoverageError(
+                "nothing is left to cover: the ground covered so far takes in the whole field "
+                f"at width_m={params.width_m!r}"
+            )
     if pieces.count == 0 and not laps:
         raise CoverageError(
             f"no line fits: the field is narrower than the spacing along bearing "

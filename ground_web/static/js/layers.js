@@ -225,6 +225,21 @@ export function coveredLayer(store) {
       const v = this.vehicleId ? store.vehicles.get(this.vehicleId) : null;
       const widthM = v && v.plan && v.plan.params && v.plan.params.width_m;
       if (!Number.isFinite(widthM)) return;
+      // A plan of what is left carries the ground covered before it (earlier versions).
+      const before = polygonRings(v.plan.covered);
+      if (before.length) {
+        ctx.beginPath();
+        for (const ring of before) {
+          ring.forEach(([lon, lat], i) => {
+            const [x, y] = map.toScreen(lat, lon);
+            if (i === 0) ctx.moveTo(x, y);
+            else ctx.lineTo(x, y);
+          });
+          ctx.closePath();
+        }
+        ctx.fillStyle = COLORS.covered;
+        ctx.fill("evenodd");
+      }
       const pieces = this.covered();
       if (!pieces.length) return;
       ctx.save();

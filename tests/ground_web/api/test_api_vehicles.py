@@ -242,6 +242,48 @@ async def test_change_in_flight_replans_from_the_vehicle_position(
         assert (await _vehicle(api))["mission"]["version"] == 3  # type: ignore[index]
 
 
+async def test_a_change_in_flight_plans_only_what_is_left_and_keeps_the_direction(
+    ground: Ground, api: httpx.AsyncClient
+) -> None:
+    fence = await asyncio.to_thread(upload_fence, ground.client())
+    created = await api.post("/api/plans", json={"fence_id": fence["id"], "width_m": 20.0})
+    assert created.status_code == 201, created.text
+    first = created.json()  # direction chosen automatically
+    line_m = first["metrics"]["line_length_m"]
+    async with _daemon(ground, speed_m_s=300.0) as daemon:
+        await daemon.wait_connected()
+        started = await api.post("/api/vehicles/uav1/mission", json={"plan_id": first["id"]})
+        assert started.status_code == 200, started.text
+        route = daemon._route
+        assert route is not None
+        # About 40 % of the path flown (the flown share of the lines is what counts).
+        await daemon.wait_for(lambda: daemon._s_m > 0.4 * route.length_m, timeout_s=30.0)
+        daemon.script.speed_m_s = 0.0
+        await asyncio.sleep(0.3)
+        changed = await api.put("/api/vehicles/uav1/mission", json={"width_m": 15.0})
+        assert changed.status_code == 200, changed.text
+        rest = (await api.get(f"/api/plans/{changed.json()['plan_id']}")).json()
+    # Only the width changed: the lines keep the direction they were flown in.
+    assert rest["params"]["bearing_deg"] == first["direction_bearing_deg"]
+    assert rest["direction_bearing_deg"] == first["direction_bearing_deg"]
+    assert "covered" not in rest["params"]  # the flown runs stay in the store
+    assert rest["covered"]["type"] in ("Polygon", "MultiPolygon")
+    assert any(w.startswith("planned what is left") for w in rest["warnings"])
+    fresh = await api.post(
+        "/api/plans",
+        json={
+            "fence_id": fence["id"],
+            "width_m": 15.0,
+            "bearing_deg": first["direction_bearing_deg"],
+        },
+    )
+    fresh_line_m = fresh.json()["metrics"]["line_length_m"]
+    # What is left is the unflown part of the field, not the whole field again.
+    assert rest["metrics"]["line_length_m"] < 0.8 * fresh_line_m
+    assert rest["metrics"]["coverage_fraction"] >= 0.97
+    assert line_m > 0
+
+
 async def test_change_without_a_flight_is_409(ground: Ground, api: httpx.AsyncClient) -> None:
     async with _daemon(ground) as daemon:
         await daemon.wait_connected()

@@ -1,0 +1,49 @@
+"""The parameters of a change in flight: the plan of what is left, with what did not change kept.
+
+Reads the flight's stored telemetry (call it in a worker thread) and turns it into the runs the
+vehicle flew along inspection lines (:mod:`ground_web.flown_cover`); the planner then covers the
+field minus their swaths, from the vehicle's position.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ground_web.flown_cover import flown_line_runs
+from ground_web.store import PlanRecord, Store
+
+__all__ = ["remainder_params"]
+
+
+def remainder_params(
+    store: Store,
+    base: PlanRecord,
+    changes: dict[str, Any],
+    flight_id: str,
+    telemetry: dict[str, Any],
+) -> dict[str, Any]:
+    """``base``'s parameters with ``changes``, started at the vehicle, minus what was covered.
+
+    What the operator did not change stays as it was flown: a width change keeps the lines'
+    direction, also when ``base`` chose it automatically (``bearing_deg`` "auto" again picks
+    a direction for what is left).
+    """
+    params = dict(base.params)
+    params.update(changes)
+    if "bearing_deg" not in changes and params.get("bearing_deg") in (None, "auto"):
+        bearing = base.result.get("direction_bearing_deg")
+        if isinstance(bearing, int | float):
+            params["bearing_deg"] = float(bearing)
+    params["start"] = {"lat": telemetry["lat"], "lon": telemetry["lon"]}
+    params["replanned_from"] = base.id
+    kinds: dict[int, list[str]] = {}
+    widths: dict[int, float] = {}
+    for record in store.missions_of_flight(flight_id):
+        plan = store.get_plan(record.plan_id)
+        width = plan.params.get("width_m") if plan is not None else None
+        if isinstance(width, int | float):
+            kinds[record.version] = [str(k) for k in record.body.get("segment_kinds", [])]
+            widths[record.version] = float(width)
+    runs = flown_line_runs(store.coverage_samples(flight_id), kinds, widths)
+    params["covered"] = [run.to_json() for run in runs]
+    return params
