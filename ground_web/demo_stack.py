@@ -414,6 +414,27 @@ def segments_flown_fraction(
     return fractions
 
 
+def flown_length_m(
+    fence: Fence, truth: TruthTrack, altitude_m: float, t_range_s: tuple[float, float]
+) -> float:
+    """Horizontal length of the true track at mission height, offboard, within ``t_range_s``."""
+    flown = _truth_at_height_enu(fence, truth, altitude_m, t_range_s)
+    if len(flown) < 2:
+        return 0.0
+    return float(np.hypot(*np.diff(flown, axis=0).T).sum())
+
+
+def truth_between(truth: TruthTrack, t0_s: float, t1_s: float = math.inf) -> TruthTrack:
+    """The ground truth in simulator time ``[t0_s, t1_s]``."""
+    t_s = np.array(truth.t_s)
+    a = int(np.searchsorted(t_s, t0_s, side="left"))
+    b = int(np.searchsorted(t_s, t1_s, side="right"))
+    return TruthTrack(
+        truth.t_s[a:b], truth.lat_deg[a:b], truth.lon_deg[a:b], truth.height_m[a:b],
+        truth.mode[a:b],
+    )  # fmt: skip
+
+
 def arrival_s(
     fence: Fence,
     truth: TruthTrack,

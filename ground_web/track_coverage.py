@@ -15,12 +15,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import shapely
 from shapely import LineString, MultiLineString
 from shapely.geometry.base import BaseGeometry
 
 from ground_web.fences import Fence
 
-__all__ = ["TruthTrack", "read_truth_log", "track_coverage_fraction"]
+__all__ = ["TruthTrack", "read_truth_log", "track_coverage_fraction", "tracks_coverage_fraction"]
 
 
 @dataclass(frozen=True)
@@ -101,13 +102,26 @@ def track_coverage_fraction(
     >>> round(track_coverage_fraction(fence, track, width_m=40.0, min_altitude_m=10.0), 2)
     1.0
     """
-    if not width_m > 0.0:
-        raise ValueError(f"width_m must be positive, got {width_m!r}")
+    return tracks_coverage_fraction(fence, [(track, width_m)], min_altitude_m)
+
+
+def tracks_coverage_fraction(
+    fence: Fence, tracks: Sequence[tuple[TruthTrack, float]], min_altitude_m: float
+) -> float:
+    """Covered fraction of the field by several tracks, each swept at its own width (the parts
+    of a flight whose mission versions flew different widths)."""
     field = fence.polygon_enu()
-    paths = flown_paths(fence, track, min_altitude_m)
-    if not paths or field.area <= 0.0:
+    swept: list[BaseGeometry] = []
+    for track, width_m in tracks:
+        if not width_m > 0.0:
+            raise ValueError(f"width_m must be positive, got {width_m!r}")
+        paths = flown_paths(fence, track, min_altitude_m)
+        if paths:
+            swept.append(
+                MultiLineString(list(paths)).buffer(
+                    width_m / 2.0, cap_style="square", join_style="mitre", mitre_limit=2.0
+                )
+            )
+    if not swept or field.area <= 0.0:
         return 0.0
-    swept: BaseGeometry = MultiLineString(list(paths)).buffer(
-        width_m / 2.0, cap_style="square", join_style="mitre", mitre_limit=2.0
-    )
-    return float(swept.intersection(field).area / field.area)
+    return float(shapely.union_all(swept).intersection(field).area / field.area)

@@ -144,15 +144,22 @@ def draft_in_direction(
         band = headland(geom, params.width_m, params.headland_passes)
         laps, line_geom = band.laps_tq, band.lines
     method = method_of(params)
-    if line_geom is not None:
+    left_enu = _one_part_left(field, params) if line_geom is geom else None
+    if left_enu is not None:
+        # A change in flight with one piece of field left: the lines are placed over it, so
+        # the first one lies along the edge of the covered ground (connections still use the
+        # whole field).
+        pieces = method.place(prepare_field(left_enu, frame, 0.0), params.width_m, placement)
+    elif line_geom is not None:
         pieces = method.place(line_geom, params.width_m, placement)
     else:
         pieces = _no_pieces(params.width_m)
     if params.covered_enu is not None:
         # A change in flight: only what is not covered yet is flown.
         covered_tq = to_line_frame(params.covered_enu, frame)
-        sliver_m = params.sliver_fraction * params.width_m
-        pieces = uncovered_pieces(pieces, covered_tq, params.width_m, sliver_m)
+        if left_enu is None:
+            sliver_m = params.sliver_fraction * params.width_m
+            pieces = uncovered_pieces(pieces, covered_tq, params.width_m, sliver_m)
         laps = uncovered_laps(laps, covered_tq, params.width_m)
         if pieces.count == 0 and not laps:
             raise CoverageError(
@@ -179,6 +186,25 @@ def draft_in_direction(
     if warnings:
         plan = replace(plan, warnings=warnings)
     return Draft(geom, pieces, plan, params, bool(laps))
+
+
+def _one_part_left(field: Polygon, params: CoverageParams) -> Polygon | None:
+    """The field not covered yet, if it is one polygon once slivers are dropped (and the plan
+    has no margin or headland, which the covered edge must not get); else None."""
+    covered = params.covered_enu
+    if covered is None or params.margin_m > 0.0 or params.headland_passes:
+        return None
+    half = 0.5 * params.sliver_fraction * params.width_m
+    left = shapely.difference(field, covered)
+    left = shapely.buffer(shapely.buffer(left, -half, join_style="mitre"), half, join_style="mitre")
+    left = shapely.intersection(left, field)
+    least_m2 = 0.5 * params.width_m * params.width_m
+    parts = [
+        g for g in getattr(left, "geoms", [left]) if isinstance(g, Polygon) and g.area >= least_m2
+    ]
+    if len(parts) != 1 or not parts[0].is_valid:
+        return None
+    return parts[0]
 
 
 def _no_pieces(width_m: float) -> Pieces:

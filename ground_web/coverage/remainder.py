@@ -46,9 +46,10 @@ def uncovered_pieces(
 ) -> Pieces:
     """The stretches of ``pieces`` whose swath is not inside ``covered_tq``.
 
-    A piece wholly covered is dropped; one covered in the middle becomes two. What is left of a
-    swath counts only where it is at least ``sliver_m`` thick and half a footprint square
-    (``width_m`` squared) in area; stretches shorter than a line worth flying are dropped.
+    A piece wholly covered is dropped; one covered in the middle becomes two; one whose swath
+    does not touch covered ground stays as it is. What is left of a touched swath counts only
+    where it is at least ``sliver_m`` thick and half a footprint square (``width_m`` squared) in
+    area; stretches shorter than a line worth flying are dropped.
 
     Examples
     --------
@@ -63,7 +64,11 @@ def uncovered_pieces(
     if covered_tq.is_empty or pieces.count == 0:
         return pieces
     shapely.prepare(covered_tq)
-    left = shapely.difference(_swaths(pieces, width_m), covered_tq)
+    swaths = _swaths(pieces, width_m)
+    # A piece whose swath covered ground does not touch is flown as placed, however short: the
+    # placement put it there for a corner.
+    touched = np.asarray(shapely.intersects(swaths, covered_tq), dtype=bool)
+    left = shapely.difference(swaths, covered_tq)
     # Opening by the sliver: what is thinner than it, across or along, disappears.
     half = 0.5 * sliver_m
     cores = shapely.buffer(left, -half, join_style="mitre")
@@ -73,6 +78,11 @@ def uncovered_pieces(
     t0: list[float] = []
     t1: list[float] = []
     for i, core in enumerate(cores.tolist()):
+        if not touched[i]:
+            line.append(int(pieces.line[i]))
+            t0.append(float(pieces.t0[i]))
+            t1.append(float(pieces.t1[i]))
+            continue
         if core is None or core.is_empty:
             continue
         # A patch smaller than half a footprint square is not worth the detour to it.

@@ -19,14 +19,16 @@ from ground_web.demo_stack import (
     Stack,
     StackConfig,
     arrival_s,
+    flown_length_m,
     free_port,
     home_beside,
     path_deviation_m,
+    truth_between,
     truth_coverage,
     truth_now_s,
 )
 from ground_web.fences import Fence, load_fence
-from ground_web.track_coverage import read_truth_log
+from ground_web.track_coverage import read_truth_log, tracks_coverage_fraction
 
 pytestmark = [pytest.mark.system, pytest.mark.timeout(600)]
 
@@ -120,6 +122,7 @@ def _finished_flight(stack: Stack, flight_id: str, timeout_s: float) -> dict[str
 
 
 def test_real_field_with_a_mid_flight_change(tmp_path: Path) -> None:
+    """Width and direction changed at 40 % of the path: only what is left is flown."""
     stack, field_path, fence = _start(tmp_path)
     with stack.running(home_beside(fence)):
         plan = _plan(stack, field_path)
@@ -127,18 +130,27 @@ def test_real_field_with_a_mid_flight_change(tmp_path: Path) -> None:
         _wait("coverage", lambda: _telemetry(stack).get("phase") == "coverage", 120, stack)
         t_v1_s = truth_now_s(stack.truth_log)
         _wait(
-            "coverage of the second segment",
-            lambda: _telemetry(stack).get("segment_index", 0) >= 2,
-            120,
+            "40 % of the path",
+            lambda: _telemetry(stack).get("progress_fraction", 0.0) >= 0.4,
+            180,
             stack,
         )
         t_change_s = truth_now_s(stack.truth_log)
+        new_bearing_deg = (plan["direction_bearing_deg"] + 90.0) % 180.0
+        # What a fresh plan with the new parameters would fly over the whole field.
+        fresh = stack.request(
+            "POST",
+            "/api/plans",
+            json={"fence_id": plan["fence_id"], "width_m": NEW_WIDTH_M,
+                  "bearing_deg": new_bearing_deg, "v_max_m_s": 5.0, "a_max_m_s2": 3.0},
+        )  # fmt: skip
         changed = stack.request(
             "PUT",
             f"/api/vehicles/{stack.config.vehicle_id}/mission",
-            json={"width_m": NEW_WIDTH_M},
+            json={"width_m": NEW_WIDTH_M, "bearing_deg": new_bearing_deg},
         )
         assert changed["version"] == 2
+        rest = stack.request("GET", f"/api/plans/{changed['plan_id']}")["metrics"]
         # Version 2 starts with a transit from wherever the switch caught the vehicle; its
         # coverage begins with the second "phase.coverage" event of the flight.
         _wait(
@@ -160,7 +172,13 @@ def test_real_field_with_a_mid_flight_change(tmp_path: Path) -> None:
     assert flight["flown_track"]["geometry"]["coordinates"], "no stored track"
 
     truth = read_truth_log(stack.truth_log)
-    coverage = truth_coverage(fence, truth, NEW_WIDTH_M, ALTITUDE_M)
+    before = truth_between(truth, 0.0, t_change_s)
+    # Each version's track swept at the width it flew.
+    coverage = tracks_coverage_fraction(
+        fence,
+        [(before, WIDTH_M), (truth_between(truth, t_change_s), NEW_WIDTH_M)],
+        0.8 * ALTITUDE_M,
+    )
     # Fig. 7's error: the true track against the planned path of the version being flown.
     dev_v1 = path_deviation_m(
         fence, truth, plan_of_version(flight, 1), ALTITUDE_M, (t_v1_s + 0.5, t_change_s - 0.5)
@@ -168,8 +186,22 @@ def test_real_field_with_a_mid_flight_change(tmp_path: Path) -> None:
     plan_v2 = plan_of_version(flight, 2)
     t_end_s = arrival_s(fence, truth, plan_v2["turning_points"][-1], t_v2_s)
     dev_v2 = path_deviation_m(fence, truth, plan_v2, ALTITUDE_M, (t_v2_s + 0.5, t_end_s))
-    print(f"coverage {coverage:.4f}, path deviation v1 {dev_v1}, v2 {dev_v2} (mean, max m)")
+    # Flown in all against what had been flown at the change plus a fresh plan of the rest.
+    flown_before_m = flown_length_m(fence, truth, ALTITUDE_M, (t_v1_s, t_change_s))
+    flown_m = flown_length_m(fence, truth, ALTITUDE_M, (t_v1_s, t_end_s))
+    covered_before = truth_coverage(fence, before, WIDTH_M, ALTITUDE_M)
+    fresh_m = fresh["metrics"]["line_length_m"] + fresh["metrics"]["connection_length_m"]
+    rest_m = rest["line_length_m"] + rest["connection_length_m"]
+    bound_m = flown_before_m + (1.0 - covered_before) * fresh_m
+    print(
+        f"coverage {coverage:.4f}, path deviation v1 {dev_v1}, v2 {dev_v2} (mean, max m); "
+        f"flown {flown_m:.0f} m = {flown_m / bound_m:.3f} x ({flown_before_m:.0f} m flown at the "
+        f"change, {covered_before:.3f} covered, + the rest of a fresh {fresh_m:.0f} m plan); "
+        f"a whole fresh plan after the change: {(flown_before_m + fresh_m) / bound_m:.3f} x; "
+        f"version 2 planned {rest_m:.0f} m"
+    )
     assert coverage >= 0.97
+    assert flown_m <= 1.10 * bound_m
     for mean_m, max_m in (dev_v1, dev_v2):
         assert mean_m < MEAN_DEVIATION_M and max_m < MAX_DEVIATION_M, (dev_v1, dev_v2)
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -145,3 +147,31 @@ def test_samples_closer_than_half_a_metre_are_thinned_but_the_run_keeps_its_end(
     (run,) = flown_line_runs(samples, {1: ["line"]}, {1: 4.0})
     assert len(run.points) < 10
     assert run.points[0].lat_deg == 52.0 and run.points[-1].lat_deg == samples[-1][1]
+
+
+def test_the_first_new_line_lies_along_the_covered_edge_so_little_is_flown_twice() -> None:
+    """The CI system test's field: 40 % of the path flown at 8 m, the rest at 7 m."""
+    collection = json.loads((FIELDS.parent / "isoxml_py.geojson").read_text(encoding="utf-8"))
+    feature = next(f for f in collection["features"] if f["properties"]["name"] == "isoxml_blt")
+    data = json.dumps({"type": "FeatureCollection", "features": [feature]}).encode()
+    fence = load_fence(data, "isoxml_blt.geojson")
+    before = plan_fence(fence, PlanRequest(width_m=8.0, v_max_m_s=5.0, a_max_m_s2=3.0))
+    segments, points = before.plan.segments, before.turning_points
+    total_m, flown_m, runs = sum(s.length_m for s in segments), 0.0, []
+    for i, seg in enumerate(segments):
+        if flown_m + seg.length_m > 0.4 * total_m:
+            break
+        flown_m += seg.length_m
+        if seg.kind == "line":
+            runs.append(CoveredRun(8.0, (points[i], points[i + 1])))
+    field = fence.polygon_enu()
+    left = 1.0 - covered_area_enu(before.frame, tuple(runs)).intersection(field).area / field.area
+    same = before.plan.direction_bearing_deg
+    for bearing_deg, bound in ((same, 1.03), ((same + 90.0) % 180.0, 1.10)):
+        request = PlanRequest(width_m=7.0, bearing_deg=bearing_deg, v_max_m_s=5.0, a_max_m_s2=3.0)
+        fresh = plan_fence(fence, request).plan.metrics
+        rest = plan_fence(fence, replace(request, covered=tuple(runs), start=points[i])).plan
+        fresh_m = fresh.line_length_m + fresh.connection_length_m
+        rest_m = rest.metrics.line_length_m + rest.metrics.connection_length_m
+        assert rest_m <= bound * left * fresh_m, (bearing_deg, rest_m, left * fresh_m)
+        assert rest.metrics.coverage_fraction >= 0.995
