@@ -1,9 +1,11 @@
 """The vehicle hub: link sessions, reliable mission delivery, commands, UI fan-out.
 
 The hub is transport-agnostic (no web framework here): a websocket endpoint hands it a
-:class:`VehicleSession` after authenticating the hello, feeds it the frames it receives and
-drains ``session.outbox`` into the socket. The hub never awaits the network, so a slow vehicle or
-browser cannot stall another.
+:class:`~ground_web.link.VehicleSession` after authenticating the hello, feeds it the frames it
+receives and drains ``session.outbox`` into the socket. The hub never awaits the network, so a
+slow vehicle or browser cannot stall another. Its parts: the delivery queue
+(:mod:`ground_web.delivery`), the flight-end rules (:mod:`ground_web.flight_rules`), the alerts
+(:mod:`ground_web.alerts`), sessions and errors (:mod:`ground_web.link`).
 
 Delivery rules
 --------------
@@ -77,11 +79,22 @@ from ground_web.delivery import (
     stamp,
     utc_text,
 )
+from ground_web.flight_rules import event_ends_flight, flight_end
+from ground_web.link import (
+    AckTimeoutError,
+    HubError,
+    RefusedError,
+    UiSubscriber,
+    UnknownRequestError,
+    UnknownVehicleError,
+    VehicleOfflineError,
+    VehicleSession,
+    WithdrawnError,
+)
 from ground_web.settings import GroundSettings
 from ground_web.store import FlightRecord, MissionRecord, Store, TelemetryRow, hash_token
 from shared.geo import GeoPoint
 from shared.messages import (
-    MISSION_COMPLETED,
     Ack,
     AckOf,
     AckResult,
@@ -101,156 +114,11 @@ from shared.messages import (
     parse_envelope,
 )
 
-__all__ = [
-    "AckTimeoutError",
-    "Hub",
-    "HubError",
-    "RefusedError",
-    "RequestState",
-    "Ticket",
-    "UiSubscriber",
-    "UnknownRequestError",
-    "UnknownVehicleError",
-    "VehicleOfflineError",
-    "VehicleSession",
-    "WithdrawnError",
-    "event_ends_flight",
-    "flight_end",
-    "utc_text",
-]
+__all__ = ["Hub", "Ticket"]
 
 log = logging.getLogger(__name__)
 MAX_BUFFERED_ROWS = 100_000
 """Telemetry rows kept in memory while the database cannot be written."""
-
-
-def flight_end(phase: str, *, resumable: bool, active_seen: bool) -> str | None:
-    """Why a telemetry ``phase`` ends the flight (the reason stored), or None if it goes on.
-
-    The phases are :class:`shared.messages.Phase`, matched exactly: ``done`` ends it; ``idle``
-    after an active phase with the mission not resumable is an abort before take-off (the
-    executor goes from waiting_for_pilot or arming straight to idle); idle with the mission
-    resumable is a restarted daemon or a landing mid-mission, and the flight goes on. A phase
-    this station does not know (a newer daemon) never ends a flight.
-
-    Examples
-    --------
-    >>> flight_end("done", resumable=False, active_seen=True)
-    'done'
-    >>> flight_end("idle", resumable=True, active_seen=True) is None
-    True
-    """
-    if phase == Phase.DONE:
-        return Phase.DONE.value
-    if phase == Phase.IDLE and active_seen and not resumable:
-        return "aborted before take-off"
-    return None
-
-
-def event_ends_flight(code: str) -> bool:
-    """Whether an event with this code ends the flight of its mission.
-
-    Examples
-    --------
-    >>> event_ends_flight("mission.completed"), event_ends_flight("phase.coverage")
-    (True, False)
-    """
-    return code == MISSION_COMPLETED
-
-
-class HubError(Exception):
-    """A request to a vehicle could not be completed; the message says why."""
-
-
-class UnknownVehicleError(HubError):
-    """No vehicle with that id is registered."""
-
-
-class VehicleOfflineError(HubError):
-    """The vehicle has no open link."""
-
-
-class RefusedError(HubError):
-    """The vehicle answered with refused or error; ``ack`` holds its answer."""
-
-    def __init__(self, message: str, ack: Ack) -> None:
-        super().__init__(message)
-        self.ack = ack
-
-
-class AckTimeoutError(HubError):
-    """The vehicle did not acknowledge in time."""
-
-
-# Frames waiting for one vehicle's socket. A vehicle that reads nothing while the station keeps
-# sending (acks, errors, resends) fills it; then the link is closed instead of growing memory.
-MAX_OUTBOX_FRAMES = 512
-
-
-def _bounded_outbox() -> asyncio.Queue[str | None]:
-    return asyncio.Queue(MAX_OUTBOX_FRAMES + 1)  # room for the closing None
-
-
-class UnknownRequestError(HubError):
-    """No request with that id was queued for the vehicle."""
-
-
-class WithdrawnError(AckTimeoutError):
-    """The request's lifetime ended before the vehicle acknowledged it."""
-
-
-@dataclass
-class VehicleSession:
-    """One open link of one vehicle; the endpoint drains ``outbox`` into its socket."""
-
-    vehicle_id: str
-    outbox: asyncio.Queue[str | None] = field(default_factory=_bounded_outbox)
-    closed: bool = False
-    close_code: int = 1000
-    close_reason: str = ""
-    # Set with ``closed``: the endpoint stops reading even while a send is stuck.
-    closing: asyncio.Event = field(default_factory=asyncio.Event)
-
-    def offer(self, frame: str) -> bool:
-        """Queue a frame for the socket; a full outbox closes the link (the vehicle is not
-        reading). Returns whether the frame was queued."""
-        if self.closed:
-            return False
-        if self.outbox.qsize() >= MAX_OUTBOX_FRAMES:
-            log.warning(
-                "vehicle %r has %d frames unread: closing its link", self.vehicle_id,
-                MAX_OUTBOX_FRAMES,
-            )  # fmt: skip
-            self.close(1008, f"{MAX_OUTBOX_FRAMES} frames unread: the vehicle does not read")
-            return False
-        self.outbox.put_nowait(frame)
-        return True
-
-    def close(self, code: int, reason: str) -> None:
-        """Ask the endpoint to close the socket (a ``None`` in the outbox)."""
-        if not self.closed:
-            self.closed = True
-            self.close_code, self.close_reason = code, reason
-            self.outbox.put_nowait(None)
-            self.closing.set()
-
-
-@dataclass(eq=False)
-class UiSubscriber:
-    """A browser: a bounded queue of JSON-able frames, oldest dropped when full."""
-
-    queue: asyncio.Queue[dict[str, Any]]
-    dropped: int = 0
-
-    def offer(self, frame: dict[str, Any]) -> None:
-        while True:
-            try:
-                self.queue.put_nowait(frame)
-                return
-            except asyncio.QueueFull:
-                with contextlib.suppress(asyncio.QueueEmpty):
-                    self.queue.get_nowait()
-                    self.dropped += 1
 
 
 @dataclass(frozen=True)
@@ -1132,11 +1000,3 @@ def _relay(done: asyncio.Future[Ack], to: asyncio.Future[Ack]) -> None:
         to.exception()
     else:
         to.set_result(done.result())
-
-
-def hello_from(text: str | bytes) -> tuple[Hello, Envelope]:
-    """Parse a first frame that must be a hello; :class:`MessageError` otherwise."""
-    envelope = parse_envelope(text)
-    if not isinstance(envelope.body, Hello):
-        raise MessageError(f"the first frame must be a hello, got {envelope.body.type!r}")
-    return envelope.body, envelope

@@ -21,7 +21,7 @@ from ground_web.coverage import CoverageError
 from ground_web.exports import ExportError, plan_geojson, plan_kml, plan_qgc
 from ground_web.fences import FenceError
 from ground_web.flown_cover import CoveredRun
-from ground_web.hub import UnknownVehicleError
+from ground_web.link import UnknownVehicleError
 from ground_web.plan_pool import PlanCpuLimitError, PlanPool
 from ground_web.planning import PlanRequest, plan_result_json
 from ground_web.settings import GroundSettings

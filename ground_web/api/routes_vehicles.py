@@ -27,9 +27,9 @@ from ground_web.api.schemas import (
     VehicleOut,
     VehicleRegistered,
 )
-from ground_web.hub import (
+from ground_web.hub import Hub
+from ground_web.link import (
     AckTimeoutError,
-    Hub,
     HubError,
     RefusedError,
     UnknownRequestError,

@@ -12,7 +12,8 @@ from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from ground_web.api.deps import operator_token_ok
 from ground_web.api.security import origin_allowed
-from ground_web.hub import Hub, UiSubscriber, VehicleSession, hello_from
+from ground_web.hub import Hub
+from ground_web.link import UiSubscriber, VehicleSession, hello_from
 from shared.messages import MAX_MESSAGE_BYTES, ErrorMessage, MessageError, clip_text, make_envelope
 
 __all__ = ["HELLO_MAX_BYTES", "MESSAGE_TOO_BIG", "router", "uvicorn_ws_options"]

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import pytest
 
-from ground_web.hub import event_ends_flight, flight_end
+from ground_web.flight_rules import event_ends_flight, flight_end
 from onboard_daemon.core.executor import EVENT_CODES
 from shared.messages import MISSION_COMPLETED, CommandKind, Phase
 from tests.support.executor_harness import (

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import pytest
 
-from ground_web.hub import (
+from ground_web.hub import Hub
+from ground_web.link import (
     AckTimeoutError,
-    Hub,
     HubError,
     RefusedError,
     UnknownRequestError,

@@ -7,7 +7,7 @@ import socket
 
 from websockets.asyncio.client import connect
 
-from ground_web.hub import MAX_OUTBOX_FRAMES, VehicleSession
+from ground_web.link import MAX_OUTBOX_FRAMES, VehicleSession
 from shared.messages import Hello, make_envelope
 from tests.ground_web.api.conftest import VEHICLE_TOKEN, Ground
 
