@@ -52,6 +52,16 @@ def test_each_view_fits_the_screen_with_a_vehicle_in_flight(
     with scripted_vehicle(ground, *field_centroid(one_field_geojson), speed_m_s=20.0):
         expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
         expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
+        # The scripted vehicle flies at 20 m/s: a plan that allows it raises no over-speed alert.
+        time_at_8 = table_value(page, "Plan metrics", "Flight time")
+        page.get_by_label("Speed (m/s)", exact=True).fill("20")
+        time_cell = (
+            page.get_by_role("table", name="Plan metrics")
+            .get_by_role("rowheader", name="Flight time", exact=True)
+            .locator("xpath=following-sibling::td[1]")
+        )
+        expect(time_cell).not_to_have_text(time_at_8)
+        expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
         _fits(page, width)
         _shot(page, "plan", viewport)
 
@@ -67,6 +77,7 @@ def test_each_view_fits_the_screen_with_a_vehicle_in_flight(
         )
         assert wait_for_pixels(page, TRAIL_RGB, 40) >= 40
         expect(page.get_by_role("button", name="Abort", exact=True)).to_be_visible()
+        expect(page.get_by_role("region", name="Alerts")).to_be_hidden()
         _fits(page, width)
         _shot(page, "fly", viewport)
 
