@@ -6,7 +6,7 @@ import json
 import re
 import subprocess
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -183,3 +183,24 @@ def colour_centroid(page: Page, rgb: tuple[int, int, int]) -> tuple[float, float
         list(rgb),
     )
     return float(x), float(y)
+
+
+def map_colour_share(page: Page, rgb: tuple[int, int, int]) -> float:
+    """Share of the map's pixels (from a real screenshot) within 6 of one colour."""
+    import io
+
+    import matplotlib.image as mpimg
+    import numpy as np
+
+    shot = page.get_by_role("img", name=re.compile("^Map")).screenshot()
+    pixels = (mpimg.imread(io.BytesIO(shot), format="png")[..., :3] * 255).round()
+    return float(np.all(np.abs(pixels - np.array(rgb)) <= 6, axis=-1).mean())
+
+
+def poll(page: Page, condition: Callable[[], bool], tries: int = 150) -> bool:
+    """Check a condition outside the page repeatedly (bounded), letting the page run between."""
+    for _ in range(tries):
+        if condition():
+            return True
+        page.wait_for_timeout(100)
+    return condition()

@@ -2,18 +2,15 @@
 
 from __future__ import annotations
 
-import io
 import re
 import struct
 import threading
 import zlib
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 
-import numpy as np
 import pytest
-from matplotlib import image as mpimg
 from playwright.sync_api import Page, expect
 
 from tests.browser.conftest import GroundServer, start_server, stop_process
@@ -22,7 +19,9 @@ from tests.browser.helpers import (
     colour_centroid,
     count_pixels,
     login,
+    map_colour_share,
     next_frame,
+    poll,
     upload_fence,
 )
 
@@ -104,19 +103,7 @@ def ground_with_tiles(tmp_path: Path, tiles: _TileServer) -> Iterator[GroundServ
 
 def _tile_fraction(page: Page) -> float:
     """Share of the map's pixels (from a real screenshot) that are the tile colour."""
-    shot = page.get_by_role("img", name=re.compile("^Map")).screenshot()
-    pixels = (mpimg.imread(io.BytesIO(shot), format="png")[..., :3] * 255).round()
-    close = np.all(np.abs(pixels - np.array(TILE_RGB)) <= 6, axis=-1)
-    return float(close.mean())
-
-
-def _poll(page: Page, condition: Callable[[], bool], tries: int = 150) -> bool:
-    """Check a condition outside the page repeatedly (bounded), letting the page run between."""
-    for _ in range(tries):
-        if condition():
-            return True
-        page.wait_for_timeout(100)
-    return condition()
+    return map_colour_share(page, TILE_RGB)
 
 
 def test_page_loads_nothing_from_elsewhere(
@@ -144,12 +131,12 @@ def test_tile_layer_from_the_configured_url(
     expect(toggle).to_have_attribute("aria-pressed", "true")
     upload_fence(page, one_field_geojson)
     expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
-    assert _poll(page, lambda: _tile_fraction(page) > 0.2)  # tiles under fence and grid
+    assert poll(page, lambda: _tile_fraction(page) > 0.2)  # tiles under fence and grid
     zoom_before = max(z for z, _, _ in tiles.requested)
 
     page.get_by_role("button", name="Zoom in").click()
     page.get_by_role("button", name="Zoom in").click()
-    assert _poll(page, lambda: max(z for z, _, _ in tiles.requested) > zoom_before)
+    assert poll(page, lambda: max(z for z, _, _ in tiles.requested) > zoom_before)
 
     toggle.click()
     expect(toggle).to_have_attribute("aria-pressed", "false")

@@ -7,20 +7,17 @@ is switched off, so a tile that shows after the upstream has stopped came from t
 
 from __future__ import annotations
 
-import io
 import json
 import math
 import re
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 
-import numpy as np
 import pytest
-from matplotlib import image as mpimg
 from playwright.sync_api import Page, expect
 
 from tests.browser.conftest import GroundServer, start_server, stop_process
-from tests.browser.helpers import login, upload_fence
+from tests.browser.helpers import login, map_colour_share, poll, upload_fence
 from tests.ground_web.tiles.upstream_server import UpstreamServer, png, write_mbtiles
 
 pytestmark = pytest.mark.browser
@@ -61,22 +58,6 @@ def _no_browser_cache(page: Page) -> None:
     page.route("**/tiles/**", lambda route: route.continue_())
 
 
-def _fraction(page: Page, rgb: tuple[int, int, int]) -> float:
-    """Share of the map's pixels (from a real screenshot) that are of one colour."""
-    shot = page.get_by_role("img", name=re.compile("^Map")).screenshot()
-    pixels = (mpimg.imread(io.BytesIO(shot), format="png")[..., :3] * 255).round()
-    return float(np.all(np.abs(pixels - np.array(rgb)) <= 6, axis=-1).mean())
-
-
-def _poll(page: Page, condition: Callable[[], bool], tries: int = 150) -> bool:
-    """Check a condition repeatedly (bounded), letting the page run in between."""
-    for _ in range(tries):
-        if condition():
-            return True
-        page.wait_for_timeout(100)
-    return condition()
-
-
 def test_tiles_come_from_the_station_and_stay_when_the_network_goes(
     proxying_ground: GroundServer, upstream: UpstreamServer, page: Page, one_field_geojson: Path
 ) -> None:
@@ -95,7 +76,7 @@ def test_tiles_come_from_the_station_and_stay_when_the_network_goes(
     login(page, proxying_ground)
     upload_fence(page, one_field_geojson)
     expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
-    assert _poll(page, lambda: _fraction(page, UPSTREAM_RGB) > 0.2)
+    assert poll(page, lambda: map_colour_share(page, UPSTREAM_RGB) > 0.2)
     attribution = page.get_by_label("Map tiles attribution")
     expect(attribution).to_be_visible()
     expect(attribution).to_have_text(ATTRIBUTION)
@@ -116,7 +97,7 @@ def test_tiles_come_from_the_station_and_stay_when_the_network_goes(
     sources.clear()
     page.reload()
     expect(page.get_by_role("status", name="Live link")).to_have_text("Live: connected")
-    assert _poll(page, lambda: _fraction(page, UPSTREAM_RGB) > 0.2)
+    assert poll(page, lambda: map_colour_share(page, UPSTREAM_RGB) > 0.2)
     assert sources and set(sources) == {"cache"}
     expect(attribution).to_have_text(ATTRIBUTION)
 
@@ -172,6 +153,6 @@ def test_an_uploaded_mbtiles_file_is_the_map_with_no_upstream_at_all(
     upload_fence(page, one_field_geojson)
     expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
     # the view is deeper than zoom 16: the file's deepest tiles are drawn scaled up
-    assert _poll(page, lambda: _fraction(page, MBTILES_RGB) > 0.2)
+    assert poll(page, lambda: map_colour_share(page, MBTILES_RGB) > 0.2)
     assert zooms and max(zooms) == 16
     expect(page.get_by_label("Map tiles attribution")).to_have_text("© Farm Survey 2024")
