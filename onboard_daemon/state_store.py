@@ -13,10 +13,12 @@ import contextlib
 import json
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
+
+_T = TypeVar("_T")
 
 __all__ = ["SEEN_FILE", "STATE_FILE", "StateStore", "StateStoreError", "StoredState"]
 
@@ -108,24 +110,7 @@ class StateStore:
 
     def load_seen(self) -> dict[str, Any] | None:
         """The record of accepted requests, or None; a corrupt file is moved aside and reported."""
-        try:
-            text = self.seen_path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            return None
-        except OSError as exc:
-            raise StateStoreError(f"cannot read {self.seen_path}: {exc.strerror or exc}") from exc
-        try:
-            raw = json.loads(text)
-            if not isinstance(raw, dict):
-                raise ValueError(f"top level is {type(raw).__name__}, expected an object")
-        except (ValueError, UnicodeDecodeError) as exc:
-            aside = self.seen_path.with_suffix(".corrupt")
-            with contextlib.suppress(OSError):
-                os.replace(self.seen_path, aside)
-            raise StateStoreError(
-                f"stored requests {self.seen_path} are unreadable ({exc}); moved to {aside}"
-            ) from exc
-        return raw
+        return self._read(self.seen_path, "stored requests", _json_object)
 
     def _write_atomic(self, path: Path, text: str) -> None:
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
@@ -150,21 +135,24 @@ class StateStore:
         A corrupt file is renamed to ``*.corrupt`` and reported with StateStoreError, so the next
         start begins clean but the evidence stays.
         """
+        return self._read(self.path, "stored state", StoredState.from_json)
+
+    def _read(self, path: Path, what: str, parse: Callable[[str], _T]) -> _T | None:
+        """``parse`` of the file's text; None if there is no file; a file that does not parse is
+        moved to ``*.corrupt`` and reported."""
         try:
-            text = self.path.read_text(encoding="utf-8")
+            text = path.read_text(encoding="utf-8")
         except FileNotFoundError:
             return None
         except OSError as exc:
-            raise StateStoreError(f"cannot read {self.path}: {exc.strerror or exc}") from exc
+            raise StateStoreError(f"cannot read {path}: {exc.strerror or exc}") from exc
         try:
-            return StoredState.from_json(text)
+            return parse(text)
         except (ValueError, UnicodeDecodeError) as exc:
-            aside = self.path.with_suffix(".corrupt")
+            aside = path.with_suffix(".corrupt")
             with contextlib.suppress(OSError):
-                os.replace(self.path, aside)
-            raise StateStoreError(
-                f"stored state {self.path} is unreadable ({exc}); moved to {aside}"
-            ) from exc
+                os.replace(path, aside)
+            raise StateStoreError(f"{what} {path} is unreadable ({exc}); moved to {aside}") from exc
 
     def clear(self) -> None:
         """Forget the stored mission (after it finished or the operator aborted it)."""
@@ -181,3 +169,10 @@ class StateStore:
             os.fsync(fd)
         finally:
             os.close(fd)
+
+
+def _json_object(text: str) -> dict[str, Any]:
+    raw = json.loads(text)
+    if not isinstance(raw, dict):
+        raise ValueError(f"top level is {type(raw).__name__}, expected an object")
+    return raw

@@ -8,7 +8,7 @@ import json
 import logging
 import time
 import uuid
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from typing import Annotated, Any
 
@@ -237,39 +237,45 @@ async def get_plan(plan_id: str, request: Request) -> dict[str, Any]:
     return plan_json(_plan(request, plan_id))
 
 
-def _attachment(content: str, media_type: str, filename: str) -> Response:
+def _export(
+    request: Request,
+    plan_id: str,
+    render: Callable[[dict[str, Any]], str],
+    media_type: str,
+    suffix: str,
+) -> Response:
+    """The plan rendered as a download; 409 with the exporter's reason if it cannot be."""
+    plan = plan_json(_plan(request, plan_id))
+    try:
+        text = render(plan)
+    except ExportError as exc:
+        raise HTTPException(409, str(exc)) from None
     return Response(
-        content,
+        text,
         media_type=media_type,
-        headers={"Content-Disposition": f'attachment; filename="{filename}"'},
+        headers={"Content-Disposition": f'attachment; filename="{plan_id}{suffix}"'},
     )
 
 
 @router.get("/{plan_id}/export.geojson", summary="The plan as GeoJSON")
 async def export_geojson(plan_id: str, request: Request) -> Response:
-    plan = plan_json(_plan(request, plan_id))
-    try:
-        text = json.dumps(plan_geojson(plan))
-    except ExportError as exc:
-        raise HTTPException(409, str(exc)) from None
-    return _attachment(text, "application/geo+json", f"{plan_id}.geojson")
+    def render(plan: dict[str, Any]) -> str:
+        return json.dumps(plan_geojson(plan))
+
+    return _export(request, plan_id, render, "application/geo+json", ".geojson")
 
 
 @router.get("/{plan_id}/export.kml", summary="The plan as KML")
 async def export_kml(plan_id: str, request: Request) -> Response:
-    plan = plan_json(_plan(request, plan_id))
-    try:
-        text = plan_kml(plan, name=f"coverage plan {plan_id}")
-    except ExportError as exc:
-        raise HTTPException(409, str(exc)) from None
-    return _attachment(text, "application/vnd.google-earth.kml+xml", f"{plan_id}.kml")
+    def render(plan: dict[str, Any]) -> str:
+        return plan_kml(plan, name=f"coverage plan {plan_id}")
+
+    return _export(request, plan_id, render, "application/vnd.google-earth.kml+xml", ".kml")
 
 
 @router.get("/{plan_id}/export.plan", summary="The plan as a QGroundControl .plan file")
 async def export_qgc(plan_id: str, request: Request) -> Response:
-    plan = plan_json(_plan(request, plan_id))
-    try:
-        text = json.dumps(plan_qgc(plan), indent=2)
-    except ExportError as exc:
-        raise HTTPException(409, str(exc)) from None
-    return _attachment(text, "application/json", f"{plan_id}.plan")
+    def render(plan: dict[str, Any]) -> str:
+        return json.dumps(plan_qgc(plan), indent=2)
+
+    return _export(request, plan_id, render, "application/json", ".plan")

@@ -3,11 +3,7 @@
 from __future__ import annotations
 
 import re
-import struct
-import threading
-import zlib
 from collections.abc import Iterator
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 
 import pytest
@@ -24,74 +20,25 @@ from tests.browser.helpers import (
     poll,
     upload_fence,
 )
+from tests.ground_web.tiles.upstream_server import UpstreamServer, png
 
 pytestmark = pytest.mark.browser
 
 TILE_RGB = (40, 170, 190)
 
 
-def _png(rgb: tuple[int, int, int], size: int = 256) -> bytes:
-    """A plain PNG of one colour (no imaging library needed)."""
-    row = b"\x00" + bytes(rgb) * size
-    raw = zlib.compress(row * size)
-
-    def chunk(kind: bytes, data: bytes) -> bytes:
-        body = kind + data
-        return struct.pack(">I", len(data)) + body + struct.pack(">I", zlib.crc32(body))
-
-    header = struct.pack(">IIBBBBB", size, size, 8, 2, 0, 0, 0)
-    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", raw) + chunk(b"IEND", b"")
-
-
-class _TileServer:
-    """Serves one-colour tiles on 127.0.0.1 and remembers which z/x/y were asked for."""
-
-    def __init__(self) -> None:
-        tile = _png(TILE_RGB)
-        requested: list[tuple[int, int, int]] = []
-        self.requested = requested
-
-        class Handler(BaseHTTPRequestHandler):
-            def do_GET(self) -> None:
-                m = re.fullmatch(r"/tiles/(\d+)/(\d+)/(\d+)\.png", self.path)
-                if not m:
-                    self.send_error(404)
-                    return
-                requested.append((int(m[1]), int(m[2]), int(m[3])))
-                self.send_response(200)
-                self.send_header("Content-Type", "image/png")
-                self.send_header("Content-Length", str(len(tile)))
-                self.end_headers()
-                self.wfile.write(tile)
-
-            def log_message(self, format: str, *args: object) -> None:
-                pass
-
-        self.httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
-        self.thread = threading.Thread(target=self.httpd.serve_forever, daemon=True)
-        self.thread.start()
-
-    @property
-    def url_template(self) -> str:
-        return f"http://127.0.0.1:{self.httpd.server_address[1]}/tiles/{{z}}/{{x}}/{{y}}.png"
-
-    def close(self) -> None:
-        self.httpd.shutdown()
-        self.httpd.server_close()
-        self.thread.join(timeout=10)
-
-
 @pytest.fixture
-def tiles() -> Iterator[_TileServer]:
-    server = _TileServer()
+def tiles() -> Iterator[UpstreamServer]:
+    """One-colour tiles on 127.0.0.1; ``requests`` counts each z/x/y asked for."""
+    server = UpstreamServer(image=png(TILE_RGB, size=256))
     try:
         yield server
     finally:
-        server.close()
+        server.stop()
 
 
 @pytest.fixture
-def ground_with_tiles(tmp_path: Path, tiles: _TileServer) -> Iterator[GroundServer]:
+def ground_with_tiles(tmp_path: Path, tiles: UpstreamServer) -> Iterator[GroundServer]:
     server, proc = start_server(
         tmp_path / "ground-data", tmp_path / "ground.log", tile_url=tiles.url_template
     )
@@ -99,6 +46,10 @@ def ground_with_tiles(tmp_path: Path, tiles: _TileServer) -> Iterator[GroundServ
         yield server
     finally:
         stop_process(proc)
+
+
+def _deepest_zoom(tiles: UpstreamServer) -> int:
+    return max((int(key.split("/")[0]) for key in tiles.requests), default=-1)
 
 
 def _tile_fraction(page: Page) -> float:
@@ -124,7 +75,7 @@ def test_page_loads_nothing_from_elsewhere(
 
 
 def test_tile_layer_from_the_configured_url(
-    ground_with_tiles: GroundServer, tiles: _TileServer, page: Page, one_field_geojson: Path
+    ground_with_tiles: GroundServer, tiles: UpstreamServer, page: Page, one_field_geojson: Path
 ) -> None:
     login(page, ground_with_tiles)
     toggle = page.get_by_role("button", name="Background tiles")
@@ -132,11 +83,11 @@ def test_tile_layer_from_the_configured_url(
     upload_fence(page, one_field_geojson)
     expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
     assert poll(page, lambda: _tile_fraction(page) > 0.2)  # tiles under fence and grid
-    zoom_before = max(z for z, _, _ in tiles.requested)
+    zoom_before = _deepest_zoom(tiles)
 
     page.get_by_role("button", name="Zoom in").click()
     page.get_by_role("button", name="Zoom in").click()
-    assert poll(page, lambda: max(z for z, _, _ in tiles.requested) > zoom_before)
+    assert poll(page, lambda: _deepest_zoom(tiles) > zoom_before)
 
     toggle.click()
     expect(toggle).to_have_attribute("aria-pressed", "false")
