@@ -43,7 +43,7 @@ from shared.messages import (
     make_envelope,
     parse_envelope,
 )
-from tests.support.bodies import hello_body, short_mission, telemetry_body
+from tests.support.bodies import event_body, hello_body, short_mission, telemetry_body
 
 TOKEN = "vehicle-token-0123456789"
 
@@ -579,8 +579,8 @@ async def test_alerts_from_telemetry_events_and_silence_are_shown_acked_and_reco
     low = _telemetry().model_copy(update={"battery_fraction": 0.2})
     hub.receive(session, _frame(low))
     hub.receive(session, _frame(low))  # the same condition: still one alert
-    failsafe = Event(vehicle_id="uav1", t_s=1.0e9, level=EventLevel.ERROR,
-                     code="failsafe.geofence", text="outside the fence: holding")  # fmt: skip
+    failsafe = event_body("uav1", "failsafe.geofence", "outside the fence: holding",
+                          EventLevel.ERROR)  # fmt: skip
     hub.receive(session, _frame(failsafe))
     alerts = hub.vehicle_view("uav1")["alerts"]
     assert [(a["code"], a["level"], a["state"]) for a in alerts] == [

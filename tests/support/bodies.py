@@ -2,9 +2,19 @@
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
-from shared.messages import Hello, LatLon, Mission, MissionLimits, SegmentKind, Telemetry
+from shared.messages import (
+    Event,
+    EventLevel,
+    Hello,
+    LatLon,
+    Mission,
+    MissionLimits,
+    SegmentKind,
+    Telemetry,
+)
 
 
 def short_mission(
@@ -60,3 +70,23 @@ def telemetry_body(vehicle_id: str, **fields: Any) -> Telemetry:
         **fields,
     }
     return Telemetry.model_validate(values)
+
+
+def event_body(
+    vehicle_id: str,
+    code: str,
+    text: str,
+    level: EventLevel = EventLevel.INFO,
+    *,
+    t_s: float | None = None,
+    mission_id: str | None = None,
+) -> Event:
+    """An event of a vehicle, stamped now unless ``t_s`` is given."""
+    return Event(
+        vehicle_id=vehicle_id,
+        t_s=time.time() if t_s is None else t_s,
+        level=level,
+        code=code,
+        text=text,
+        mission_id=mission_id,
+    )

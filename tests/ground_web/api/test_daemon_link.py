@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import time
 
 from onboard_daemon.adapters.ground_link import GroundLink
-from shared.messages import Ack, AckOf, AckResult, Command, Event, EventLevel, Hello, Mission
+from shared.messages import Ack, AckOf, AckResult, Command, EventLevel, Hello, Mission
 from tests.ground_web.api.conftest import VEHICLE_TOKEN, Ground, upload_fence
-from tests.support.bodies import hello_body
+from tests.support.bodies import event_body, hello_body
 
 
 async def test_daemon_link_receives_and_acks_missions_and_commands(ground: Ground) -> None:
@@ -50,12 +49,8 @@ async def test_daemon_link_receives_and_acks_missions_and_commands(ground: Groun
             # A vehicle event at error level is an alert: shown, acknowledged over REST, kept
             # in the flight record.
             link.send_event(
-                Event(
-                    vehicle_id="uav1",
-                    t_s=time.time(),
-                    level=EventLevel.ERROR,
-                    code="failsafe.battery",
-                    text="battery critical: landing",
+                event_body(
+                    "uav1", "failsafe.battery", "battery critical: landing", EventLevel.ERROR
                 )
             )
             for _ in range(200):

@@ -5,7 +5,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
-import time
 from collections.abc import AsyncIterator
 
 import pytest
@@ -29,7 +28,7 @@ from shared.messages import (
     Telemetry,
 )
 from tests.onboard_daemon.adapters.ground_server import TestGround
-from tests.support.bodies import telemetry_body
+from tests.support.bodies import event_body, telemetry_body
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -202,15 +201,7 @@ async def test_reconnects_after_an_abrupt_drop_and_keeps_acks_and_events() -> No
             assert link.down_for_s() >= 0.0
             # Queued while down: events must arrive after the reconnect, none lost.
             for i in range(5):
-                link.send_event(
-                    Event(
-                        vehicle_id="uav-1",
-                        t_s=time.time(),
-                        level=EventLevel.INFO,
-                        code="test",
-                        text=str(i),
-                    )
-                )
+                link.send_event(event_body("uav-1", "test", str(i)))
             await ground.wait_for(lambda: ground.connections >= 2 and link.connected, timeout_s=20)
             events = await ground.wait_for(
                 lambda: len(ground.bodies(Event)) >= 5 and ground.bodies(Event)
@@ -275,11 +266,7 @@ def test_queues_never_drop_events_and_keep_the_newest_telemetry(ops: list[str], 
             link.send_telemetry(_telemetry(i))
             sent_telemetry.append(i)
         else:
-            link.send_event(
-                Event(
-                    vehicle_id="uav-1", t_s=float(i), level=EventLevel.INFO, code="e", text=str(i)
-                )
-            )
+            link.send_event(event_body("uav-1", "e", str(i), t_s=float(i)))
     events, telemetry = link.pending()
     assert events == ops.count("event")
     assert telemetry == min(len(sent_telemetry), size)
