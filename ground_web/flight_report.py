@@ -31,6 +31,7 @@ __all__ = [
     "Planned",
     "TrackPoint",
     "csv_cell",
+    "csv_row",
     "flight_stats",
     "on_the_path",
     "path_deviations_m",
@@ -248,6 +249,8 @@ _CSV_DECIMALS = {
     "reference_lon": 7,
     "speed_m_s": 2,
     "battery_fraction": 3,
+    "wind_north_m_s": 2,
+    "wind_east_m_s": 2,
 }
 
 
@@ -263,6 +266,29 @@ def _time_utc(t_s: object) -> str | None:
     except (OverflowError, ValueError):
         return None
     return moment.isoformat(timespec="milliseconds").replace("+00:00", "Z")
+
+
+def csv_row(body: Mapping[str, Any], mission_version: int | None) -> dict[str, Any]:
+    """The cells of one telemetry body for :func:`track_csv`: the body, its ground speed and
+    the vehicle's wind estimate (north, east; empty when it had none).
+
+    Examples
+    --------
+    >>> row = csv_row({"velocity_ned_m_s": [3.0, 4.0, 0.0], "wind_ned_m_s": [1.5, -2.0]}, 2)
+    >>> row["speed_m_s"], row["wind_north_m_s"], row["wind_east_m_s"], row["mission_version"]
+    (5.0, 1.5, -2.0, 2)
+    >>> csv_row({}, None)["wind_north_m_s"] is None
+    True
+    """
+    velocity = body.get("velocity_ned_m_s") or [0.0, 0.0, 0.0]
+    wind = body.get("wind_ned_m_s") or (None, None)
+    return {
+        **body,
+        "mission_version": mission_version,
+        "speed_m_s": math.hypot(velocity[0], velocity[1]),
+        "wind_north_m_s": wind[0],
+        "wind_east_m_s": wind[1],
+    }
 
 
 def track_csv(rows: Sequence[Mapping[str, Any]], *, header: bool = True) -> str:
@@ -283,7 +309,7 @@ def track_csv(rows: Sequence[Mapping[str, Any]], *, header: bool = True) -> str:
     columns = (
         "t_s", "time_utc", "lat", "lon", "alt_m", "mission_version", "phase", "segment_index",
         "distance_along_m", "tracking_error_m", "reference_lat", "reference_lon",
-        "speed_m_s", "battery_fraction",
+        "speed_m_s", "battery_fraction", "wind_north_m_s", "wind_east_m_s",
     )  # fmt: skip
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\r\n")  # RFC 4180; a lone CR gets quoted too

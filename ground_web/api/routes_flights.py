@@ -22,6 +22,7 @@ from ground_web.api.schemas import ERRORS, FlightOut, FlightSummary
 from ground_web.flight_report import (
     Planned,
     TrackPoint,
+    csv_row,
     flight_stats,
     plot_png,
     track_csv,
@@ -231,12 +232,7 @@ async def get_flight(
 
 
 def _csv_row(row: TelemetryRow) -> dict[str, Any]:
-    velocity = row.body.get("velocity_ned_m_s") or [0.0, 0.0, 0.0]
-    return {
-        **row.body,
-        "mission_version": row.mission_version,
-        "speed_m_s": math.hypot(velocity[0], velocity[1]),
-    }
+    return csv_row(row.body, row.mission_version)
 
 
 def _csv_pages(store: Store, flight_id: str, max_points: int | None) -> Iterator[str]:
