@@ -184,7 +184,9 @@ VIEWPORTS = {"laptop": (1440, 900), "small": (1024, 768), "phone": (390, 844)}
 @pytest.fixture
 def viewport(request: pytest.FixtureRequest) -> tuple[int, int]:
     """The page's size; parametrize ``viewport`` indirectly to check another screen."""
-    size: tuple[int, int] = getattr(request, "param", VIEWPORTS["laptop"])
+    # BROWSER_VIEWPORT=phone runs every single-size test at another screen size.
+    default = VIEWPORTS[os.environ.get("BROWSER_VIEWPORT", "laptop")]
+    size: tuple[int, int] = getattr(request, "param", default)
     return size
 
 
