@@ -712,12 +712,13 @@ class Hub:
     def _on_event(self, vehicle: _Vehicle, event: Event) -> None:
         data = event.model_dump(mode="json")
         now_s = self._clock()
-        self._store.add_event(vehicle.flight_id, vehicle.vehicle_id, now_s, data)
+        flight_id = self._event_flight(vehicle, event)
+        self._store.add_event(flight_id, vehicle.vehicle_id, now_s, data)
         self._publish({"type": "event", "vehicle_id": vehicle.vehicle_id, "event": data})
         if event.level is not EventLevel.INFO:
             level = AlertLevel.CRITICAL if event.level is EventLevel.ERROR else AlertLevel.WARNING
             alert = vehicle.alerts.event(
-                now_s, event.code, level, event.text, source="vehicle", flight_id=vehicle.flight_id
+                now_s, event.code, level, event.text, source="vehicle", flight_id=flight_id
             )
             self._alerts_changed(vehicle, [alert])
         if (
@@ -726,6 +727,14 @@ class Hub:
             and event.mission_id in (None, vehicle.mission.record.mission_id)
         ):
             self._end_flight(vehicle, event.code)
+
+    def _event_flight(self, vehicle: _Vehicle, event: Event) -> str | None:
+        """The flight an event belongs to: the open one, or, for an event of a mission whose
+        flight has ended, that flight (the last photo's capture comes a moment after
+        ``mission.completed`` ended the flight, and belongs to it)."""
+        if vehicle.flight_id is not None or event.mission_id is None:
+            return vehicle.flight_id
+        return self._store.flight_of_mission(vehicle.vehicle_id, event.mission_id)
 
     def _end_flight(self, vehicle: _Vehicle, reason: str) -> None:
         if vehicle.flight_id is None:

@@ -547,6 +547,14 @@ class Store:
         )
         return [self._mission(r) for r in rows]
 
+    def flight_of_mission(self, vehicle_id: str, mission_id: str) -> str | None:
+        """The flight a vehicle's mission was sent in, open or ended (None: not this vehicle's)."""
+        rows = self._query(
+            "SELECT flight_id FROM missions WHERE mission_id = ? AND vehicle_id = ? LIMIT 1",
+            (mission_id, vehicle_id),
+        )
+        return str(rows[0]["flight_id"]) if rows else None
+
     def latest_mission(self, vehicle_id: str) -> MissionRecord | None:
         """The newest mission version sent to a vehicle that it accepted, or that still waits for
         its ack (neither refused nor withdrawn)."""

@@ -255,6 +255,25 @@ async def test_an_abort_ends_the_flight_at_done_and_the_completion_event_ends_it
     assert flight is not None and flight.end_reason == "done"
 
 
+async def test_a_missions_events_after_its_flight_ended_stay_with_that_flight(hub: Hub) -> None:
+    session, flight_id = await _start_flight(hub)
+
+    def event(code: str, mission_id: str | None) -> Event:
+        version = None if mission_id is None else 1
+        return Event(vehicle_id="uav1", t_s=1.0e9, level=EventLevel.INFO, code=code, text=code,
+                     mission_id=mission_id, mission_version=version)  # fmt: skip
+
+    hub.receive(session, _frame(event("mission.completed", "m-1")))
+    assert hub.vehicle_view("uav1")["flight_id"] is None
+    # The last photo's capture comes a moment after the completion: it is this flight's.
+    hub.receive(session, _frame(event("camera.captured", "m-1")))
+    # Events of no mission, or of a mission this vehicle was never sent, belong to no flight.
+    hub.receive(session, _frame(event("link.restored", None)))
+    hub.receive(session, _frame(event("camera.captured", "m-unknown")))
+    codes = [e["code"] for e in hub._store.events(flight_id)]
+    assert codes == ["mission.completed", "camera.captured"]
+
+
 async def test_command_ack_and_expiry(hub: Hub) -> None:
     session = hub.attach(_hello(), 1)
     command = Command(command_id="c-1", kind=CommandKind.PAUSE)
