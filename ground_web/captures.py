@@ -4,10 +4,13 @@ Pure: the flight's stored events and its camera plan in (``camera`` of the plan'
 :func:`ground_web.camera_plan.camera_json` made it), values and text out.
 
 Front overlap is measured between consecutive successful captures of one line:
-``1 - distance / footprint_along_m``. Side overlap between neighbouring lines (consecutive lines
-of the plan): ``1 - spacing / footprint_across_m``, the spacing being each capture's distance
-across the line from the neighbouring line's captures, where the two lines run side by side. A
-missing photo shows as a missing index and as a lower front overlap across the gap.
+``1 - distance / footprint_along_m``. Side overlap between neighbouring lines:
+``1 - spacing / footprint_across_m``, the spacing being each capture's distance across the lines
+from the capture beside it on the neighbouring line. Neighbours are found on the ground, not in
+flight order: the lines of a plan lie in rows across their direction, and a capture's neighbour
+is the line of the next row that runs beside it (a concave field's blocks fly rows out of
+order; a hole or the field's edge leaves a line with no neighbour there). A missing photo shows
+as a missing index and as a lower front overlap across the gap.
 """
 
 from __future__ import annotations
@@ -237,11 +240,9 @@ def summarise(captures: Sequence[CaptureRow], camera: Mapping[str, Any]) -> Capt
         for indices in lines.values()
         for a, b in itertools.pairwise(indices)
     ]
-    order = sorted(lines)
     side = [
         (a, b, 1.0 - spacing_m / across_m)
-        for line_a, line_b in itertools.pairwise(order)
-        for a, b, spacing_m in _spacings(lines[line_a], lines[line_b], shot_enu, directions[line_b])
+        for a, b, spacing_m in _side_pairs(planned_enu, segments, directions, lines, shot_enu)
     ]
     shortfalls = []
     for kind, pairs, requested in (("front", front, front_req), ("side", side, side_req)):
@@ -263,30 +264,71 @@ def summarise(captures: Sequence[CaptureRow], camera: Mapping[str, Any]) -> Capt
     )
 
 
-def _spacings(
-    line_a: list[int],
-    line_b: list[int],
-    shot_enu: Mapping[int, npt.NDArray[np.float64]],
-    direction_b: npt.NDArray[np.float64],
-) -> list[tuple[int, int, float]]:
-    """Each capture of line A, B's capture beside it and their spacing across B, in metres.
+#: Lines whose offsets across differ by less than this lie in one row (blocks of one row).
+_ROW_TOLERANCE_M = 0.05
+#: A capture this far beyond a line's planned ends still counts as beside it.
+_END_TOLERANCE_M = 1.0
 
-    Captures of A beyond the ends of B have nothing beside them and are left out.
-    """
-    if not line_a or not line_b:
-        return []
-    points_b = np.array([shot_enu[i] for i in line_b])
-    along_b = points_b @ direction_b
-    normal = np.array([-direction_b[1], direction_b[0]])
-    spacings = []
-    for a in line_a:
-        xy = shot_enu[a]
-        s_m = float(xy @ direction_b)
-        if not float(along_b.min()) - 1e-6 <= s_m <= float(along_b.max()) + 1e-6:
-            continue
-        nearest = int(np.argmin(np.abs(along_b - s_m)))
-        spacings.append((a, line_b[nearest], abs(float((xy - points_b[nearest]) @ normal))))
-    return spacings
+
+def _rows(offset_m: Mapping[int, float]) -> dict[int, int]:
+    """Each line's row, counted across: offsets closer than the tolerance share one."""
+    row_of: dict[int, int] = {}
+    row, last = -1, -math.inf
+    for segment in sorted(offset_m, key=offset_m.__getitem__):
+        if offset_m[segment] - last > _ROW_TOLERANCE_M:
+            row += 1
+        row_of[segment], last = row, offset_m[segment]
+    return row_of
+
+
+def _side_pairs(
+    planned_enu: npt.NDArray[np.float64],
+    segments: npt.NDArray[np.int64],
+    directions: Mapping[int, npt.NDArray[np.float64]],
+    lines: Mapping[int, list[int]],
+    shot_enu: Mapping[int, npt.NDArray[np.float64]],
+) -> list[tuple[int, int, float]]:
+    """(capture, capture beside it on the neighbouring line, spacing across in metres) for each
+    capture that has a neighbouring line beside it: the line of the next row up (across the
+    lines), whose planned extent along reaches the capture. Each pair of rows is measured once,
+    from the lower row's captures. Lines of another direction are rows of their own group."""
+    pairs: list[tuple[int, int, float]] = []
+    groups: dict[int, list[int]] = {}
+    for segment, u in directions.items():
+        # Lines flown either way share a direction group (angle modulo 180 degrees, to 1 degree).
+        groups.setdefault(round(math.degrees(math.atan2(u[1], u[0])) % 180.0) % 180, []).append(
+            segment
+        )
+    for members in groups.values():
+        u = directions[members[0]]
+        if u[1] < 0 or (u[1] == 0 and u[0] < 0):
+            u = -u  # one sense for the whole group
+        n = np.array([-u[1], u[0]])
+        offset = {s: float(np.mean(planned_enu[segments == s] @ n)) for s in members}
+        extent = {
+            s: (
+                float(np.min(planned_enu[segments == s] @ u)),
+                float(np.max(planned_enu[segments == s] @ u)),
+            )
+            for s in members
+        }
+        row_of = _rows(offset)
+        for line_a in members:
+            above = [s for s in members if row_of[s] == row_of[line_a] + 1 and lines.get(s)]
+            for a in lines.get(line_a, []):
+                xy = shot_enu[a]
+                t_m = float(xy @ u)
+                beside = [
+                    s
+                    for s in above
+                    if extent[s][0] - _END_TOLERANCE_M <= t_m <= extent[s][1] + _END_TOLERANCE_M
+                ]
+                if not beside:
+                    continue
+                points = [(b, shot_enu[b]) for s in beside for b in lines[s]]
+                b, xy_b = min(points, key=lambda p: abs(float(p[1] @ u) - t_m))
+                pairs.append((a, b, abs(float((xy - xy_b) @ n))))
+    return pairs
 
 
 def footprints_geojson(captures: Sequence[CaptureRow], camera: Mapping[str, Any]) -> dict[str, Any]:

@@ -72,6 +72,38 @@ def test_a_line_flown_too_far_out_falls_short_on_the_side_only() -> None:
     assert summarise(slight, plan).shortfalls == ()
 
 
+def _row(row: int, east_from_m: float, east_to_m: float) -> list[tuple[float, float]]:
+    """Photos every 7.5 m along east on row ``row`` (14 m apart across: overlap 0.65)."""
+    count = round((east_to_m - east_from_m) / 7.5) + 1
+    return [(east_from_m + 7.5 * k, 14.0 * row) for k in range(count)]
+
+
+def test_side_overlap_is_between_rows_on_the_ground_not_lines_in_flight_order() -> None:
+    # A concave field: block A (rows 0-2, long) flown first, then block B (rows 3-4, short)
+    # from its far side, so rows 2 and 4 follow each other in flight and rows 2 and 3 do not.
+    lines = [_row(0, 0, 90), _row(1, 0, 90), _row(2, 0, 90), _row(4, 0, 30), _row(3, 0, 30)]
+    plan = _plan(lines, front=0.75, side=0.65)
+    s = summarise(_shots(plan, {}), plan)
+    assert s.shortfalls == ()
+    assert s.side_overlap_min == pytest.approx(1 - 14.0 / ACROSS_M, abs=1e-6)
+    # Row 3 flown 3 m towards row 4: it falls short of row 2 (17 m apart) at each of its 5
+    # photos, which flight order would never have compared.
+    row3 = range(sum(len(line) for line in lines[:4]), sum(len(line) for line in lines))
+    s = summarise(_shots(plan, {i: (0.0, 3.0) for i in row3}), plan)
+    short = [(f.kind, round(f.overlap, 6)) for f in s.shortfalls]
+    assert short == [("side", round(1 - 17.0 / ACROSS_M, 6))] * 5
+    assert s.side_overlap_min == pytest.approx(1 - 17.0 / ACROSS_M, abs=1e-6)
+
+
+def test_a_hole_between_rows_leaves_the_captures_beside_it_without_a_neighbour() -> None:
+    # Row 1 is split by a hole from 30 m to 60 m east; the blocks are side by side in one row.
+    lines = [_row(0, 0, 90), _row(1, 60, 90), _row(1, 0, 30), _row(2, 0, 90)]
+    plan = _plan(lines, front=0.75, side=0.65)
+    s = summarise(_shots(plan, {}), plan)
+    assert s.shortfalls == ()
+    assert s.side_overlap_min == pytest.approx(1 - 14.0 / ACROSS_M, abs=1e-6)
+
+
 def test_missing_photos_and_a_failed_one() -> None:
     plan = _plan(_diagonal_lines(14.0), front=0.75, side=0.65)
     shots = [s for s in _shots(plan, {}) if s.index != 8]
