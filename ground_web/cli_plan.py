@@ -18,7 +18,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ground_web.camera_plan import CameraRequest, camera_json, find_camera
+from ground_web.camera_plan import CameraRequest, find_camera
 from ground_web.coverage import CoverageError
 from ground_web.fences import Fence, FenceError, FenceLimits, load_fence
 from ground_web.planning import (
@@ -26,9 +26,10 @@ from ground_web.planning import (
     DEFAULT_V_MAX_M_S,
     GeoPlan,
     PlanRequest,
+    plan_camera_fence,
     plan_fence,
 )
-from shared.camera import PRESETS, Survey
+from shared.camera import PRESETS
 from shared.geo import GeoError, GeoPoint
 
 __all__ = ["build_parser", "main", "summary_lines"]
@@ -135,18 +136,6 @@ def _camera_request(args: argparse.Namespace) -> CameraRequest:
     )
 
 
-def _capped_speed(v_max_m_s: float, figures: Survey) -> float:
-    """The plan's speed: the asked one, or the camera's cap where that is lower (said on stderr)."""
-    if figures.v_max_m_s < v_max_m_s:
-        print(
-            f"warning: speed capped at {figures.v_max_m_s:.2f} m/s by the camera (motion blur "
-            f"under half a pixel, and one photo per trigger interval at the most)",
-            file=sys.stderr,
-        )
-        return figures.v_max_m_s
-    return v_max_m_s
-
-
 def _minutes(seconds: float) -> str:
     whole = round(seconds)
     return f"{whole // 60} min {whole % 60:02d} s"
@@ -181,7 +170,7 @@ def summary_lines(fence: Fence, plan: GeoPlan, camera: dict[str, Any] | None = N
             f"{camera['footprint_along_m']:.1f} m, overlap {100 * camera['front_overlap']:.0f} % "
             f"front / {100 * camera['side_overlap']:.0f} % side",
             f"photos     {camera['trigger_count']} on the lines, every "
-            f"{camera['trigger_distance_m']:.1f} m at the most; the images cover "
+            f"{camera['trigger_distance_m']:.1f} m on a line; the images cover "
             f"{100 * camera['footprint_coverage']:.2f} % of the field",
         ]
     return lines
@@ -208,11 +197,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise FenceError(f"{path.name}: {len(data)} bytes is over the fence file limit")
         fence = load_fence(data, path.name, feature=args.feature, simplify_m=args.simplify_m)
         start = GeoPoint(*args.start) if args.start is not None else None
-        camera, figures, v_max_m_s = None, None, args.v_max
-        if args.camera is not None:
-            camera = _camera_request(args)
-            figures = camera.survey()
-            v_max_m_s = _capped_speed(args.v_max, figures)
+        camera = None if args.camera is None else _camera_request(args)
+        figures = None if camera is None else camera.survey()
         request = PlanRequest(
             width_m=args.width_m if figures is None else figures.line_spacing_m,
             bearing_deg=args.bearing_deg,
@@ -221,16 +207,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             margin_m=args.margin_m,
             mode=args.mode,
             start=start,
-            v_max_m_s=v_max_m_s,
+            v_max_m_s=args.v_max,
             a_max_m_s2=args.a_max,
             headland_passes=args.headland_passes,
+            camera=camera,
         )
-        plan = plan_fence(fence, request)
-        photos = (
-            None
-            if camera is None or figures is None
-            else camera_json(plan.plan.segments, plan.frame, fence.polygon_enu(), camera, figures)
-        )
+        photos = None
+        if camera is None:
+            plan = plan_fence(fence, request)
+        else:
+            plan, _, photos = plan_camera_fence(fence, request)
+            for warning in photos.pop("warnings"):
+                print(f"warning: {warning}", file=sys.stderr)
     except (FenceError, CoverageError, GeoError, ValueError) as exc:
         message = " ".join(str(exc).split())
         print(f"error: {message}", file=sys.stderr)

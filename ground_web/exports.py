@@ -9,9 +9,10 @@ speed, with the fence as an inclusion polygon (holes as exclusion polygons). A P
 waypoint to waypoint with its own smoothing, not the trajectories of this system; the export is
 for inspection in QGroundControl or as a fallback. A plan made with a camera (``camera`` with its
 ``trigger_points``) starts distance triggering at the start of every line and stops it at its
-end, as QGroundControl's survey flattens into a mission: ``DO_SET_CAM_TRIGG_DIST`` with the line's
-own photo spacing and one photo at once, then with distance 0. A line with a single photo gets
-one ``DO_DIGICAM_CONTROL`` shot.
+end, as QGroundControl's survey flattens into a mission: ``DO_SET_CAM_TRIGG_DIST`` with the
+plan's trigger distance and one photo at once, then with distance 0. A line with a single photo
+gets one ``DO_DIGICAM_CONTROL`` shot. The autopilot counts the distance from the line's start;
+the plan's own photos are centred on the line (at most half a trigger distance further in).
 """
 
 from __future__ import annotations
@@ -194,24 +195,26 @@ def _photo_steps(plan: Mapping[str, Any], n_points: int) -> dict[int, float | No
 
     Examples
     --------
-    >>> camera = {"trigger_points": [{"segment": 0}] * 3 + [{"segment": 2}]}
+    >>> camera = {"trigger_points": [{"segment": 0}] * 3 + [{"segment": 2}],
+    ...           "trigger_distance_m": 14.0}
     >>> segments = [{"kind": "line", "length_m": 30.0}, {"kind": "connection"}, {"kind": "line"}]
     >>> _photo_steps({"camera": camera, "segments": segments}, 4)
-    {0: 15.0, 2: 0.0}
+    {0: 14.0, 2: 0.0}
     """
     camera = plan.get("camera") or {}
     counts: dict[int, int] = {}
     for point in camera.get("trigger_points", ()):
         counts[int(point["segment"])] = counts.get(int(point["segment"]), 0) + 1
-    segments = list(plan.get("segments", ()))
+    distance_m = float(camera.get("trigger_distance_m") or 0.0)
+    if counts and max(counts.values()) > 1 and not distance_m > 0.0:
+        raise ExportError(f"the camera plan's trigger_distance_m must be > 0 m, got {distance_m}")
     steps: dict[int, float | None] = {}
     for index, count in sorted(counts.items()):
         if not 0 <= index < n_points - 1:
             raise ExportError(
                 f"a camera trigger point is on segment {index}; the path has {n_points - 1}"
             )
-        length_m = float(segments[index].get("length_m", 0.0)) if index < len(segments) else 0.0
-        steps[index] = length_m / (count - 1) if count > 1 else 0.0
+        steps[index] = distance_m if count > 1 else 0.0
     return steps
 
 

@@ -25,6 +25,7 @@ from shapely.geometry import LineString, Point, mapping
 from shapely.geometry.base import BaseGeometry
 
 from ground_web.camera_plan import CameraRequest, camera_json
+from ground_web.camera_speed import INTERVAL_MARGIN, photo_speed_m_s
 from ground_web.coverage import (
     CoverageError,
     CoverageParams,
@@ -32,6 +33,7 @@ from ground_web.coverage import (
     Direction,
     plan_coverage,
 )
+from ground_web.coverage.triggers import trigger_points
 from ground_web.energy_plan import FlightEnergy
 from ground_web.fences import Fence, fence_from_geojson
 from ground_web.flown_cover import CoveredRun
@@ -66,6 +68,7 @@ __all__ = [
     "boundary_crossings",
     "check_complexity",
     "mission_from_plan",
+    "plan_camera_fence",
     "plan_fence",
     "plan_result_json",
 ]
@@ -339,20 +342,15 @@ def plan_result_json(fence_geojson: dict[str, Any], request: PlanRequest) -> dic
     :class:`CoverageError`, :class:`~ground_web.fences.FenceError` or ``ValueError``.
     """
     fence = fence_from_geojson(fence_geojson)
-    geo_plan = plan_fence(fence, request)
+    if request.camera is None:
+        geo_plan, camera = plan_fence(fence, request), None
+    else:
+        geo_plan, request, camera = plan_camera_fence(fence, request)
     result = geo_plan.to_json_dict()
     result["path"] = geo_plan.path_geojson()
-    if request.camera is not None:
-        segments, frame = geo_plan.plan.segments, geo_plan.frame
-        figures = request.camera.survey()
-        result["camera"] = camera_json(
-            segments, frame, fence.polygon_enu(), request.camera, figures
-        )
-        if request.v_max_m_s >= figures.v_max_m_s:
-            result["warnings"].append(
-                f"speed capped at {figures.v_max_m_s:.2f} m/s by the camera (motion blur under "
-                "half a pixel, and one photo per trigger interval at the most)"
-            )
+    if camera is not None:
+        result["camera"] = camera
+        result["warnings"].extend(camera.pop("warnings"))
     if request.energy is not None and geo_plan.turning_points:
         result.update(_sorties(geo_plan, request, request.energy))
         note = sorties_note(result)
@@ -361,6 +359,63 @@ def plan_result_json(fence_geojson: dict[str, Any], request: PlanRequest) -> dic
     # Round-trip through JSON once so that what is returned now equals what is read back later.
     loaded: dict[str, Any] = json.loads(json.dumps(result, allow_nan=False))
     return loaded
+
+
+#: Re-plans at a lower speed until the camera takes every photo (one is almost always enough).
+_CAMERA_REPLANS = 4
+
+
+def plan_camera_fence(
+    fence: Fence, request: PlanRequest
+) -> tuple[GeoPlan, PlanRequest, dict[str, Any]]:
+    """Plan a camera survey: the path, the request as flown, the plan result's ``camera``.
+
+    ``request`` carries the survey's width. Its ``v_max_m_s`` is capped by the survey, then
+    lowered further until the camera's shortest interval (with a margin) fits between every two
+    photos as the lines are flown (:func:`ground_web.camera_speed.photo_speed_m_s`); the path
+    is planned again at that speed (its times, and an ``auto`` direction, depend on it). The
+    returned request has the speed the mission must fly at; ``camera["flight_v_max_m_s"]`` says
+    it too, and ``camera["warnings"]`` what capped it.
+    """
+    camera = request.camera
+    if camera is None:
+        raise ValueError("plan_camera_fence needs a camera request")
+    figures = camera.survey()
+    field_enu = fence.polygon_enu()
+    asked_m_s = request.v_max_m_s
+    request = replace(request, v_max_m_s=min(asked_m_s, figures.v_max_m_s))
+    for _ in range(_CAMERA_REPLANS):
+        geo_plan = plan_fence(fence, request)
+        segments = geo_plan.plan.segments
+        triggers = trigger_points(segments, figures.trigger_distance_m)
+        fitting_m_s = photo_speed_m_s(
+            segments,
+            triggers,
+            Limits(request.v_max_m_s, request.a_max_m_s2),
+            camera.camera.min_trigger_interval_s,
+        )
+        if fitting_m_s >= request.v_max_m_s:
+            break
+        request = replace(request, v_max_m_s=fitting_m_s)
+    else:
+        raise CoverageError("the camera's speed cap did not settle; give a lower v_max_m_s")
+    result = camera_json(segments, geo_plan.frame, field_enu, camera, figures)
+    result["flight_v_max_m_s"] = request.v_max_m_s
+    warnings = []
+    if asked_m_s >= figures.v_max_m_s:
+        warnings.append(
+            f"speed capped at {figures.v_max_m_s:.2f} m/s by the camera (motion blur under "
+            "half a pixel, and one photo per trigger interval at the most)"
+        )
+    if request.v_max_m_s < min(asked_m_s, figures.v_max_m_s):
+        interval_s = camera.camera.min_trigger_interval_s
+        warnings.append(
+            f"speed lowered to {request.v_max_m_s:.2f} m/s: the photos of a line come at least"
+            f" {(1 + INTERVAL_MARGIN) * (interval_s or 0.0):.2f} s apart (the camera's"
+            f" {interval_s or 0.0:.2f} s shortest interval and a margin for the trigger's timing)"
+        )
+    result["warnings"] = warnings
+    return geo_plan, request, result
 
 
 def _sorties(geo_plan: GeoPlan, request: PlanRequest, energy: FlightEnergy) -> dict[str, Any]:

@@ -115,6 +115,10 @@ def _store_plan(
     params: dict[str, Any],
     result: dict[str, Any],
 ) -> PlanRecord:
+    camera = result.get("camera")
+    if camera is not None:
+        # The speed the camera can take every photo at is the one the mission flies.
+        params = {**params, "v_max_m_s": camera["flight_v_max_m_s"]}
     record = PlanRecord(
         id="plan-" + uuid.uuid4().hex[:12],
         fence_id=fence_id,

@@ -1,9 +1,13 @@
 """Camera trigger points on the inspection lines, and the field's coverage by image footprints.
 
 Photos are taken on lines only, never in the turns: the images of a turn are oblique to the
-rows and blurred by the yaw. Each line gets a photo at both of its ends and evenly spaced ones
-between, no further apart than the trigger distance, so that every line keeps at least the
-front overlap asked for (a line is never left with a short gap at its end).
+rows and blurred by the yaw. The photos of a line are exactly one trigger distance apart, so
+that every line has the front overlap asked for, no more, and centred on the line, so that each
+end lies within half a trigger distance of a photo (whose footprint, at least one trigger
+distance long, reaches past the end); a line no longer than the trigger distance gets one photo
+at its middle. Evenly spacing the photos from end to end instead puts them closer than the
+trigger distance (two photos on a line just longer than it are half a distance apart), which a
+camera with a shortest interval answers by losing photos or the vehicle by flying slower.
 """
 
 from __future__ import annotations
@@ -39,18 +43,19 @@ class TriggerPlan:
 
 
 def trigger_points(segments: Sequence[PathSegment], trigger_distance_m: float) -> TriggerPlan:
-    """Evenly spaced trigger points on every line segment, both ends included.
+    """Trigger points one trigger distance ``d`` apart on every line segment, centred on it.
 
-    A line of length ``L`` gets ``ceil(L / d) + 1`` points, ``L / ceil(L / d)`` apart.
+    A line of length ``L`` gets ``n = ceil(L / d)`` points (one for a line of zero length),
+    ``(n - 1) d`` from the first to the last, each end at most ``d / 2`` from a point.
 
     Examples
     --------
     >>> line = PathSegment("line", (0.0, 0.0), (50.0, 0.0), 50.0, None)
     >>> turn = PathSegment("connection", (50.0, 0.0), (50.0, 10.0), 10.0, None)
-    >>> back = PathSegment("line", (50.0, 10.0), (0.0, 10.0), 50.0, None)
+    >>> back = PathSegment("line", (50.0, 10.0), (35.0, 10.0), 15.0, None)
     >>> t = trigger_points([line, turn, back], trigger_distance_m=20.0)
-    >>> t.count, t.points_enu_m[:4, 0].round(2).tolist(), t.segment_index.tolist()[-1]
-    (8, [0.0, 16.67, 33.33, 50.0], 2)
+    >>> t.count, t.points_enu_m[:, 0].round(2).tolist(), t.segment_index.tolist()
+    (4, [5.0, 25.0, 45.0, 42.5], [0, 0, 0, 2])
     """
     if not (math.isfinite(trigger_distance_m) and trigger_distance_m > 0.0):
         raise ValueError(f"trigger distance must be a number > 0 m, got {trigger_distance_m!r}")
@@ -63,12 +68,15 @@ def trigger_points(segments: Sequence[PathSegment], trigger_distance_m: float) -
         start = np.asarray(segment.start_enu_m, dtype=np.float64)
         delta = np.asarray(segment.end_enu_m, dtype=np.float64) - start
         length_m = float(np.hypot(*delta))
-        steps = max(1, math.ceil(length_m / trigger_distance_m - 1e-9)) if length_m > 0 else 0
-        fractions = np.linspace(0.0, 1.0, steps + 1)
-        points.append(start + fractions[:, None] * delta)
-        index.append(np.full(steps + 1, i, dtype=np.int64))
+        count = max(1, math.ceil(length_m / trigger_distance_m - 1e-9))
         unit = delta / length_m if length_m > 0 else np.array([1.0, 0.0])
-        heading.append(np.tile(unit, (steps + 1, 1)))
+        first_m = (length_m - (count - 1) * trigger_distance_m) / 2.0
+        along_m = first_m + trigger_distance_m * np.arange(count)
+        if length_m == 0.0:
+            along_m = np.zeros(1)
+        points.append(start + along_m[:, None] * unit)
+        index.append(np.full(count, i, dtype=np.int64))
+        heading.append(np.tile(unit, (count, 1)))
     if not points:
         empty = np.zeros((0, 2))
         return TriggerPlan(empty, np.zeros(0, dtype=np.int64), empty.copy())

@@ -87,6 +87,6 @@ def test_a_camera_plan_shows_its_photos(
     expect(page.get_by_role("table", name="Plan metrics")).to_be_visible()
     assert metric(page, "Camera") == "micasense-rededge-mx, 4.17 cm/px at 60.0 m"
     assert re.fullmatch(
-        rf"{photos['trigger_count']}, every [\d.]+ k?m at most", metric(page, "Photos")
+        rf"{photos['trigger_count']}, every [\d.]+ k?m on a line", metric(page, "Photos")
     )
     assert metric(page, "Image coverage").endswith("%")

@@ -319,7 +319,7 @@ export function photoRows(camera) {
   if (!camera) return [];
   return [
     ["Camera", `${camera.camera.name}, ${fixed(camera.gsd_cm, 2, "cm/px")} at ${fixed(camera.altitude_m, 1, "m")}`],
-    ["Photos", `${camera.trigger_count}, every ${metres(camera.trigger_distance_m)} at most`],
+    ["Photos", `${camera.trigger_count}, every ${metres(camera.trigger_distance_m)} on a line`],
     ["Image coverage", percent(camera.footprint_coverage)],
   ];
 }

@@ -5,10 +5,14 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from typing import Any
 
+import numpy as np
 import pytest
 
+from ground_web.camera_speed import INTERVAL_MARGIN
 from shared.camera import PRESETS, survey
+from shared.trajectory import Limits, rest_to_rest_profile
 from tests.ground_web.api.conftest import Ground, upload_fence
 
 MINE = {
@@ -108,6 +112,19 @@ def _fence_id(ground: Ground) -> str:
     return str(upload_fence(ground.client())["id"])
 
 
+def _photo_gaps_s(plan: dict[str, Any], limits: Limits) -> list[float]:
+    """The time between consecutive photos of each line, from the profile sampled densely."""
+    gaps: list[float] = []
+    points = plan["camera"]["trigger_points"]
+    for segment in sorted({p["segment"] for p in points}):
+        profile = rest_to_rest_profile(plan["segments"][segment]["length_m"], limits)
+        t_s = np.linspace(0.0, profile.duration_s, 20001)
+        along_m = np.array([profile.sample(t)[0] for t in t_s])
+        photo_m = [p["along_m"] for p in points if p["segment"] == segment]
+        gaps += np.diff(np.interp(photo_m, along_m, t_s)).tolist()
+    return gaps
+
+
 def test_a_plan_made_with_a_camera(ground: Ground) -> None:
     client = ground.client()
     assert client.put("/api/cameras/field-cam", json=MINE).status_code == 200
@@ -128,9 +145,13 @@ def test_a_plan_made_with_a_camera(ground: Ground) -> None:
     assert photos["trigger_distance_m"] == pytest.approx(want.trigger_distance_m)
     assert photos["trigger_count"] == len(photos["trigger_points"]) > 0
     assert photos["footprint_coverage"] >= 0.995
-    # One photo per 1.5 s at the most: the speed is capped below the 12 m/s asked for.
-    assert plan["params"]["v_max_m_s"] == pytest.approx(want.trigger_distance_m / 1.5)
+    # One photo per 1.5 s at the most: the speed is capped below the 12 m/s asked for, and
+    # lowered again where the evenly spaced photos are closer than the trigger distance.
+    v_m_s = plan["params"]["v_max_m_s"]
+    assert v_m_s == photos["flight_v_max_m_s"] <= want.trigger_distance_m / 1.5
     assert any("speed capped" in w for w in plan["warnings"])
+    gaps_s = _photo_gaps_s(plan, Limits(v_m_s, plan["params"]["a_max_m_s2"]))
+    assert min(gaps_s) >= 1.5 * (1 + INTERVAL_MARGIN) - 1e-3
     # The camera is stored whole with the plan: removing it keeps the plan flyable.
     assert client.delete("/api/cameras/field-cam").status_code == 204
     assert client.get(f"/api/plans/{plan['id']}").json()["camera"] == photos

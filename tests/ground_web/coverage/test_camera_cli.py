@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import collections
 import itertools
 import json
 import math
@@ -107,14 +108,20 @@ def test_bad_camera_requests_say_what_is_wrong(
 
 
 def test_qgc_export_triggers_on_each_line_only() -> None:
-    doc = _camera_plan("--gsd-cm", "1.5")
-    doc["params"] = {"altitude_m": 56.0, "v_max_m_s": 5.0}
+    doc = _camera_plan("--gsd-cm", "0.5")  # several photos on every line
+    doc["params"] = {"altitude_m": 19.0, "v_max_m_s": 5.0}
     items = plan_qgc(doc)["mission"]["items"]
     commands = [i["command"] for i in items]
     kinds = [s["kind"] for s in doc["segments"]]  # type: ignore[attr-defined]
     starts = [i for i in items if i["command"] == 206 and i["params"][0] > 0]
     stops = [i for i in items if i["command"] == 206 and i["params"][0] == 0]
-    assert len(starts) == len(stops) == kinds.count("line")
+    per_line = collections.Counter(p["segment"] for p in doc["camera"]["trigger_points"])  # type: ignore[index]
+    assert set(per_line) == {i for i, kind in enumerate(kinds) if kind == "line"}
+    several = sum(1 for n in per_line.values() if n > 1)
+    assert len(starts) == len(stops) == several > 0
+    assert commands.count(203) == len(per_line) - several  # one shot on a one-photo line
+    distance_m = doc["camera"]["trigger_distance_m"]  # type: ignore[index]
+    assert all(i["params"][0] == distance_m for i in starts)
     # Each start sits right after a waypoint that begins a line; each stop after its end.
     waypoint_index = -1
     open_line = False

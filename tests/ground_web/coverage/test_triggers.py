@@ -37,7 +37,7 @@ def paths(draw: st.DrawFn) -> list[PathSegment]:
 
 
 @given(path=paths(), trigger_m=st.floats(0.5, 200.0))
-def test_points_on_lines_only_ends_included_never_further_than_asked(
+def test_points_on_lines_only_one_distance_apart_centred_ends_within_half_of_it(
     path: list[PathSegment], trigger_m: float
 ) -> None:
     t = trigger_points(path, trigger_m)
@@ -46,13 +46,17 @@ def test_points_on_lines_only_ends_included_never_further_than_asked(
     for i in lines:
         mine = t.points_enu_m[t.segment_index == i]
         seg = path[i]
-        assert np.allclose(mine[0], seg.start_enu_m) and np.allclose(mine[-1], seg.end_enu_m)
-        gaps = np.hypot(*np.diff(mine, axis=0).T)
-        if gaps.size:
-            assert gaps.max() <= trigger_m * (1 + 1e-9)
-            # Evenly spaced, and as few as the distance allows.
-            assert np.allclose(gaps, gaps[0])
-            assert gaps.size == max(1, math.ceil(seg.length_m / trigger_m - 1e-9))
+        start, end = np.asarray(seg.start_enu_m), np.asarray(seg.end_enu_m)
+        # On the line, in flight order; as few as the distance allows.
+        along = np.hypot(*(mine - start).T)
+        assert np.all(np.diff(along) > 0)
+        assert np.allclose(np.hypot(*(mine - end).T), seg.length_m - along, atol=1e-6)
+        assert len(mine) == max(1, math.ceil(seg.length_m / trigger_m - 1e-9))
+        gaps = np.diff(along)
+        assert np.allclose(gaps, trigger_m, rtol=1e-9, atol=1e-9)
+        # Centred, each end within half a trigger distance of a photo.
+        assert along[0] == pytest.approx(seg.length_m - along[-1], abs=1e-6)
+        assert along[0] <= trigger_m / 2 * (1 + 1e-9) + 1e-9
 
 
 def test_bad_trigger_distance_is_refused() -> None:
