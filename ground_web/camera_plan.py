@@ -27,6 +27,7 @@ __all__ = [
     "camera_request",
     "camera_spec",
     "find_camera",
+    "survey_json",
 ]
 
 
@@ -168,6 +169,27 @@ def find_camera(name_or_json: str, where: str = "camera") -> Camera:
     return camera_from_json(obj, where)
 
 
+def survey_json(figures: Survey) -> dict[str, Any]:
+    """The survey's figures as JSON: ``GET /api/cameras/{name}/survey`` and a plan's ``camera``.
+
+    Examples
+    --------
+    >>> figures = CameraRequest(PRESETS["sony-a6000-16mm"], altitude_m=25.0).survey()
+    >>> j = survey_json(figures)
+    >>> round(j["gsd_cm"], 2), round(j["trigger_distance_m"], 2), j["v_max_m_s"]
+    (0.61, 6.09, None)
+    """
+    return {
+        "altitude_m": figures.altitude_m,
+        "gsd_cm": 100.0 * figures.gsd_m,
+        "footprint_across_m": figures.footprint_across_m,
+        "footprint_along_m": figures.footprint_along_m,
+        "line_spacing_m": figures.line_spacing_m,
+        "trigger_distance_m": figures.trigger_distance_m,
+        "v_max_m_s": figures.v_max_m_s if math.isfinite(figures.v_max_m_s) else None,
+    }
+
+
 def camera_json(
     segments: Sequence[PathSegment],
     frame: LocalFrame,
@@ -195,13 +217,7 @@ def camera_json(
         "front_overlap": request.front_overlap,
         "side_overlap": request.side_overlap,
         "exposure_s": request.exposure_s or camera.exposure_s,
-        "altitude_m": figures.altitude_m,
-        "gsd_cm": 100.0 * figures.gsd_m,
-        "footprint_across_m": figures.footprint_across_m,
-        "footprint_along_m": figures.footprint_along_m,
-        "line_spacing_m": figures.line_spacing_m,
-        "trigger_distance_m": figures.trigger_distance_m,
-        "v_max_m_s": figures.v_max_m_s if math.isfinite(figures.v_max_m_s) else None,
+        **survey_json(figures),
         "trigger_count": triggers.count,
         "footprint_coverage": coverage,
         "trigger_points": [

@@ -15,7 +15,7 @@ from fastapi import APIRouter, HTTPException, Query, Request, Response
 
 from ground_web.api.deps import Operator, not_found, read_limited, store_of
 from ground_web.api.schemas import CAMERA_ERRORS
-from ground_web.camera_plan import CameraRequest, camera_from_json, camera_spec
+from ground_web.camera_plan import CameraRequest, camera_from_json, camera_spec, survey_json
 from shared.camera import PRESETS, Camera
 
 __all__ = ["cameras_of", "router"]
@@ -152,13 +152,4 @@ async def camera_survey(
         s = ask.survey()
     except ValueError as exc:
         raise HTTPException(422, str(exc)) from None
-    return {
-        "camera": name,
-        "altitude_m": s.altitude_m,
-        "gsd_cm": 100.0 * s.gsd_m,
-        "footprint_across_m": s.footprint_across_m,
-        "footprint_along_m": s.footprint_along_m,
-        "line_spacing_m": s.line_spacing_m,
-        "trigger_distance_m": s.trigger_distance_m,
-        "v_max_m_s": s.v_max_m_s if math.isfinite(s.v_max_m_s) else None,
-    }
+    return {"camera": name, **survey_json(s)}
