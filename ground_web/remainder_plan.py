@@ -9,18 +9,24 @@ from __future__ import annotations
 
 from typing import Any
 
+from ground_web.flight_versions import FlightVersions
 from ground_web.flown_cover import CoveredRun, flown_line_runs
 from ground_web.store import PlanRecord, Store
 
 __all__ = ["flown_runs", "remainder_params"]
 
 
-def flown_runs(store: Store, flight_id: str) -> list[CoveredRun]:
-    """The runs a flight flew along inspection lines, every version at the width it flew."""
+def flown_runs(
+    store: Store, flight_id: str, versions: FlightVersions | None = None
+) -> list[CoveredRun]:
+    """The runs a flight flew along inspection lines, every version at the width it flew
+    (``versions``: the flight's, when the caller has read them already)."""
+    if versions is None:
+        versions = FlightVersions.read(store, flight_id)
     kinds: dict[int, list[str]] = {}
     widths: dict[int, float] = {}
-    for record in store.missions_of_flight(flight_id):
-        plan = store.get_plan(record.plan_id)
+    for record in versions.missions:
+        plan = versions.plan_of(record)
         width = plan.params.get("width_m") if plan is not None else None
         if isinstance(width, int | float):
             kinds[record.version] = [str(k) for k in record.body.get("segment_kinds", [])]

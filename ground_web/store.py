@@ -652,6 +652,22 @@ class Store:
                 )
         return samples
 
+    def track_winds(self, flight_id: str) -> list[tuple[float, float] | None]:
+        """The vehicle's wind estimate (north, east, m/s) of every row, None where it had none
+        (SQLite reads the two numbers out of the stored body; Python decodes no body)."""
+        rows = self._read(
+            "SELECT json_extract(body, '$.wind_ned_m_s[0]'),"
+            " json_extract(body, '$.wind_ned_m_s[1]') FROM telemetry WHERE flight_id = ?"
+            " ORDER BY received_s, rowid",
+            (flight_id,),
+        )
+        return [
+            (float(r[0]), float(r[1]))
+            if isinstance(r[0], int | float) and isinstance(r[1], int | float)
+            else None
+            for r in rows
+        ]
+
     def coverage_samples(self, flight_id: str) -> list[tuple[float, float, float, int, int]]:
         """(t_s, lat, lon, mission_version, segment_index) of the rows flown in phase coverage,
         in order: the ground the vehicle covered (SQLite filters on the stored body)."""

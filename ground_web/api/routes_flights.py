@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from typing import Annotated, Any
 
 from fastapi import APIRouter, HTTPException, Query, Request, Response, status
@@ -30,6 +30,7 @@ from ground_web.flight_report import (
     track_csv,
     track_geojson,
 )
+from ground_web.flight_versions import FlightVersions
 from ground_web.planning import covered_area_enu
 from ground_web.remainder_plan import flown_runs
 from ground_web.store import FlightRecord, MissionRecord, Store, TelemetryRow
@@ -78,8 +79,11 @@ router = APIRouter(
 )
 
 
-def _summary(store: Store, flight: FlightRecord) -> dict[str, Any]:
-    missions = store.missions_of_flight(flight.id)
+def _summary(
+    store: Store, flight: FlightRecord, missions: Sequence[MissionRecord] | None = None
+) -> dict[str, Any]:
+    if missions is None:
+        missions = store.missions_of_flight(flight.id)
     return {
         "id": flight.id,
         "vehicle_id": flight.vehicle_id,
@@ -100,27 +104,15 @@ def _summary(store: Store, flight: FlightRecord) -> dict[str, Any]:
     }
 
 
-def _flown(missions: list[MissionRecord]) -> list[MissionRecord]:
-    """The versions the vehicle accepted (or may have: not yet answered)."""
-    return [m for m in missions if m.ack_result in (None, "accepted", "duplicate")]
-
-
-def _planned(missions: list[MissionRecord]) -> Planned:
+def _planned(versions: FlightVersions) -> Planned:
     return {
         m.version: [(p["lat"], p["lon"]) for p in m.body["turning_points"]]
-        for m in _flown(missions)
+        for m in versions.flown()
     }
 
 
 def _points(store: Store, flight_id: str) -> list[TrackPoint]:
     return [TrackPoint(*sample) for sample in store.track_samples(flight_id)]
-
-
-def _winds(store: Store, flight_id: str) -> Iterator[Any]:
-    """The vehicle's wind estimate (north, east) of each telemetry row, ``None`` where none."""
-    for page in store.track_pages(flight_id):
-        for row in page:
-            yield row.body.get("wind_ned_m_s")
 
 
 _SLICE = 5000
@@ -167,47 +159,41 @@ def _flight(request: Request, flight_id: str) -> FlightRecord:
     return flight
 
 
-def _area_ha(store: Store, missions: list[MissionRecord]) -> float | None:
-    for mission in reversed(missions):
-        plan = store.get_plan(mission.plan_id)
-        if plan is not None:
-            area = plan.result.get("metrics", {}).get("area_ha")
-            if isinstance(area, int | float) and math.isfinite(area):
-                return float(area)
+def _area_ha(versions: FlightVersions) -> float | None:
+    for plan in versions.plans_newest_first():
+        area = plan.result.get("metrics", {}).get("area_ha")
+        if isinstance(area, int | float) and math.isfinite(area):
+            return float(area)
     return None
 
 
-def _covered_fraction(store: Store, flight_id: str, missions: list[MissionRecord]) -> float | None:
+def _covered_fraction(store: Store, flight_id: str, versions: FlightVersions) -> float | None:
     """Share of the field the flight's inspection lines swept, all versions and sorties."""
-    for mission in reversed(missions):
-        plan = store.get_plan(mission.plan_id)
-        if plan is None:
-            continue
-        fence = fence_from_geojson(plan.fence)
-        field = fence.polygon_enu()
-        runs = tuple(flown_runs(store, flight_id))
-        if not runs or field.area <= 0:
-            return 0.0
-        covered = covered_area_enu(fence.frame(), runs).intersection(field)
-        return float(covered.area / field.area)
-    return None
+    plan = versions.latest_plan()
+    if plan is None:
+        return None
+    fence = fence_from_geojson(plan.fence)
+    field = fence.polygon_enu()
+    runs = tuple(flown_runs(store, flight_id, versions))
+    if not runs or field.area <= 0:
+        return 0.0
+    covered = covered_area_enu(fence.frame(), runs).intersection(field)
+    return float(covered.area / field.area)
 
 
-def _fence_rings(store: Store, missions: list[MissionRecord]) -> list[list[list[float]]]:
-    for mission in reversed(missions):
-        plan = store.get_plan(mission.plan_id)
-        if plan is not None:
-            geometry = plan.fence.get("geometry", plan.fence)
-            if geometry.get("type") == "Polygon":
-                rings: list[list[list[float]]] = geometry["coordinates"]
-                return rings
+def _fence_rings(versions: FlightVersions) -> list[list[list[float]]]:
+    for plan in versions.plans_newest_first():
+        geometry = plan.fence.get("geometry", plan.fence)
+        if geometry.get("type") == "Polygon":
+            rings: list[list[list[float]]] = geometry["coordinates"]
+            return rings
     return []
 
 
-def _camera_plan(store: Store, missions: list[MissionRecord]) -> tuple[int, dict[str, Any]] | None:
+def _camera_plan(versions: FlightVersions) -> tuple[int, dict[str, Any]] | None:
     """The last flown version made from a camera plan, and that plan's ``camera`` result."""
-    for mission in reversed(_flown(missions)):
-        plan = store.get_plan(mission.plan_id)
+    for mission in reversed(versions.flown()):
+        plan = versions.plan_of(mission)
         camera = plan.result.get("camera") if plan is not None else None
         if isinstance(camera, dict) and mission.body.get("photos"):
             return mission.version, camera
@@ -215,10 +201,10 @@ def _camera_plan(store: Store, missions: list[MissionRecord]) -> tuple[int, dict
 
 
 def _captures(
-    store: Store, flight_id: str, missions: list[MissionRecord]
+    store: Store, flight_id: str, versions: FlightVersions
 ) -> tuple[list[photos.CaptureRow], dict[str, Any]] | None:
     """The captures of the flight's camera version (their indices are its photos) and its plan."""
-    found = _camera_plan(store, missions)
+    found = _camera_plan(versions)
     if found is None:
         return None
     version, camera = found
@@ -229,8 +215,8 @@ def _captures(
     return [c for c in captures if c.index < count], camera
 
 
-def _captures_json(store: Store, flight_id: str, missions: list[MissionRecord]) -> Any:
-    found = _captures(store, flight_id, missions)
+def _captures_json(store: Store, flight_id: str, versions: FlightVersions) -> Any:
+    found = _captures(store, flight_id, versions)
     if found is None:
         return None
     captures, camera = found
@@ -246,11 +232,11 @@ async def list_flights(request: Request) -> list[dict[str, Any]]:
     return [_summary(store, f) for f in store.list_flights()]
 
 
-def _planned_features(store: Store, missions: list[MissionRecord]) -> list[dict[str, Any]]:
+def _planned_features(versions: FlightVersions) -> list[dict[str, Any]]:
     """The planned path of every flown version, each feature tagged with its version."""
     features = []
-    for mission in _flown(missions):
-        plan = store.get_plan(mission.plan_id)
+    for mission in versions.flown():
+        plan = versions.plan_of(mission)
         path = (plan.result.get("path") if plan else None) or {"features": []}
         for feature in path.get("features", []):
             props = {**feature.get("properties", {}), "version": mission.version}
@@ -260,32 +246,32 @@ def _planned_features(store: Store, missions: list[MissionRecord]) -> list[dict[
 
 def _flight_detail(store: Store, flight: FlightRecord, max_points: int) -> bytes:
     """The body of ``GET /api/flights/{id}`` (in a worker thread: it reads the whole track)."""
-    missions = store.missions_of_flight(flight.id)
+    versions = FlightVersions.read(store, flight.id)
     points = _points(store, flight.id)
     completed = flight.end_reason == MISSION_COMPLETED
     stats = flight_stats(
-        _planned(missions),
+        _planned(versions),
         points,
-        _area_ha(store, missions),
+        _area_ha(versions),
         completed=completed,
-        winds_ne_m_s=_winds(store, flight.id),
+        winds_ne_m_s=store.track_winds(flight.id),
     )
-    features = _planned_features(store, missions)
+    features = _planned_features(versions)
     flown = track_geojson(decimate(points, max_points))
     flown["properties"]["samples"] = len(points)
-    rings = _fence_rings(store, missions)
+    rings = _fence_rings(versions)
     rest = _json_bytes(
         {
-            **_summary(store, flight),
+            **_summary(store, flight, versions.missions),
             "planned_path": {"type": "FeatureCollection", "features": features},
             "fence": {"type": "Polygon", "coordinates": rings} if rings else None,
             "stats": {
                 **stats.to_json_dict(),
-                "covered_fraction": _covered_fraction(store, flight.id, missions),
+                "covered_fraction": _covered_fraction(store, flight.id, versions),
             },
             "events": store.events(flight.id),
             "alerts": store.alerts(flight.id),
-            "captures": _captures_json(store, flight.id, missions),
+            "captures": _captures_json(store, flight.id, versions),
         }
     )
     return rest[:-1] + b',"flown_track":' + _feature_bytes(flown) + b"}"
@@ -347,8 +333,8 @@ async def flight_geojson(
 
 
 def _flight_geojson_bytes(store: Store, flight: FlightRecord, max_points: int | None) -> bytes:
-    missions = store.missions_of_flight(flight.id)
-    rings = _fence_rings(store, missions)
+    versions = FlightVersions.read(store, flight.id)
+    rings = _fence_rings(versions)
     fence = (
         [{"type": "Feature", "properties": {"role": "fence"},
           "geometry": {"type": "Polygon", "coordinates": rings}}]
@@ -357,7 +343,7 @@ def _flight_geojson_bytes(store: Store, flight: FlightRecord, max_points: int | 
     )  # fmt: skip
     planned = [
         {**f, "properties": {"role": "planned", **f["properties"]}}
-        for f in _planned_features(store, missions)
+        for f in _planned_features(versions)
     ]
     flown = track_geojson(decimate(_points(store, flight.id), max_points))
     head = _json_bytes(
@@ -384,10 +370,10 @@ async def flight_everything_geojson(
 
 
 def _plot(store: Store, flight: FlightRecord) -> bytes:
-    missions = store.missions_of_flight(flight.id)
+    versions = FlightVersions.read(store, flight.id)
     return plot_png(
-        _fence_rings(store, missions),
-        _planned(missions),
+        _fence_rings(versions),
+        _planned(versions),
         _points(store, flight.id),
         f"flight {flight.id} ({flight.vehicle_id})",
     )
@@ -402,7 +388,7 @@ async def flight_plot(flight_id: str, request: Request) -> Response:
 
 def _photo_files(store: Store, flight: FlightRecord) -> tuple[str, str] | None:
     """``geo.txt`` and ``captures.csv`` of a flight; None without a camera plan."""
-    found = _captures(store, flight.id, store.missions_of_flight(flight.id))
+    found = _captures(store, flight.id, FlightVersions.read(store, flight.id))
     if found is None:
         return None
     captures, camera = found

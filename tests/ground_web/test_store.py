@@ -182,3 +182,22 @@ def test_track_samples_carry_the_phase_from_the_stored_body(tmp_path: Path) -> N
         assert phases == ["transit", "coverage", None, None]
     finally:
         store.close()
+
+
+def test_track_winds_read_the_estimate_out_of_the_stored_body(tmp_path: Path) -> None:
+    store = Store.open(tmp_path / "g.sqlite3")
+    try:
+        bodies: list[dict[str, object]] = [
+            {"wind_ned_m_s": [2.5, -1.0, 0.0]},
+            {},  # no estimate yet
+            {"wind_ned_m_s": None},
+            {"wind_ned_m_s": ["a", 1.0]},  # a vehicle's bug is no estimate
+            {"wind_ned_m_s": [0, 3]},
+        ]
+        store.append_telemetry(
+            [dataclasses.replace(_row("f", i), body=body) for i, body in enumerate(bodies)]
+        )
+        store.append_telemetry([_row("other", 0)])
+        assert store.track_winds("f") == [(2.5, -1.0), None, None, None, (0.0, 3.0)]
+    finally:
+        store.close()
