@@ -15,10 +15,8 @@ import pytest
 
 from ground_web.demo_stack import (
     Stack,
-    StackConfig,
     arrival_s,
     flown_length_m,
-    free_port,
     home_beside,
     path_deviation_m,
     truth_between,
@@ -28,6 +26,7 @@ from ground_web.demo_stack import (
 from ground_web.fences import Fence
 from ground_web.track_coverage import read_truth_log, tracks_coverage_fraction
 from tests.support.fields import one_field
+from tests.support.stack import inspection_stack
 
 pytestmark = [pytest.mark.system, pytest.mark.timeout(600)]
 
@@ -50,16 +49,7 @@ def _event_codes(stack: Stack, flight_id: str) -> list[str]:
 
 def _start(tmp_path: Path) -> tuple[Stack, Path, Fence]:
     field_path, fence = one_field(tmp_path, FIELD_FILE, FIELD_NAME)
-    # Beaufort 3 wind with turbulence and gusts; the vehicle's position estimate is an RTK fix,
-    # as centimetre inspection needs (the tracking targets are against ground truth).
-    config = StackConfig(
-        data_dir=tmp_path / "stack",
-        http_port=free_port(),
-        beaufort=3,
-        seed=11,
-        extra_sim_args=("--gnss", "rtk"),
-    )
-    return Stack(config), field_path, fence
+    return inspection_stack(tmp_path, seed=11), field_path, fence
 
 
 def _plan(stack: Stack, field_path: Path) -> dict[str, Any]:

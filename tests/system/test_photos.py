@@ -17,37 +17,24 @@ import pytest
 import shapely
 from shapely.geometry import shape
 
-from ground_web.demo_stack import Stack, StackConfig, free_port, home_beside
+from ground_web.demo_stack import home_beside
 from shared.geo import LocalFrame
 from tests.support.fields import one_field
+from tests.support.stack import inspection_stack
 
 pytestmark = [pytest.mark.system, pytest.mark.timeout(600)]
 
 FIELD_FILE, FIELD_NAME = "isoxml_py.geojson", "isoxml_blt"  # 0.36 ha, Austria
-# A camera with no shortest interval of its own: a rate-limited one (the RedEdge-MX, one photo a
-# second) loses the photos the even spacing puts closer than its interval at the capped speed.
+# A camera with no shortest interval of its own, so the plan keeps the 5 m/s asked for (a
+# rate-limited camera's speed is checked in tests/ground_web/coverage/test_camera_speed.py).
 CAMERA = "sony-a6000-16mm"
 CAMERA_PLAN = {"name": CAMERA, "altitude_m": 25.0, "front_overlap": 0.75, "side_overlap": 0.65}
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known, measured: the mission's last photo is not taken (the mission ends before the "
-    "measured position reaches it), and the side overlap is measured between lines that are "
-    "consecutive in flight order, not only between neighbours (0.47 against 0.65 where the "
-    "images still see 99.98 % of the field)",
-)
 def test_every_photo_of_a_camera_plan_is_taken_where_it_was_planned(tmp_path: Path) -> None:
     field_path, fence = one_field(tmp_path, FIELD_FILE, FIELD_NAME)
-    config = StackConfig(
-        data_dir=tmp_path / "stack",
-        http_port=free_port(),
-        beaufort=3,
-        seed=7,
-        extra_sim_args=("--gnss", "rtk", "--camera", CAMERA),
-    )
-    stack = Stack(config)
-    vehicle = config.vehicle_id
+    stack = inspection_stack(tmp_path, seed=7, sim_args=("--camera", CAMERA))
+    vehicle = stack.config.vehicle_id
     with stack.running(home_beside(fence)):
         fence_json = stack.upload_fence(field_path, None)
         stack.wait_vehicle()

@@ -15,10 +15,11 @@ from typing import Any
 
 import pytest
 
-from ground_web.demo_stack import Stack, StackConfig, free_port, home_beside, truth_coverage
+from ground_web.demo_stack import home_beside, truth_coverage
 from ground_web.track_coverage import read_truth_log
 from tests.support.fields import one_field
 from tests.support.sim import SimControl
+from tests.support.stack import inspection_stack
 
 pytestmark = [pytest.mark.system, pytest.mark.timeout(600)]
 
@@ -32,19 +33,16 @@ RESERVE = 0.25
 
 def test_a_field_in_three_battery_sorties_through_the_station(tmp_path: Path) -> None:
     field_path, fence = one_field(tmp_path, FIELD_FILE, FIELD_NAME)
-    config = StackConfig(
-        data_dir=tmp_path / "stack",
-        http_port=free_port(),
-        beaufort=3,
+    stack = inspection_stack(
+        tmp_path,
         seed=5,
-        extra_sim_args=("--gnss", "rtk", "--battery-ah", str(BATTERY_AH)),
-        extra_ground_env={
+        sim_args=("--battery-ah", str(BATTERY_AH)),
+        ground_env={
             "FIELD_GROUND_ENERGY_USABLE_WH": str(BATTERY_AH * 15.4),
             "FIELD_GROUND_ENERGY_RESERVE_FRACTION": str(RESERVE),
         },
     )
-    stack = Stack(config)
-    vehicle = config.vehicle_id
+    vehicle = stack.config.vehicle_id
     sim = SimControl("127.0.0.1", stack.control_port)
     started = time.monotonic()
     with stack.running(home_beside(fence)):
