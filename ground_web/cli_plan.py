@@ -172,6 +172,7 @@ def summary_lines(fence: Fence, plan: GeoPlan, camera: dict[str, Any] | None = N
             f"photos     {camera['trigger_count']} on the lines, every "
             f"{camera['trigger_distance_m']:.1f} m on a line; the images cover "
             f"{100 * camera['footprint_coverage']:.2f} % of the field",
+            f"speed      {camera['flight_v_max_m_s']:.2f} m/s at the most",
         ]
     return lines
 

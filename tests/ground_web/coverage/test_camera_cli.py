@@ -69,6 +69,16 @@ def test_the_camera_caps_the_speed(tmp_path: Path) -> None:
     slow = _run(*ARGS, "--camera", "dji-mavic-3e", "--gsd-cm", "1", "--exposure-s", "0.004")
     assert slow.returncode == 0, slow.stderr
     assert "speed capped at 1.25 m/s by the camera" in slow.stderr  # 0.5 px * 1 cm / 4 ms
+    # One photo a second, 6.67 m apart at 40 m: 6.67 m/s on paper, 6.06 with the margin on
+    # the long lines of the auto direction (the 13 m lines at 30 degrees never reach 6 m/s).
+    rated = _run(*ARGS[:-2], "--camera", "micasense-rededge-mx", "--altitude-m", "40",
+                 "--v-max", "8")  # fmt: skip
+    assert rated.returncode == 0, rated.stderr
+    assert "speed capped at 6.67 m/s by the camera" in rated.stderr
+    assert "speed lowered to 6.06 m/s: the photos of a line come at least 1.10 s apart" in (
+        rated.stderr
+    )
+    assert "speed      6.06 m/s at the most" in rated.stdout
 
 
 def test_a_custom_camera_from_a_file(tmp_path: Path) -> None:
