@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from ground_web.camera_plan import CameraRequest
@@ -32,7 +32,14 @@ def _sampled_gaps_s(
     for i in np.unique(triggers.segment_index).tolist():
         segment = segments[i]
         profile = rest_to_rest_profile(segment.length_m, limits)
-        t_s = np.linspace(0.0, profile.duration_s, 4001)
+        # Densely where the vehicle accelerates and brakes (the first and last T / 2).
+        half_s, end_s = profile.t_s_s / 2.0, profile.duration_s
+        t_s = np.unique(
+            np.concatenate(
+                [np.linspace(0.0, half_s, 2001), np.linspace(half_s, end_s - half_s, 2001),
+                 np.linspace(end_s - half_s, end_s, 2001)]
+            )
+        )  # fmt: skip
         along_m = np.array([profile.sample(t)[0] for t in t_s])
         mine = triggers.points_enu_m[triggers.segment_index == i]
         photo_m = np.hypot(*(mine - np.asarray(segment.start_enu_m)).T)
@@ -48,6 +55,8 @@ def _lines(lengths_m: list[float]) -> list[PathSegment]:
 
 
 @settings(max_examples=60, deadline=None)
+# A long slow line whose first photo is 3 cm from its start: the check samples the ends densely.
+@example(lengths_m=[188.0625], trigger_m=4.0, v_m_s=1.0, a_m_s2=4.0, interval_s=3.0)
 @given(
     lengths_m=st.lists(st.floats(1.0, 300.0), min_size=1, max_size=5),
     trigger_m=st.floats(3.0, 60.0),
