@@ -248,12 +248,7 @@ def fly(out: Path) -> None:
         print(
             f"flying {feature} ({fence.area_ha():.2f} ha) in the project simulator ...", flush=True
         )
-        stack.request(
-            "POST",
-            f"/api/vehicles/{stack.config.vehicle_id}/mission",
-            json={"plan_id": plan["id"], "start_behaviour": "arm_and_takeoff",
-                  "end_behaviour": "return"},
-        )  # fmt: skip
+        stack.send_mission(plan["id"], end_behaviour="return")
         vehicle = f"/api/vehicles/{stack.config.vehicle_id}"
         phases: list[str] = []
         deadline = time.monotonic() + 900.0
@@ -341,12 +336,7 @@ def fly_sorties(out: Path, field: tuple[str, str], pack_ah: float) -> None:
         print(
             f"flying {feature} in {len(sorties)} sorties in the project simulator ...", flush=True
         )
-        flight_id = stack.request(
-            "POST",
-            f"{vehicle}/mission",
-            json={"plan_id": plan["id"], "start_behaviour": "arm_and_takeoff",
-                  "end_behaviour": "land"},
-        )["flight_id"]  # fmt: skip
+        flight_id = stack.send_mission(plan["id"])["flight_id"]
         swapped = 0
         deadline = time.monotonic() + 1.5 * sum(s["time_s"] for s in sorties) + 120.0 * len(sorties)
         while time.monotonic() < deadline:

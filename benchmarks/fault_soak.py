@@ -511,11 +511,7 @@ def main() -> int:
                   "v_max_m_s": 5.0, "a_max_m_s2": 3.0, "altitude_m": args.altitude_m,
                   "vehicle_id": config.vehicle_id},
         )  # fmt: skip
-        started = stack.request(
-            "POST", f"/api/vehicles/{config.vehicle_id}/mission",
-            json={"plan_id": plan["id"], "start_behaviour": "arm_and_takeoff",
-                  "end_behaviour": "land"},
-        )  # fmt: skip
+        started = stack.send_mission(plan["id"])
         flight_id = soak.flight_id = started["flight_id"]
         soak.wait("coverage", lambda: soak.phase() == "coverage", 120)
         kinds, weights = zip(*WEIGHTS.items(), strict=True)

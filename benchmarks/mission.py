@@ -152,12 +152,7 @@ def fly(
         list(zip(east.tolist(), north.tolist(), strict=True)), Limits(V_MAX_M_S, A_MAX_M_S2), kinds
     )
     started_wall = time.monotonic()
-    started = stack.request(
-        "POST",
-        f"/api/vehicles/{stack.config.vehicle_id}/mission",
-        json={"plan_id": plan["id"], "start_behaviour": "arm_and_takeoff",
-              "end_behaviour": "land", "tracker": tracker},
-    )  # fmt: skip
+    started = stack.send_mission(plan["id"], tracker=tracker)
     _wait(stack, lambda t: t.get("phase") == "coverage", 120, "coverage")
     t0 = truth_now_s(stack.truth_log)
     _wait(stack, lambda t: t.get("phase") not in ("coverage",), 600, "the end of coverage")

@@ -180,15 +180,7 @@ def fly_to_end(
     stays in a waiting phase (nothing would start it) or a process exits.
     """
     vehicle_id = stack.config.vehicle_id
-    started = stack.request(
-        "POST",
-        f"/api/vehicles/{vehicle_id}/mission",
-        json={
-            "plan_id": plan["id"],
-            "start_behaviour": DEMO_START_BEHAVIOUR,
-            "end_behaviour": "land",
-        },
-    )
+    started = stack.send_mission(plan["id"], start_behaviour=DEMO_START_BEHAVIOUR)
     flight_id = started["flight_id"]
     deadline = time.monotonic() + timeout_s
     waiting_since = time.monotonic()

@@ -316,6 +316,24 @@ class Stack:
             raise DemoError(f"{method} {path}: {response.status_code} {response.text[:500]}")
         return response.json() if response.content else None
 
+    def send_mission(
+        self,
+        plan_id: str,
+        *,
+        start_behaviour: str = "arm_and_takeoff",
+        end_behaviour: str = "land",
+        **options: Any,
+    ) -> dict[str, Any]:
+        """Send a stored plan to the stack's vehicle (``POST /api/vehicles/{id}/mission``);
+        ``options`` are the request's other fields (``tracker``, ...). Returns the answer, with
+        ``flight_id`` and ``version``."""
+        body = {"plan_id": plan_id, "start_behaviour": start_behaviour,
+                "end_behaviour": end_behaviour, **options}  # fmt: skip
+        started: dict[str, Any] = self.request(
+            "POST", f"/api/vehicles/{self.config.vehicle_id}/mission", json=body
+        )
+        return started
+
     def upload_fence(self, path: Path, feature: str | None) -> dict[str, Any]:
         data = {"feature": feature} if feature else {}
         with path.open("rb") as f:

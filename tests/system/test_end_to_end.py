@@ -72,11 +72,7 @@ def _plan(stack: Stack, field_path: Path) -> dict[str, Any]:
 
 
 def _send(stack: Stack, plan: dict[str, Any]) -> str:
-    started = stack.request(
-        "POST",
-        f"/api/vehicles/{stack.config.vehicle_id}/mission",
-        json={"plan_id": plan["id"], "start_behaviour": "arm_and_takeoff", "end_behaviour": "land"},
-    )
+    started = stack.send_mission(plan["id"])
     assert started["version"] == 1
     return str(started["flight_id"])
 

@@ -46,12 +46,7 @@ def test_every_photo_of_a_camera_plan_is_taken_where_it_was_planned(tmp_path: Pa
         )  # fmt: skip
         planned = plan["camera"]["trigger_count"]
         assert planned > 10
-        flight_id = stack.request(
-            "POST",
-            f"/api/vehicles/{vehicle}/mission",
-            json={"plan_id": plan["id"], "start_behaviour": "arm_and_takeoff",
-                  "end_behaviour": "land"},
-        )["flight_id"]  # fmt: skip
+        flight_id = stack.send_mission(plan["id"])["flight_id"]
 
         def ended() -> dict[str, Any] | None:
             flight: dict[str, Any] = stack.request("GET", f"/api/flights/{flight_id}")

@@ -57,12 +57,7 @@ def test_a_field_in_three_battery_sorties_through_the_station(tmp_path: Path) ->
         )  # fmt: skip
         assert plan["energy"]["sortie_count"] == 3, plan["energy"]
         predicted = [s["energy_fraction"] for s in plan["sorties"]]
-        flight_id = stack.request(
-            "POST",
-            f"/api/vehicles/{vehicle}/mission",
-            json={"plan_id": plan["id"], "start_behaviour": "arm_and_takeoff",
-                  "end_behaviour": "land"},
-        )["flight_id"]  # fmt: skip
+        flight_id = stack.send_mission(plan["id"])["flight_id"]
 
         def view() -> dict[str, Any]:
             return dict(stack.request("GET", f"/api/vehicles/{vehicle}").get("telemetry") or {})
