@@ -67,7 +67,7 @@ from onboard_daemon.core.tracker import (
 from onboard_daemon.core.wind_estimate import WindFilter, wind_of
 from onboard_daemon.loop_timing import Deadlines, LoopTimingStats
 from onboard_daemon.watchdog import SafetyWatchdog, WatchdogTrip
-from shared.messages import Capture, clip_text
+from shared.messages import CAMERA_ERROR, Capture, clip_text
 
 __all__ = [
     "ControlLoop",
@@ -500,7 +500,7 @@ class ControlLoop:
             return
         log.warning("camera: %s", text)
         self._camera_error_reported = True
-        self._emit("error", "camera.error", clip_text(text))
+        self._emit("error", CAMERA_ERROR, clip_text(text))
 
     # -- one-shot requests --------------------------------------------------------------------
     def _queue_requests(self, requests: tuple[VehicleRequest, ...]) -> None:

@@ -70,6 +70,7 @@ from pydantic import (
 
 __all__ = [
     "CAMERA_CAPTURED",
+    "CAMERA_ERROR",
     "CAMERA_NOT_ANSWERING",
     "MAX_FENCE_POINTS",
     "MAX_MESSAGE_BYTES",
@@ -309,6 +310,9 @@ CAMERA_CAPTURED = "camera.captured"
 CAMERA_NOT_ANSWERING = "camera.not_answering"
 """``Event.code`` (an error) when the camera does not confirm a photo it was asked for: the
 inspection has a gap from there on. Raised once per sortie, not per photo."""
+CAMERA_ERROR = "camera.error"
+"""``Event.code`` (an error) when a photo step fails on board (triggering, reading the captures,
+or the executor's photo logic): reported once, and the mission flies on without it."""
 SORTIE_COMPLETED = "sortie.completed"
 """``Event.code`` when the vehicle landed at the end of a battery sortie: change the battery, then
 send ``resume``. The flight goes on (its sorties are one mission)."""

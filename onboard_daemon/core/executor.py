@@ -110,6 +110,7 @@ from onboard_daemon.core.progress import ResumePoint
 from onboard_daemon.core.safety import Guard, check_estimate, failsafe_due
 from shared.messages import (
     CAMERA_CAPTURED,
+    CAMERA_ERROR,
     CAMERA_NOT_ANSWERING,
     MISSION_COMPLETED,
     SORTIE_COMPLETED,
@@ -144,7 +145,7 @@ EVENT_CODES: dict[str, str] = {
     SORTIE_COMPLETED: "landed after a sortie: change the battery, then send resume",
     CAMERA_CAPTURED: "the camera reported a photo taken; the event carries the capture",
     CAMERA_NOT_ANSWERING: "a photo was not confirmed in time: a gap (once per sortie)",
-    "camera.error": "a photo step failed; reported once, the mission flies on",
+    CAMERA_ERROR: "a photo step failed; reported once, the mission flies on",
     "mission.restored": "a stored mission was loaded after a restart; it waits for resume",
     "mission.restore_failed": "a stored mission could not be used from this origin",
     "mission.loaded": "a mission arrived while a restored one waits; it waits too",

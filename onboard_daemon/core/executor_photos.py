@@ -26,7 +26,13 @@ from onboard_daemon.core.executor_legs import ExecutorLegs
 from onboard_daemon.core.legs import Leg
 from onboard_daemon.core.mission import MissionPlan
 from onboard_daemon.core.photos import photo_reach, reached_photos
-from shared.messages import CAMERA_CAPTURED, CAMERA_NOT_ANSWERING, Capture, EventLevel
+from shared.messages import (
+    CAMERA_CAPTURED,
+    CAMERA_ERROR,
+    CAMERA_NOT_ANSWERING,
+    Capture,
+    EventLevel,
+)
 
 __all__ = ["ExecutorPhotos"]
 
@@ -49,7 +55,7 @@ class ExecutorPhotos(ExecutorLegs):
                 self._photo_fault_reported = True
                 self._event(
                     EventLevel.ERROR,
-                    "camera.error",
+                    CAMERA_ERROR,
                     f"photo step failed ({type(exc).__name__}: {exc}); flying on",
                 )
 
