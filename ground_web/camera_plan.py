@@ -16,7 +16,7 @@ from typing import Any
 from shapely.geometry import Polygon
 
 from ground_web.coverage.model import PathSegment
-from ground_web.coverage.triggers import footprint_coverage, trigger_points
+from ground_web.coverage.triggers import TriggerPlan, footprint_coverage, trigger_points
 from shared.camera import PRESETS, Camera, Orientation, Survey, altitude_for_gsd_m, survey
 from shared.geo import LocalFrame
 
@@ -196,13 +196,17 @@ def camera_json(
     field_enu: Polygon,
     request: CameraRequest,
     figures: Survey,
+    *,
+    triggers: TriggerPlan | None = None,
 ) -> dict[str, Any]:
     """What a plan made with a camera carries: the survey, trigger points and image coverage.
 
     ``segments`` are the plan's, in ``frame``'s ENU metres, as is ``field_enu``. Each trigger
     point names its ``segment`` and ``along_m``, its distance from that segment's start.
+    ``triggers`` are the segments' trigger points if the caller has them already.
     """
-    triggers = trigger_points(segments, figures.trigger_distance_m)
+    if triggers is None:
+        triggers = trigger_points(segments, figures.trigger_distance_m)
     xy = triggers.points_enu_m
     starts = [segments[int(i)].start_enu_m for i in triggers.segment_index]
     # Distance from the line's start: where the vehicle fires (Mission.photos).

@@ -399,7 +399,7 @@ def plan_camera_fence(
         request = replace(request, v_max_m_s=fitting_m_s)
     else:
         raise CoverageError("the camera's speed cap did not settle; give a lower v_max_m_s")
-    result = camera_json(segments, geo_plan.frame, field_enu, camera, figures)
+    result = camera_json(segments, geo_plan.frame, field_enu, camera, figures, triggers=triggers)
     result["flight_v_max_m_s"] = request.v_max_m_s
     warnings = []
     if asked_m_s >= figures.v_max_m_s:

@@ -85,8 +85,10 @@ def _plan_request(params: dict[str, Any], energy: FlightEnergy | None) -> PlanRe
 
 
 def _camera_params(request: Request, params: dict[str, Any]) -> dict[str, Any]:
-    """Width, altitude and speed from the request's camera, which is stored whole with the plan
-    (so that a re-plan in flight still has it if the camera is removed later)."""
+    """Width and altitude from the request's camera, which is stored whole with the plan (so
+    that a re-plan in flight still has it if the camera is removed later). The speed the camera
+    allows is the plan's (:func:`ground_web.planning.plan_camera_fence`); :func:`_store_plan`
+    keeps it in the parameters."""
     asked = dict(params["camera"])
     camera = cameras_of(request).get(asked["name"])
     if camera is None:
@@ -100,7 +102,6 @@ def _camera_params(request: Request, params: dict[str, Any]) -> dict[str, Any]:
         "camera": stored,
         "width_m": figures.line_spacing_m,
         "altitude_m": figures.altitude_m,
-        "v_max_m_s": min(float(params["v_max_m_s"]), figures.v_max_m_s),
     }
 
 
