@@ -21,31 +21,25 @@ import argparse
 import itertools
 import math
 import statistics
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import shapely
+from _repo import ROOT  # the repository on sys.path, for tests.support
+from paper_baseline import paper_plan
 from shapely.geometry import LineString, Polygon
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "benchmarks"))
-
-from paper_baseline import paper_plan  # noqa: E402
-
-from ground_web.coverage import CoverageParams, Direction, plan_coverage  # noqa: E402
-from ground_web.coverage.placement import (  # noqa: E402
+from ground_web.coverage import CoverageParams, Direction, plan_coverage
+from ground_web.coverage.placement import (
     Placement,
     block_placement,
     grid_placement,
 )
-from ground_web.fences import load_fence  # noqa: E402
-from shared.geo import enu_from_bearing_deg  # noqa: E402
-from shared.trajectory import Limits, rest_to_rest_duration_s  # noqa: E402
+from ground_web.fences import load_fence
+from shared.geo import enu_from_bearing_deg
+from shared.trajectory import Limits, rest_to_rest_duration_s
 
 FIELDS = ROOT / "tests" / "data" / "fields"
 LIMITS = Limits(8.0, 3.0)

@@ -36,31 +36,29 @@ import itertools
 import json
 import math
 import shutil
-import sys
 import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from _repo import ROOT  # the repository on sys.path, for tests.support
 
-from ground_web.demo_stack import (  # noqa: E402
+from ground_web.demo_stack import (
     Stack,
     StackConfig,
     free_port,
     home_beside,
     truth_now_s,
 )
-from ground_web.energy_plan import EnergyTable, FlightEnergy, energy_table  # noqa: E402
-from ground_web.fences import Fence, load_fence  # noqa: E402
-from ground_web.planning import PlanRequest, plan_fence  # noqa: E402
-from ground_web.settings import DEFAULT_ENERGY, DEFAULT_ENERGY_MARGIN_FRACTION  # noqa: E402
-from ground_web.sorties import Sortie, sortie_between, split_sorties  # noqa: E402
-from shared.geo import GeoPoint  # noqa: E402
-from shared.trajectory import Limits  # noqa: E402
-from tests.support.sim import SimControl  # noqa: E402
+from ground_web.energy_plan import EnergyTable, FlightEnergy, energy_table
+from ground_web.fences import Fence, load_fence
+from ground_web.planning import PlanRequest, plan_fence
+from ground_web.settings import DEFAULT_ENERGY, DEFAULT_ENERGY_MARGIN_FRACTION
+from ground_web.sorties import Sortie, sortie_between, split_sorties
+from shared.geo import GeoPoint
+from shared.trajectory import Limits
+from tests.support.sim import SimControl
 
 FIELDS = ROOT / "tests" / "data" / "fields"
 LARGE = [

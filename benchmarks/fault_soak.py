@@ -50,15 +50,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+import httpx
+import websockets
+from _repo import ROOT  # the repository on sys.path, for tests.support
+from websockets.asyncio.client import connect
+from websockets.asyncio.server import ServerConnection, serve
 
-import httpx  # noqa: E402
-import websockets  # noqa: E402
-from websockets.asyncio.client import connect  # noqa: E402
-from websockets.asyncio.server import ServerConnection, serve  # noqa: E402
-
-from ground_web.demo_stack import (  # noqa: E402
+from ground_web.demo_stack import (
     DemoError,
     Stack,
     StackConfig,
@@ -68,8 +66,8 @@ from ground_web.demo_stack import (  # noqa: E402
     truth_coverage,
     truth_now_s,
 )
-from ground_web.fences import load_fence  # noqa: E402
-from ground_web.track_coverage import TruthTrack, read_truth_log  # noqa: E402
+from ground_web.fences import load_fence
+from ground_web.track_coverage import TruthTrack, read_truth_log
 
 FIELDS = ROOT / "tests" / "data" / "fields"
 #: Faults that stop the daemon's setpoints: PX4 leaving offboard during one is expected.

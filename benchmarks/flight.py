@@ -28,20 +28,18 @@ import asyncio
 import logging
 import math
 import statistics
-import sys
 import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+import _repo  # noqa: F401  (the repository on sys.path, for tests.support)
 
-from ground_web.demo_stack import SIM_VEHICLE_DRAG_PER_S, SIM_VEHICLE_RESPONSE_LAG_S  # noqa: E402
-from onboard_daemon.core.phases import Phase  # noqa: E402
-from shared.messages import AckResult  # noqa: E402
-from tests.onboard_daemon.adapters.daemon_harness import (  # noqa: E402
+from ground_web.demo_stack import SIM_VEHICLE_DRAG_PER_S, SIM_VEHICLE_RESPONSE_LAG_S
+from onboard_daemon.core.phases import Phase
+from shared.messages import AckResult
+from tests.onboard_daemon.adapters.daemon_harness import (
     FieldPiece,
     distance_to_path_m,
     field_piece,

@@ -42,7 +42,6 @@ import math
 import os
 import statistics
 import subprocess
-import sys
 import tempfile
 import time
 from collections.abc import AsyncIterator, Sequence
@@ -50,16 +49,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
 
+import _repo  # noqa: F401  (the repository on sys.path, for tests.support)
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from ground_web.demo_stack import SIM_VEHICLE_DRAG_PER_S, SIM_VEHICLE_RESPONSE_LAG_S  # noqa: E402
-from onboard_daemon.adapters.mavsdk_vehicle import MavsdkVehicle  # noqa: E402
-from onboard_daemon.core.phases import Phase  # noqa: E402
-from shared.messages import AckResult, Mission  # noqa: E402
-from tests.onboard_daemon.adapters.daemon_harness import (  # noqa: E402
+from ground_web.demo_stack import SIM_VEHICLE_DRAG_PER_S, SIM_VEHICLE_RESPONSE_LAG_S
+from onboard_daemon.adapters.mavsdk_vehicle import MavsdkVehicle
+from onboard_daemon.core.phases import Phase
+from shared.messages import AckResult, Mission
+from tests.onboard_daemon.adapters.daemon_harness import (
     TOKEN,
     FieldPiece,
     Harness,
@@ -68,8 +65,8 @@ from tests.onboard_daemon.adapters.daemon_harness import (  # noqa: E402
     field_piece,
     flying_chain,
 )
-from tests.onboard_daemon.adapters.ground_server import TestGround  # noqa: E402
-from tests.support.sim import RunningSim  # noqa: E402
+from tests.onboard_daemon.adapters.ground_server import TestGround
+from tests.support.sim import RunningSim
 
 PX4_URL = "udpin://0.0.0.0:14540"
 ALTITUDE_M = 10.0

@@ -28,7 +28,6 @@ import logging
 import multiprocessing
 import os
 import statistics
-import sys
 import tempfile
 import threading
 import time
@@ -37,30 +36,28 @@ from collections.abc import Awaitable, Callable
 from pathlib import Path
 from typing import Any
 
+import _repo  # noqa: F401  (the repository on sys.path, for tests.support)
 import httpx
 import uvicorn
 from shapely import LineString, Point
 from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from ground_web.api.app import create_app  # noqa: E402
-from ground_web.api.schemas import FlightOut  # noqa: E402
-from ground_web.api.ws import uvicorn_ws_options  # noqa: E402
-from ground_web.flight_report import (  # noqa: E402
+from ground_web.api.app import create_app
+from ground_web.api.schemas import FlightOut
+from ground_web.api.ws import uvicorn_ws_options
+from ground_web.flight_report import (
     TrackPoint,
     _enu,
     _frame,
     _paths,
     track_geojson,
 )
-from ground_web.settings import GroundSettings  # noqa: E402
-from ground_web.store import Store  # noqa: E402
-from shared.messages import MAX_MESSAGE_BYTES, Hello, make_envelope  # noqa: E402
-from tests.support.load import add_long_flight, jagged_fence_geojson  # noqa: E402
-from tests.support.scripted_daemon import ScriptedDaemon  # noqa: E402
+from ground_web.settings import GroundSettings
+from ground_web.store import Store
+from shared.messages import MAX_MESSAGE_BYTES, Hello, make_envelope
+from tests.support.load import add_long_flight, jagged_fence_geojson
+from tests.support.scripted_daemon import ScriptedDaemon
 
 OPERATOR = "operator-token-for-benchmark-0123456789"
 VEHICLE = "vehicle-token-for-benchmark-0123456789"

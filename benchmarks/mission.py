@@ -21,7 +21,6 @@ import argparse
 import json
 import math
 import shutil
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,21 +28,19 @@ from typing import Any
 
 import numpy as np
 import shapely
+from _repo import ROOT  # the repository on sys.path, for tests.support
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from ground_web.demo_stack import (  # noqa: E402
+from ground_web.demo_stack import (
     Stack,
     StackConfig,
     arrival_s,
     free_port,
     truth_now_s,
 )
-from ground_web.fences import Fence, load_fence  # noqa: E402
-from ground_web.track_coverage import TruthTrack, read_truth_log  # noqa: E402
-from onboard_daemon import cli_profile  # noqa: E402
-from shared.geo import GeoPoint, LocalFrame  # noqa: E402
+from ground_web.fences import Fence, load_fence
+from ground_web.track_coverage import TruthTrack, read_truth_log
+from onboard_daemon import cli_profile
+from shared.geo import GeoPoint, LocalFrame
 
 V_MAX_M_S, A_MAX_M_S2, ALTITUDE_M = 8.0, 3.0, 10.0
 LENGTH_M, WIDTH_FIELD_M = 55.0, 24.0

@@ -19,25 +19,22 @@ calibration (``onboard_daemon.core.calibration.fit_response``: first-order lag a
 from __future__ import annotations
 
 import argparse
-import sys
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from _repo import ROOT  # the repository on sys.path, for tests.support
 from scipy.optimize import least_squares
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from onboard_daemon.core.calibration import fit_response  # noqa: E402
-from onboard_daemon.sim.airframes import (  # noqa: E402
+from onboard_daemon.core.calibration import fit_response
+from onboard_daemon.sim.airframes import (
     AIRFRAMES,
     Recording,
     parse_recording,
     replay_errors,
     segments,
 )
-from onboard_daemon.sim.physics import VehicleParams  # noqa: E402
+from onboard_daemon.sim.physics import VehicleParams
 
 DATA = ROOT / "tests" / "data" / "px4"
 FIT_DT_S = 0.005

@@ -34,17 +34,13 @@ import csv
 import logging
 import math
 import subprocess
-import sys
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from onboard_daemon.adapters.mavsdk_vehicle import MavsdkVehicle  # noqa: E402
-from onboard_daemon.adapters.vehicle_port import FlightMode  # noqa: E402
+from onboard_daemon.adapters.mavsdk_vehicle import MavsdkVehicle
+from onboard_daemon.adapters.vehicle_port import FlightMode
 
 log = logging.getLogger("px4_sysid")
 Vec3 = tuple[float, float, float]

@@ -23,12 +23,9 @@ from typing import Any
 import httpx
 import uvicorn
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from ground_web.api.app import create_app  # noqa: E402
-from ground_web.serve import http_options  # noqa: E402
-from ground_web.settings import GroundSettings  # noqa: E402
+from ground_web.api.app import create_app
+from ground_web.serve import http_options
+from ground_web.settings import GroundSettings
 
 
 def _start(options: dict[str, Any], data_dir: Path) -> tuple[uvicorn.Server, threading.Thread, int]:
