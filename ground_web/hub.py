@@ -5,7 +5,9 @@ The hub is transport-agnostic (no web framework here): a websocket endpoint hand
 receives and drains ``session.outbox`` into the socket. The hub never awaits the network, so a
 slow vehicle or browser cannot stall another. Its parts: the delivery queue
 (:mod:`ground_web.delivery`), the flight-end rules (:mod:`ground_web.flight_rules`), the alerts
-(:mod:`ground_web.alerts`), sessions and errors (:mod:`ground_web.link`).
+(:mod:`ground_web.alerts`, applied by :mod:`ground_web.station_alerts`), the telemetry batches
+(:mod:`ground_web.telemetry_buffer`), what it holds per vehicle (:mod:`ground_web.vehicle_state`),
+sessions and errors (:mod:`ground_web.link`).
 
 Delivery rules
 --------------
@@ -47,30 +49,16 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import functools
 import logging
 import secrets
 import sqlite3
 import time
 import uuid
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
-from ground_web.alerts import (
-    CONDITION_CODES,
-    SILENCE_CODES,
-    Alert,
-    AlertBook,
-    AlertError,
-    AlertLevel,
-    AlertLimits,
-    FieldArea,
-    silence_condition,
-    telemetry_conditions,
-)
+from ground_web.alerts import AlertLevel, AlertLimits
 from ground_web.delivery import (
-    DeliveryQueue,
     Ended,
     Request,
     RequestKey,
@@ -92,8 +80,10 @@ from ground_web.link import (
     WithdrawnError,
 )
 from ground_web.settings import GroundSettings
-from ground_web.store import FlightRecord, MissionRecord, Store, TelemetryRow, hash_token
-from shared.geo import GeoPoint
+from ground_web.station_alerts import StationAlerts
+from ground_web.store import FlightRecord, MissionRecord, Store, hash_token
+from ground_web.telemetry_buffer import TelemetryBuffer
+from ground_web.vehicle_state import MissionState, Ticket, VehicleState
 from shared.messages import (
     Ack,
     AckOf,
@@ -117,70 +107,6 @@ from shared.messages import (
 __all__ = ["Hub", "Ticket"]
 
 log = logging.getLogger(__name__)
-MAX_BUFFERED_ROWS = 100_000
-"""Telemetry rows kept in memory while the database cannot be written."""
-
-
-@dataclass(frozen=True)
-class Ticket:
-    """A queued request a caller may wait for with :meth:`Hub.wait`."""
-
-    vehicle_id: str
-    key: RequestKey
-    what: str
-    expires_s: float
-    lifetime_s: float
-    cancel_path: str
-    future: asyncio.Future[Ack]
-    flight_id: str | None = None
-
-
-@dataclass
-class _MissionState:
-    record: MissionRecord
-    acked: bool
-    plan: dict[str, Any] | None = None
-    # The vehicle reported a phase other than idle for this mission.
-    active_seen: bool = False
-
-    @property
-    def v_max_m_s(self) -> float | None:
-        limits = self.record.body.get("limits")
-        value = limits.get("v_max_m_s") if isinstance(limits, dict) else None
-        return float(value) if isinstance(value, int | float) else None
-
-    @functools.cached_property
-    def field(self) -> FieldArea | None:
-        points = self.record.body.get("turning_points") or []
-        return FieldArea.around([GeoPoint(p["lat"], p["lon"]) for p in points])
-
-
-@dataclass
-class _Vehicle:
-    vehicle_id: str
-    session: VehicleSession | None = None
-    last_seen_s: float | None = None
-    telemetry: dict[str, Any] | None = None
-    hello: dict[str, Any] | None = None
-    mission: _MissionState | None = None
-    flight_id: str | None = None
-    alerts: AlertBook = field(default_factory=lambda: AlertBook(""))
-    queue: DeliveryQueue = field(default_factory=DeliveryQueue)
-    # The callers waiting for an ack, by the request they wait for.
-    waiters: dict[RequestKey, asyncio.Future[Ack]] = field(default_factory=dict)
-    seq: int = 0
-
-    def resolve(self, key: RequestKey, ack: Ack) -> None:
-        future = self.waiters.pop(key, None)
-        if future is not None and not future.done():
-            future.set_result(ack)
-
-    def fail(self, key: RequestKey, error: HubError) -> None:
-        """Give a waiting caller ``error`` (marked retrieved: it may have stopped waiting)."""
-        future = self.waiters.pop(key, None)
-        if future is not None and not future.done():
-            future.set_exception(error)
-            future.exception()
 
 
 class Hub:
@@ -195,11 +121,11 @@ class Hub:
         self._store = store
         self._settings = settings
         self._clock = clock
-        self._vehicles: dict[str, _Vehicle] = {}
+        self._vehicles: dict[str, VehicleState] = {}
         self._subscribers: set[UiSubscriber] = set()
-        self._telemetry_buffer: list[TelemetryRow] = []
+        self._telemetry = TelemetryBuffer(store, settings.telemetry_flush_rows)
         self._tasks: list[asyncio.Task[None]] = []
-        self._alert_limits = AlertLimits(
+        limits = AlertLimits(
             tracking_error_m=settings.alert_tracking_error_m,
             over_speed_margin_m_s=settings.alert_over_speed_margin_m_s,
             low_battery_fraction=settings.alert_low_battery_fraction,
@@ -208,22 +134,17 @@ class Hub:
             far_from_field_m=settings.alert_far_from_field_m,
             silent_s=settings.link_stale_s,
         )
+        self._alerts = StationAlerts(store, limits, self._publish_vehicle)
         for vehicle_id in store.vehicle_ids():
             self._restore(vehicle_id)
 
     # -- lifecycle ---------------------------------------------------------------------------
 
-    def _restore(self, vehicle_id: str) -> _Vehicle:
-        vehicle = _Vehicle(vehicle_id)
+    def _restore(self, vehicle_id: str) -> VehicleState:
+        vehicle = VehicleState(vehicle_id)
         self._vehicles[vehicle_id] = vehicle
         now_s = self._clock()
-        # Ids carry the start time: unique across restarts. Alerts still to be seen come back.
-        vehicle.alerts = AlertBook(
-            vehicle_id,
-            limits=self._alert_limits,
-            id_prefix=f"a{int(now_s * 1000):x}-",
-            kept=[Alert.from_view(v) for v in self._store.shown_alerts(vehicle_id)],
-        )
+        vehicle.alerts = self._alerts.restored_book(vehicle_id, now_s)
         while (record := self._store.latest_mission(vehicle_id)) is not None:
             acked = record.ack_result in (AckResult.ACCEPTED, AckResult.DUPLICATE)
             expires = record.body.get("expires_at_s")
@@ -242,14 +163,14 @@ class Hub:
                 Mission.model_validate(record.body), RequestState.WITHDRAWN, reason, now_s
             )
         if record is not None:
-            vehicle.mission = _MissionState(record, acked)
+            vehicle.mission = MissionState(record, acked)
             plan = self._store.get_plan(record.plan_id)
             vehicle.mission.plan = plan.result if plan else None
         flight = self._store.open_flight(vehicle_id)
         vehicle.flight_id = flight.id if flight else None
         return vehicle
 
-    def _queue_restored(self, vehicle: _Vehicle) -> None:
+    def _queue_restored(self, vehicle: VehicleState) -> None:
         """Queue a stored, unacknowledged mission version that is still within its lifetime."""
         state = vehicle.mission
         if state is None or state.acked or vehicle.flight_id != state.record.flight_id:
@@ -279,7 +200,7 @@ class Hub:
         try:
             self.flush_telemetry()
         except sqlite3.Error as exc:
-            log.error("lost %d telemetry rows at shutdown: %s", len(self._telemetry_buffer), exc)
+            log.error("lost %d telemetry rows at shutdown: %s", len(self._telemetry), exc)
 
     async def _resend_loop(self) -> None:
         next_resend_s = self._clock() + self._settings.resend_interval_s
@@ -301,20 +222,15 @@ class Hub:
             try:
                 self.flush_telemetry()
             except sqlite3.Error as exc:  # disk full, locked: keep the rows, try again
-                log.error("cannot store %d telemetry rows: %s", len(self._telemetry_buffer), exc)
+                log.error("cannot store %d telemetry rows: %s", len(self._telemetry), exc)
 
     def flush_telemetry(self) -> int:
         """Write buffered telemetry in one transaction; returns the number of rows.
 
-        On a database error the rows stay buffered (up to :data:`MAX_BUFFERED_ROWS`, oldest
-        dropped beyond that) and the error propagates.
+        On a database error the rows stay buffered (see
+        :class:`~ground_web.telemetry_buffer.TelemetryBuffer`) and the error propagates.
         """
-        rows, self._telemetry_buffer = self._telemetry_buffer, []
-        try:
-            return self._store.append_telemetry(rows)
-        except sqlite3.Error:
-            self._telemetry_buffer = (rows + self._telemetry_buffer)[-MAX_BUFFERED_ROWS:]
-            raise
+        return self._telemetry.flush()
 
     # -- registration and authentication -----------------------------------------------------
 
@@ -356,7 +272,7 @@ class Hub:
     def vehicle_ids(self) -> list[str]:
         return sorted(self._vehicles)
 
-    def _vehicle(self, vehicle_id: str) -> _Vehicle:
+    def _vehicle(self, vehicle_id: str) -> VehicleState:
         try:
             return self._vehicles[vehicle_id]
         except KeyError:
@@ -364,7 +280,7 @@ class Hub:
 
     # -- link --------------------------------------------------------------------------------
 
-    def _send(self, vehicle: _Vehicle, body: Any, ack_of: int | None = None) -> int:
+    def _send(self, vehicle: VehicleState, body: Any, ack_of: int | None = None) -> int:
         if vehicle.session is None or vehicle.session.closed:
             return -1
         vehicle.seq += 1
@@ -391,7 +307,9 @@ class Hub:
         self._publish_vehicle(vehicle)
         return session
 
-    def _reconcile(self, vehicle: _Vehicle, mission_id: str | None, version: int | None) -> None:
+    def _reconcile(
+        self, vehicle: VehicleState, mission_id: str | None, version: int | None
+    ) -> None:
         state = vehicle.mission
         if state is not None and vehicle.flight_id == state.record.flight_id:
             record = state.record
@@ -447,7 +365,7 @@ class Hub:
             log.error("database error handling %s from %r: %s", envelope.body.type,
                       vehicle.vehicle_id, exc)  # fmt: skip
 
-    def _dispatch(self, vehicle: _Vehicle, envelope: Envelope) -> None:
+    def _dispatch(self, vehicle: VehicleState, envelope: Envelope) -> None:
         body = envelope.body
         if isinstance(body, Telemetry | Event) and body.vehicle_id != vehicle.vehicle_id:
             self._send(
@@ -480,7 +398,7 @@ class Hub:
                 ),
             )
 
-    def _transmit(self, vehicle: _Vehicle, request: Request) -> None:
+    def _transmit(self, vehicle: VehicleState, request: Request) -> None:
         if self._send(vehicle, request.body) >= 0:
             request.sent += 1
 
@@ -490,7 +408,7 @@ class Hub:
         for vehicle in self._vehicles.values():
             for ended in vehicle.queue.due(now_s):
                 self._on_ended(vehicle, ended)
-            self._check_silence(vehicle, now_s)
+            self._alerts.check_silence(vehicle, now_s)
             if resend and vehicle.session is not None:
                 for request in vehicle.queue:
                     self._transmit(vehicle, request)
@@ -499,7 +417,7 @@ class Hub:
         """Withdraw what is over and re-send everything else now."""
         self.tick()
 
-    def _on_ended(self, vehicle: _Vehicle, ended: Ended) -> None:
+    def _on_ended(self, vehicle: VehicleState, ended: Ended) -> None:
         """A queued request ended without an ack: tell its caller, store it, fall back."""
         error_type = WithdrawnError if ended.state is RequestState.WITHDRAWN else HubError
         vehicle.fail(ended.key, error_type(ended.message()))
@@ -524,7 +442,8 @@ class Hub:
         )  # fmt: skip
         if ended.state is RequestState.WITHDRAWN:
             # Nobody may be waiting any more: the operator must learn it did not reach the vehicle.
-            alert = vehicle.alerts.event(
+            self._alerts.raise_event(
+                vehicle,
                 ended.at_s,
                 "request_withdrawn",
                 AlertLevel.WARNING,
@@ -532,10 +451,9 @@ class Hub:
                 source="station",
                 flight_id=vehicle.flight_id,
             )
-            self._alerts_changed(vehicle, [alert])
         self._publish_vehicle(vehicle)
 
-    def _fall_back(self, vehicle: _Vehicle, state: _MissionState, end_reason: str) -> None:
+    def _fall_back(self, vehicle: VehicleState, state: MissionState, end_reason: str) -> None:
         """The vehicle will not fly ``state``: go back to the newest version it accepted."""
         if state.record.version == 1:
             self.flush_telemetry()
@@ -545,81 +463,38 @@ class Hub:
         vehicle.flight_id = None
         if previous is not None:
             plan = self._store.get_plan(previous.plan_id)
-            vehicle.mission = _MissionState(
+            vehicle.mission = MissionState(
                 previous, previous.acked_s is not None, plan.result if plan else None
             )
             flight = self._store.get_flight(previous.flight_id)
             if flight is not None and flight.ended_s is None:
                 vehicle.flight_id = flight.id
 
-    def _warn(self, vehicle: _Vehicle, code: str, text: str) -> None:
+    def _warn(self, vehicle: VehicleState, code: str, text: str) -> None:
         data = {"level": "warning", "code": code, "text": text}
         now_s = self._clock()
         self._store.add_event(vehicle.flight_id, vehicle.vehicle_id, now_s, data)
         self._publish({"type": "event", "vehicle_id": vehicle.vehicle_id, "event": data})
-        alert = vehicle.alerts.event(
-            now_s, code, AlertLevel.WARNING, text, source="station", flight_id=vehicle.flight_id
+        self._alerts.raise_event(
+            vehicle,
+            now_s,
+            code,
+            AlertLevel.WARNING,
+            text,
+            source="station",
+            flight_id=vehicle.flight_id,
         )
-        self._alerts_changed(vehicle, [alert])
-
-    # -- alerts ------------------------------------------------------------------------------
-
-    def _alerts_changed(self, vehicle: _Vehicle, changed: list[Alert]) -> None:
-        """Record changed alerts in the flight record and show them."""
-        if not changed:
-            return
-        for alert in changed:
-            try:
-                self._store.put_alert(alert.view())
-            except sqlite3.Error as exc:  # shown all the same: the operator must see it
-                log.error("cannot store alert %s of %r: %s", alert.id, vehicle.vehicle_id, exc)
-        self._publish_vehicle(vehicle)
-
-    def _check_telemetry(self, vehicle: _Vehicle, data: dict[str, Any], now_s: float) -> None:
-        state = vehicle.mission
-        conditions = telemetry_conditions(
-            data,
-            self._alert_limits,
-            v_max_m_s=state.v_max_m_s if state is not None else None,
-            field=state.field if state is not None else None,
-        )
-        flight_id = vehicle.flight_id
-        changed = vehicle.alerts.observe(now_s, conditions, CONDITION_CODES, flight_id=flight_id)
-        # Telemetry flows: the link is not silent.
-        changed += vehicle.alerts.observe(now_s, [], SILENCE_CODES, flight_id=flight_id)
-        self._alerts_changed(vehicle, changed)
-
-    def _check_silence(self, vehicle: _Vehicle, now_s: float) -> None:
-        in_air = bool(vehicle.telemetry and vehicle.telemetry.get("in_air"))
-        silent_s = None if vehicle.last_seen_s is None else now_s - vehicle.last_seen_s
-        conditions = silence_condition(
-            silent_s,
-            in_air=in_air,
-            connected=vehicle.session is not None,
-            limits=self._alert_limits,
-        )
-        if conditions or in_air:
-            changed = vehicle.alerts.observe(
-                now_s, conditions, SILENCE_CODES, flight_id=vehicle.flight_id
-            )
-            self._alerts_changed(vehicle, changed)
 
     def acknowledge_alert(self, vehicle_id: str, alert_id: str) -> list[dict[str, Any]]:
         """The operator saw an alert (``all``: every one); returns the alerts acknowledged.
 
         Raises :class:`UnknownRequestError` for an id the vehicle has no alert with.
         """
-        vehicle = self._vehicle(vehicle_id)
-        try:
-            acked = vehicle.alerts.ack(alert_id, self._clock())
-        except AlertError as exc:
-            raise UnknownRequestError(str(exc)) from None
-        self._alerts_changed(vehicle, acked)
-        return [a.view() for a in acked]
+        return self._alerts.acknowledge(self._vehicle(vehicle_id), alert_id, self._clock())
 
     # -- inbound bodies ----------------------------------------------------------------------
 
-    def _on_ack(self, vehicle: _Vehicle, ack: Ack) -> None:
+    def _on_ack(self, vehicle: VehicleState, ack: Ack) -> None:
         request = vehicle.queue.answer(ack)
         if ack.retry_later:
             # Not ready yet (no home position): it stays queued and is sent again. For a
@@ -636,7 +511,7 @@ class Hub:
             vehicle.resolve(request.key, ack)
             self._publish_vehicle(vehicle)
 
-    def _late_ack(self, vehicle: _Vehicle, ack: Ack) -> None:
+    def _late_ack(self, vehicle: VehicleState, ack: Ack) -> None:
         """An ack of a request that had ended (withdrawn, cancelled) is the vehicle's truth."""
         ended = vehicle.queue.ended_entry(ack)
         if ended is not None:
@@ -647,7 +522,7 @@ class Hub:
                 f"{ended.state.value}; it may act on it: watch it, and send abort to stop it",
             )
 
-    def _on_mission_ack(self, vehicle: _Vehicle, ack: Ack, ok: bool) -> None:
+    def _on_mission_ack(self, vehicle: VehicleState, ack: Ack, ok: bool) -> None:
         state = vehicle.mission
         assert ack.version is not None
         if state is None or (state.record.mission_id, state.record.version) != (
@@ -673,31 +548,15 @@ class Hub:
             self._fall_back(vehicle, state, "refused")
         self._publish_vehicle(vehicle)
 
-    def _on_telemetry(self, vehicle: _Vehicle, telemetry: Telemetry) -> None:
+    def _on_telemetry(self, vehicle: VehicleState, telemetry: Telemetry) -> None:
         now_s = self._clock()
         data = telemetry.model_dump(mode="json")
         vehicle.telemetry = data
         flight_id = vehicle.flight_id
         if flight_id is not None:
-            self._telemetry_buffer.append(
-                TelemetryRow(
-                    flight_id=flight_id,
-                    received_s=now_s,
-                    t_s=telemetry.t_s,
-                    lat=telemetry.lat,
-                    lon=telemetry.lon,
-                    alt_m=telemetry.alt_m,
-                    mission_version=telemetry.mission_version,
-                    tracking_error_m=telemetry.tracking_error_m,
-                    reference_lat=telemetry.reference_lat,
-                    reference_lon=telemetry.reference_lon,
-                    body=data,
-                )
-            )
-            if len(self._telemetry_buffer) >= self._settings.telemetry_flush_rows:
-                self.flush_telemetry()
+            self._telemetry.add(flight_id, now_s, telemetry, data)
         self._publish({"type": "telemetry", "vehicle_id": vehicle.vehicle_id, "telemetry": data})
-        self._check_telemetry(vehicle, data, now_s)
+        self._alerts.check_telemetry(vehicle, data, now_s)
         state = vehicle.mission
         if flight_id is None or state is None or telemetry.mission_id != state.record.mission_id:
             return
@@ -709,7 +568,7 @@ class Hub:
         elif telemetry.phase != Phase.IDLE:
             state.active_seen = True
 
-    def _on_event(self, vehicle: _Vehicle, event: Event) -> None:
+    def _on_event(self, vehicle: VehicleState, event: Event) -> None:
         data = event.model_dump(mode="json")
         now_s = self._clock()
         flight_id = self._event_flight(vehicle, event)
@@ -717,10 +576,9 @@ class Hub:
         self._publish({"type": "event", "vehicle_id": vehicle.vehicle_id, "event": data})
         if event.level is not EventLevel.INFO:
             level = AlertLevel.CRITICAL if event.level is EventLevel.ERROR else AlertLevel.WARNING
-            alert = vehicle.alerts.event(
-                now_s, event.code, level, event.text, source="vehicle", flight_id=flight_id
+            self._alerts.raise_event(
+                vehicle, now_s, event.code, level, event.text, source="vehicle", flight_id=flight_id
             )
-            self._alerts_changed(vehicle, [alert])
         if (
             event_ends_flight(event.code)
             and vehicle.mission is not None
@@ -728,7 +586,7 @@ class Hub:
         ):
             self._end_flight(vehicle, event.code)
 
-    def _event_flight(self, vehicle: _Vehicle, event: Event) -> str | None:
+    def _event_flight(self, vehicle: VehicleState, event: Event) -> str | None:
         """The flight an event belongs to: the open one, or, for an event of a mission whose
         flight has ended, that flight (the last photo's capture comes a moment after
         ``mission.completed`` ended the flight, and belongs to it)."""
@@ -736,7 +594,7 @@ class Hub:
             return vehicle.flight_id
         return self._store.flight_of_mission(vehicle.vehicle_id, event.mission_id)
 
-    def _end_flight(self, vehicle: _Vehicle, reason: str) -> None:
+    def _end_flight(self, vehicle: VehicleState, reason: str) -> None:
         if vehicle.flight_id is None:
             return
         self.flush_telemetry()
@@ -818,7 +676,7 @@ class Hub:
         )
         self._store.add_mission(record)
         vehicle.flight_id = flight_id
-        vehicle.mission = _MissionState(record, False, plan)
+        vehicle.mission = MissionState(record, False, plan)
         ticket = self._enqueue(vehicle, mission, f"/api/vehicles/{vehicle_id}/mission", flight_id)
         self._publish(
             {
@@ -862,7 +720,7 @@ class Hub:
 
     def _enqueue(
         self,
-        vehicle: _Vehicle,
+        vehicle: VehicleState,
         body: Mission | Command,
         cancel_path: str,
         flight_id: str | None = None,
@@ -944,7 +802,7 @@ class Hub:
             )
         raise HubError(f"command {command_id!r} is no longer queued: {fate}")
 
-    def _cancel(self, vehicle: _Vehicle, key: RequestKey) -> dict[str, Any]:
+    def _cancel(self, vehicle: VehicleState, key: RequestKey) -> dict[str, Any]:
         ended = vehicle.queue.cancel(key, self._clock())
         assert ended is not None, "only a queued request is cancelled"
         self._on_ended(vehicle, ended)
@@ -995,7 +853,7 @@ class Hub:
         for subscriber in self._subscribers:
             subscriber.offer(frame)
 
-    def _publish_vehicle(self, vehicle: _Vehicle) -> None:
+    def _publish_vehicle(self, vehicle: VehicleState) -> None:
         self._publish({"type": "vehicle", "vehicle": self.vehicle_view(vehicle.vehicle_id)})
 
 

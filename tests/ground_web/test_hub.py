@@ -419,7 +419,7 @@ async def test_telemetry_is_kept_while_the_database_fails(tmp_path: Path) -> Non
         hub.flush_telemetry()
     hub.receive(session, _frame(_telemetry("done")))  # ending the flight fails to store too
     assert hub.vehicle_view("uav1")["telemetry"]["phase"] == "done"  # the link keeps working
-    assert len(hub._telemetry_buffer) == 4
+    assert len(hub._telemetry) == 4
     await hub.stop()  # shutting down with a broken database logs, does not raise
 
 
