@@ -1,4 +1,4 @@
-"""Segment trajectories: the paper's rest-to-rest profiles, moving starts and chained missions.
+"""Segment trajectories: the paper's rest-to-rest profiles, moving starts, chained missions, turns.
 
 Two-dimensional and frame-agnostic: ``(x, y)`` metres in whatever horizontal frame the caller uses.
 """
@@ -17,9 +17,18 @@ from shared.trajectory.minjerk import (
 from shared.trajectory.mission import MissionSample, MissionTrajectory
 from shared.trajectory.moving import MovingStartSegment, moving_start_segment, planar_peaks
 from shared.trajectory.segments import LineSegment
+from shared.trajectory.turn import (
+    TURN_JERK_M_S3,
+    CruiseSegment,
+    TurnSegment,
+    plan_turn,
+    turn_overshoot_m,
+)
 
 __all__ = [
+    "TURN_JERK_M_S3",
     "ChainedSegment",
+    "CruiseSegment",
     "Limits",
     "LineSegment",
     "MinJerkAxis",
@@ -32,10 +41,13 @@ __all__ = [
     "TailSegment",
     "TrajectoryError",
     "TrajectorySample",
+    "TurnSegment",
     "moving_start_segment",
+    "plan_turn",
     "planar_peaks",
     "rest_to_rest_duration_s",
     "rest_to_rest_profile",
     "stopping_distance_m",
     "threshold_length_m",
+    "turn_overshoot_m",
 ]
