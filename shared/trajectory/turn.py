@@ -416,7 +416,6 @@ class _Search:
             self.inputs.append(inp)
         self.best_duration_s = math.inf
         self.best: tuple[_Choice, Trajectory] | None = None
-        self.calls = 0
 
     def axis_limits(self, choice: _Choice) -> tuple[float, float, float, float] | None:
         """``(vu_max, vw_max, au_max, aw_max)``, or None where the end velocity is outside."""
@@ -445,7 +444,6 @@ class _Search:
         inp.max_velocity = [vu, vw]
         inp.max_acceleration = [au, aw]
         trajectory = Trajectory(2)
-        self.calls += 1
         try:
             result = self.otg.calculate(inp, trajectory)
         except (RuckigError, ValueError):  # ValueError: a result code the bindings do not know
@@ -884,7 +882,7 @@ def plan_turn(
         jx, jy = _rotate(frame_u, ju, jw)
         sections.append((p0[0] + px, p0[1] + py, vx, vy, ax, ay, jx, jy))
     peak_accel = max(math.hypot(s[4], s[5]) for s in sections)
-    limits_uw = _Search(problem).axis_limits(choice)
+    limits_uw = _Search(problem).axis_limits(choice)  # cheap: no Ruckig call
     assert limits_uw is not None  # the choice came out of the search
     end_direction = _unit(v1) or frame_u
     section_times = tuple(times)

@@ -139,8 +139,10 @@ def test_stronger_jerk_makes_quicker_turns() -> None:
 def test_turn_samples_match_ruckig() -> None:
     # The sections are our own evaluation of Ruckig's profile: rebuild it from the chosen axis
     # limits and compare at many times.
-    for shift in (0.0, -15.0, 12.0):
+    timings = set()
+    for shift in (0.0, -8.0, 8.0):
         turn = _boustrophedon(5.0, shift_m=shift)
+        timings.add(turn.cross_timing)
         otg, inp, traj = Ruckig(2), InputParameter(2), Trajectory(2)
         reverse = turn.cross_timing == "cross last"
         start, end = ((0.0, 0.0), (8.0, 0.0)), ((shift, 5.0), (-8.0, 0.0))
@@ -164,6 +166,7 @@ def test_turn_samples_match_ruckig() -> None:
             assert s.position_xy_m == pytest.approx(p, abs=1e-9)
             assert s.velocity_xy_m_s == pytest.approx([sign * x for x in v], abs=1e-9)
             assert s.acceleration_xy_m_s2 == pytest.approx(a, abs=1e-9)
+    assert timings == {"synchronised", "cross first", "cross last"}  # every timing was compared
 
 
 def test_turn_lengths_match_quadrature() -> None:
