@@ -1,7 +1,8 @@
 """Segment trajectories and trackers: planning time, per-tick cost, durations, wind rejection.
 
-Run: ``.venv/bin/python benchmarks/trajectory.py [--plot fig3.png] [--quick]``. Prints figures side
-by side with the paper's profile; nothing is asserted (timings depend on the machine).
+Run: ``.venv/bin/python benchmarks/trajectory.py [--plot fig3.png] [--quick] [--turns-only]``.
+Prints figures side by side with the paper's profile; nothing is asserted (timings depend on the
+machine). ``--turns-only`` prints only the stop-free turn table (the closed-loop runs take a while).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from shared.trajectory import (
     Limits,
     MissionTrajectory,
     moving_start_segment,
+    plan_turn,
     rest_to_rest_profile,
 )
 
@@ -263,6 +265,45 @@ def bench_table1() -> None:
         )
 
 
+def bench_turns(quick: bool) -> None:
+    v, a = 8.0, 3.0
+    limits = Limits(v, a)
+    bound = 2.0 * v / a
+    repeat = 3 if quick else 20
+    print("## Stop-free turns: duration against the velocity-reversal bound 2 v / a")
+    print(
+        f"v {v:g} m/s (start and end, antiparallel), a {a:g} m/s^2, bound {bound:.3f} s; "
+        f"run-out: beyond the line end along the start direction, v^2 / (2 a) = {v * v / (2 * a):.2f} m"
+    )
+    print(
+        f"  {'jerk':>5} {'d m':>5} {'T s':>7} {'bound s':>7} {'T/bound':>7} {'T-bound':>7} "
+        f"{'run-out m':>9} {'plan ms':>7} {'peak v':>7} {'peak a':>7} {'timing':>12}"
+    )
+    for jerk in (5.0, 10.0, 20.0, 50.0):
+        for d in (2.0, 4.0, 6.0, 10.0, 20.0):
+            plan = functools.partial(
+                plan_turn, (0.0, 0.0), (v, 0.0), (0.0, d), (-v, 0.0), limits, jerk_max_m_s3=jerk
+            )
+            turn = plan()
+            t0 = time.perf_counter()
+            for _ in range(repeat):
+                plan()
+            ms = (time.perf_counter() - t0) / repeat * 1e3
+            print(
+                f"  {jerk:5.0f} {d:5.0f} {turn.duration_s:7.3f} {bound:7.3f} "
+                f"{turn.duration_s / bound:7.3f} {turn.duration_s - bound:7.3f} "
+                f"{turn.overshoot_start_m:9.2f} {ms:7.2f} {turn.peak_velocity_m_s:7.3f} "
+                f"{turn.peak_acceleration_m_s2:7.3f} {turn.cross_timing:>12}"
+            )
+    print("  slanted edge (next line starts shifted along), jerk 10, d 6 m:")
+    for shift in (-10.0, -4.0, 4.0, 10.0):
+        turn = plan_turn((0.0, 0.0), (v, 0.0), (shift, 6.0), (-v, 0.0), limits, jerk_max_m_s3=10.0)
+        print(
+            f"    shift {shift:+5.0f} m: T {turn.duration_s:6.3f} s, run-out beyond the line end "
+            f"{turn.overshoot_start_m:5.2f} m, beyond the next line's start {turn.overshoot_end_m:5.2f} m"
+        )
+
+
 def plot_fig3(path: str) -> None:
     import matplotlib
 
@@ -297,12 +338,17 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--plot", metavar="FILE.png", help="also draw Fig. 3")
     parser.add_argument("--quick", action="store_true", help="fewer repetitions")
+    parser.add_argument("--turns-only", action="store_true", help="only the stop-free turn table")
     args = parser.parse_args(argv)
+    if args.turns_only:
+        bench_turns(args.quick)
+        return 0
     bench_planning(args.quick)
     bench_tick(args.quick)
     bench_durations()
     bench_table1()
     bench_closed_loop(args.quick)
+    bench_turns(args.quick)
     if args.plot:
         plot_fig3(args.plot)
     return 0
