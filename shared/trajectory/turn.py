@@ -20,7 +20,10 @@ turn, so it moves sideways while the along axis still cruises at ``v_max`` (say 
 reversal of a turn onto a line shifted backwards), which breaks the speed norm. So there are
 three timings (:data:`CROSS_TIMINGS`): synchronised; cross axis unsynchronised (time-optimal from
 the start, then holding); and cross axis unsynchronised in the time-reversed problem (from the end
-state backwards to the start, so time-optimal up to the end), sampled in forward time.
+state backwards to the start, so time-optimal up to the end), sampled in forward time. An
+unsynchronised axis that reaches a moving target early drifts on at the target velocity, so the
+cross-first timing is used only where the end has no cross velocity, and every candidate must end
+at the end state.
 
 ``phi``, ``vw_max`` (with ``vu_max`` either ``v_max`` or the rest of the speed circle,
 ``sqrt(v_max^2 - vw_max^2)``) and the timing are searched for the shortest duration: a fixed
@@ -28,7 +31,9 @@ grid (Ruckig only), the speed check in order of duration until a few feasible ca
 found, then golden-section refinements of ``phi`` and ``vw_max`` around them (a probe is checked
 only if it would be quicker than the best so far). The search is deterministic and bounded (a fixed
 number of Ruckig calls) and near, not exactly, time-optimal: a denser search finds turns about 1 %
-quicker on average over random problems, up to some 10 % for slow turns onto far lines.
+quicker on average over random problems, up to some 10 % for slow turns onto far lines. Where the
+grid has no feasible candidate (slow turns onto a line shifted far along), ever lower cross speed
+limits are tried: feasible, but slow.
 
 The result is stored as its sections (the union of both axes' phase boundaries), each a cubic in
 time, already rotated to the caller's frame; sampling evaluates the cubic. For a boustrophedon
@@ -439,6 +444,8 @@ class _Search:
         limits = self.axis_limits(choice)
         if limits is None:
             return None
+        if choice.mode == _CROSS_FIRST and self.problem.end_velocity_m_s[1] != 0.0:
+            return None  # it would reach its target early and drift on (see keeps_speed)
         vu, vw, au, aw = limits
         inp = self.inputs[choice.mode]
         inp.max_velocity = [vu, vw]
@@ -450,10 +457,28 @@ class _Search:
             return None
         return trajectory if result in (Result.Working, Result.Finished) else None
 
-    def keeps_speed(self, trajectory: Trajectory) -> bool:
+    def keeps_speed(self, trajectory: Trajectory, mode: int) -> bool:
+        """Whether the candidate keeps the speed norm and really ends at the end state.
+
+        An unsynchronised axis that reaches a moving target early keeps moving at the target
+        velocity (Ruckig extrapolates), so it would end beyond its target: such a candidate is
+        rejected here.
+        """
         duration = float(trajectory.duration)
-        times, states = _sections(trajectory, duration, reverse=False)  # same peak either way
-        bound_sq = (self.problem.v_max_m_s * (1.0 + _SPEED_TOL)) ** 2
+        times, states = _sections(trajectory, duration, reverse=mode == _CROSS_LAST)
+        pu, pw, vu, vw, au, aw, ju, jw = states[-1]
+        last = _phase_state(_Phase(times[-1], pu, vu, au, ju), duration)
+        cross = _phase_state(_Phase(times[-1], pw, vw, aw, jw), duration)
+        p = self.problem
+        scale_m = 1.0 + math.hypot(*p.end_m)
+        if (
+            abs(last[0] - p.end_m[0]) > 1e-6 * scale_m
+            or abs(cross[0] - p.end_m[1]) > 1e-6 * scale_m
+            or abs(last[1] - p.end_velocity_m_s[0]) > 1e-6 * p.v_max_m_s
+            or abs(cross[1] - p.end_velocity_m_s[1]) > 1e-6 * p.v_max_m_s
+        ):
+            return False
+        bound_sq = (p.v_max_m_s * (1.0 + _SPEED_TOL)) ** 2
         return _peak_speed_sq(times, states, duration, bound_sq) <= bound_sq
 
     def duration_s(self, choice: _Choice) -> float:
@@ -464,7 +489,7 @@ class _Search:
         duration = float(trajectory.duration)
         if not _ticks(duration) < _ticks(self.best_duration_s):
             return duration  # no quicker: its speed need not be checked
-        if not self.keeps_speed(trajectory):
+        if not self.keeps_speed(trajectory, choice.mode):
             return math.inf
         self.best_duration_s, self.best = duration, (choice, trajectory)
         return duration
@@ -489,13 +514,13 @@ class _Search:
         families: set[tuple[int, bool, float]] = set()
         for duration, _, choice, trajectory in timed:
             family = (choice.mode, choice.circle, choice.vw_max_m_s)
-            if family in families or not self.keeps_speed(trajectory):
+            if family in families or not self.keeps_speed(trajectory, choice.mode):
                 continue
             seed = choice
             if self.best is None:
                 ties = [c for c in timed if _ticks(c[0]) == _ticks(duration)]
                 for _, _, tie, tie_trajectory in sorted(ties, key=lambda item: item[1]):
-                    if tie_trajectory is trajectory or self.keeps_speed(tie_trajectory):
+                    if tie_trajectory is trajectory or self.keeps_speed(tie_trajectory, tie.mode):
                         self.best_duration_s = float(tie_trajectory.duration)
                         self.best = (tie, tie_trajectory)
                         seed = tie
@@ -554,6 +579,23 @@ def _search(problem: _Problem) -> tuple[_Choice, Trajectory]:
             for phi in phis
         ]
     )
+    # Slow turns onto a line shifted far along (v^2 / a small against the shift) leave no room to
+    # move across at the grid's speeds while the along axis cruises at v_max; much lower cross
+    # limits stretch the along axis too, which then slows down. Feasible, though far from
+    # time-optimal: such a pair of lines is better joined by a turn plus a cruise.
+    fallback = [vw_lo + (v_max - vw_lo) * _VW_FRACTIONS[0] * 0.5**k for k in range(1, 9)]
+    for vw in fallback if search.best is None else ():
+        seeds = search.grid(
+            [
+                _Choice(phi, vw, circle, mode)
+                for mode in _MODES
+                for circle in (False, True)
+                for phi in phis
+            ]
+        )
+        if search.best is not None:
+            vws = sorted({*vws, *fallback})
+            break
     if search.best is None:
         raise TrajectoryError(
             f"no turn keeps |v| <= {v_max} m/s and |a| <= {problem.a_max_m_s2} m/s^2 from "
@@ -776,12 +818,29 @@ class TurnSegment:
 
 
 def _arc_table(turn: TurnSegment) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    """Times and cumulative path lengths at piece boundaries (no piece spans two sections)."""
+    """Times and cumulative path lengths at piece boundaries.
+
+    No piece spans two sections or a critical point of ``|v|^2``: where the speed touches zero it
+    has a kink, which Gauss-Legendre only integrates accurately at the end of a piece.
+    """
     ends = [*turn.section_times_s[1:], turn.duration_s]
     edges: list[float] = []
-    for t0, t1 in zip(turn.section_times_s, ends, strict=True):
-        pieces = max(math.ceil((t1 - t0) / _ARC_PIECE_S), 1)
-        edges.extend(np.linspace(t0, t1, pieces + 1)[:-1].tolist())
+    for t0, t1, (_, _, vx, vy, ax, ay, jx, jy) in zip(
+        turn.section_times_s, ends, turn.sections, strict=True
+    ):
+        cuts = [0.0, t1 - t0]
+        c3 = 0.5 * (jx * jx + jy * jy)
+        if c3 > 0.0:
+            c2 = 1.5 * (ax * jx + ay * jy)
+            c1 = vx * jx + ax * ax + vy * jy + ay * ay
+            roots = _cubic_roots(c3, c2, c1, vx * ax + vy * ay)
+            cuts += [r for r in roots if 0.0 < r < t1 - t0]
+        elif ax != 0.0 or ay != 0.0:  # |v|^2 is a quadratic with its minimum where v . a = 0
+            cuts += [r for r in [-(vx * ax + vy * ay) / (ax * ax + ay * ay)] if 0.0 < r < t1 - t0]
+        cuts = sorted(set(cuts))
+        for a, b in itertools.pairwise(cuts):
+            pieces = max(math.ceil((b - a) / _ARC_PIECE_S), 1)
+            edges.extend((t0 + np.linspace(a, b, pieces + 1)[:-1]).tolist())
     edges.append(turn.duration_s)
     grid = np.asarray(edges)
     lengths = np.concatenate(([0.0], np.cumsum(turn._arc_m(grid[:-1], grid[1:]))))

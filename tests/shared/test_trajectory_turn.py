@@ -212,6 +212,19 @@ def test_turns_in_other_directions() -> None:
         assert turn.peak_acceleration_m_s2 <= 3.0 * (1 + REL)
 
 
+def test_turn_arrives_at_its_end_continuously() -> None:
+    # The end sample is the requested state exactly; the samples just before it must lead there
+    # (an axis that reached a moving target early and drifted on would jump at the end).
+    v1 = (0.9323511936825556, 0.4360886475517097)
+    limits = Limits(1.0625, 1.0)
+    turn = plan_turn((0.0, 0.0), (1.0625, 0.0), (0.0, -1.0), v1, limits, jerk_max_m_s3=2.0)
+    for dt in (1e-3, 1e-6):
+        before = turn.sample(turn.duration_s - dt)
+        gap = math.dist(before.position_xy_m, (0.0, -1.0))
+        assert gap <= 1.0625 * dt * (1 + REL) + 1e-12
+        assert math.dist(before.velocity_xy_m_s, v1) <= 1.0 * dt * (1 + REL) + 1e-12
+
+
 # --- turn: validation -----------------------------------------------------------------------------
 
 
