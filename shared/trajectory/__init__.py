@@ -5,6 +5,7 @@ Two-dimensional and frame-agnostic: ``(x, y)`` metres in whatever horizontal fra
 
 from shared.trajectory.base import Limits, Segment, TrajectoryError, TrajectorySample
 from shared.trajectory.composite import ChainedSegment, TailSegment
+from shared.trajectory.cruise import CruiseSegment
 from shared.trajectory.minjerk import (
     MinJerkAxis,
     ProfileKind,
@@ -19,7 +20,6 @@ from shared.trajectory.moving import MovingStartSegment, moving_start_segment, p
 from shared.trajectory.segments import LineSegment
 from shared.trajectory.turn import (
     TURN_JERK_M_S3,
-    CruiseSegment,
     TurnSegment,
     plan_turn,
     turn_overshoot_m,
