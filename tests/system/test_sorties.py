@@ -24,10 +24,10 @@ from tests.support.stack import inspection_stack
 pytestmark = [pytest.mark.system, pytest.mark.timeout(600)]
 
 FIELD_FILE, FIELD_NAME = "isoxml_py.geojson", "isoxml_blt"  # 0.36 ha, Austria
-WIDTH_M, ALTITUDE_M = 8.0, 6.0
-# A small pack, so that the field needs three: the simulator's cells at 0.8 Ah, and the
+WIDTH_M, ALTITUDE_M = 10.0, 6.0
+# A small pack, so that the field needs three: the simulator's cells at 0.7 Ah, and the
 # station's energy model of the same pack (capacity x 15.4 V, the rest left at its defaults).
-BATTERY_AH = 0.8
+BATTERY_AH = 0.7
 RESERVE = 0.25
 
 
@@ -52,7 +52,7 @@ def test_a_field_in_three_battery_sorties_through_the_station(tmp_path: Path) ->
             "POST",
             "/api/plans",
             json={"fence_id": fence_json["id"], "width_m": WIDTH_M, "bearing_deg": "auto",
-                  "v_max_m_s": 5.0, "a_max_m_s2": 3.0, "altitude_m": ALTITUDE_M,
+                  "v_max_m_s": 7.0, "a_max_m_s2": 3.0, "altitude_m": ALTITUDE_M,
                   "vehicle_id": vehicle},
         )  # fmt: skip
         assert plan["energy"]["sortie_count"] == 3, plan["energy"]
