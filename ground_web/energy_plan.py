@@ -2,11 +2,11 @@
 
 Pure: numbers in, numbers out (no I/O, no clock). The vehicle flies every segment and every
 transit from rest to rest with the paper's profile (:mod:`shared.trajectory`), so a segment's
-energy is the integral of the model's power over that profile's speed,
-``E = integral P(v(t)) dt``. The profile is an accelerating half of a minimum-jerk move, a cruise
-at ``v_max`` and the mirrored braking half: the cruise is exact, the two halves are one
-Gauss-Legendre quadrature (exact for the model's quadratic power curve, whose integrand is a
-polynomial of degree 8 in time there).
+energy is the integral of the model's power over that profile's speed and acceleration,
+``E = integral P(v(t), a(t)) dt``. The profile is an accelerating half of a minimum-jerk move, a
+cruise at ``v_max`` and the mirrored braking half: the cruise is exact, the two halves are one
+eight-node Gauss-Legendre quadrature (exact for the quadratic speed term alone, a polynomial of
+degree 8 in time; the acceleration's smooth thrust factor keeps it within 1e-7).
 
 Outside the plan's path (:class:`FlightEnergy` says how the vehicle flies it):
 
@@ -15,8 +15,8 @@ Outside the plan's path (:class:`FlightEnergy` says how the vehicle flies it):
 * home: :meth:`shared.energy.EnergyModel.home_wh` (what the daemon checks in flight), a straight
   flight at ``v_max`` and the descent at ``descent_m_s``.
 
-The model depends on speed only: accelerating and braking, wind and the tracker's corrections
-cost more than it says (``benchmarks/energy.py`` measures how much on the project simulator).
+Wind and the tracker's corrections cost more than the model says (``benchmarks/energy.py``
+measures how much on the project simulator).
 """
 
 from __future__ import annotations
@@ -41,8 +41,8 @@ __all__ = [
     "takeoff_spend",
 ]
 
-# Eight nodes integrate a polynomial of degree 15 exactly: the power over a minimum-jerk half is
-# one of degree 8 (speed is of degree 4 in time, power quadratic in speed).
+# Eight nodes integrate a polynomial of degree 15 exactly: the speed term of the power over a
+# minimum-jerk half is one of degree 8 (speed is of degree 4 in time, power quadratic in speed).
 _NODES, _WEIGHTS = np.polynomial.legendre.leggauss(8)
 
 
@@ -128,7 +128,7 @@ def move_spend(length_m: float, limits: Limits, model: EnergyModel) -> Spend:
     >>> model = EnergyModel(77.0, 286.4, 292.0, 8.0)
     >>> spend = move_spend(200.0, Limits(8.0, 3.0), model)
     >>> round(spend.time_s, 2), round(spend.energy_wh, 3)
-    (28.83, 2.331)
+    (28.83, 2.355)
     >>> move_spend(0.0, Limits(8.0, 3.0), model)
     Spend(energy_wh=0.0, time_s=0.0)
     """
@@ -138,19 +138,27 @@ def move_spend(length_m: float, limits: Limits, model: EnergyModel) -> Spend:
     half_s = profile.t_s_s / 2.0
     # The minimum-jerk part is symmetric: twice its accelerating half. Where the power curve
     # is clamped (cruise cheaper than hover), the speed passes the cruise speed at the kink:
-    # the quadrature stops there and the rest of the half is flown at cruise power.
+    # one quadrature on each side of it, each over a smooth integrand.
     kink_s = half_s
     if model.cruise_w < model.hover_w and profile.peak_velocity_m_s > model.cruise_speed_m_s:
         kink_s = _time_at_speed_s(profile, model.cruise_speed_m_s)
-    # Over [0, h] the Gauss-Legendre nodes map to h (x + 1) / 2 and the weights scale by h / 2.
-    times_s = kink_s * (_NODES + 1.0) / 2.0
-    powers_w = [model.power_w(profile.sample(float(t))[1]) for t in times_s]
-    half_ws = kink_s / 2.0 * float(np.dot(_WEIGHTS, powers_w)) + model.cruise_w * (half_s - kink_s)
+    half_ws = _power_ws(profile, model, 0.0, kink_s) + _power_ws(profile, model, kink_s, half_s)
     ramps_ws = 2.0 * half_ws
     cruise_ws = 0.0
     if profile.kind is ProfileKind.PIECEWISE:
         cruise_ws = model.power_w(limits.v_max_m_s) * profile.cruise_s
     return Spend((ramps_ws + cruise_ws) / 3600.0, profile.duration_s)
+
+
+def _power_ws(profile: RestToRestProfile, model: EnergyModel, t0_s: float, t1_s: float) -> float:
+    """The model's power integrated over ``[t0_s, t1_s]`` of ``profile`` (Gauss-Legendre)."""
+    if t1_s <= t0_s:
+        return 0.0
+    # Over [t0, t1] the nodes map to t0 + (t1 - t0) (x + 1) / 2 and the weights scale by half.
+    times_s = t0_s + (t1_s - t0_s) * (_NODES + 1.0) / 2.0
+    samples = [profile.sample(float(t)) for t in times_s]
+    powers_w = [model.power_w(speed, acceleration) for _, speed, acceleration, _ in samples]
+    return (t1_s - t0_s) / 2.0 * float(np.dot(_WEIGHTS, powers_w))
 
 
 def _time_at_speed_s(profile: RestToRestProfile, speed_m_s: float) -> float:
@@ -235,9 +243,9 @@ def energy_table(
     >>> table = energy_table([(0, 0), (200, 0), (200, 6)], ["line", "connection"], (0, -10),
     ...                      limits=Limits(8.0, 3.0), flight=flight, altitude_m=14.0)
     >>> [round(s.energy_wh, 3) for s in table.segments]
-    [2.331, 0.271]
+    [2.355, 0.28]
     >>> round(table.outbound[0].energy_wh, 3), round(table.inbound[2].time_s, 1)
-    (1.092, 45.1)
+    (1.105, 45.1)
     """
     if len(kinds) != len(points_xy_m) - 1:
         raise ValueError(f"{len(points_xy_m)} turning points but {len(kinds)} segment kinds")

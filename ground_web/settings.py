@@ -43,8 +43,8 @@ DEFAULT_ENERGY = EnergyModel(
 Sorties are planned to leave ``DEFAULT_ENERGY_MARGIN_FRACTION`` of the pack on top of the
 reserve: the daemon ends a sortie early once the energy left falls to the flight home, the
 reserve and its own margin (``FIELD_DAEMON_ENERGY_MARGIN_FRACTION``, 0.02), and the model,
-which knows speed only, predicts less than the simulator draws for accelerating and braking
-(``benchmarks/energy.py --fly``).
+which knows calm air only, predicts less than the simulator draws in wind and for the tracker's
+corrections (``benchmarks/energy.py --fly``).
 """
 DEFAULT_ENERGY_MARGIN_FRACTION = 0.05
 

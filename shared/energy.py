@@ -19,7 +19,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["EnergyModel"]
+__all__ = ["STANDARD_GRAVITY_M_S2", "EnergyModel"]
+
+STANDARD_GRAVITY_M_S2 = 9.80665
 
 
 @dataclass(frozen=True, slots=True)
@@ -104,19 +106,29 @@ class EnergyModel:
         """Energy one sortie may spend, take-off to landing: the pack less the reserve."""
         return self.usable_wh - self.reserve_wh
 
-    def power_w(self, speed_m_s: float) -> float:
-        """Electrical power in level flight at a ground speed (calm air).
+    def power_w(self, speed_m_s: float, acceleration_m_s2: float = 0.0) -> float:
+        """Electrical power in level flight at a ground speed (calm air), while accelerating.
+
+        ``acceleration_m_s2`` is the horizontal acceleration (either sign: braking costs the
+        same): accelerating at ``a`` takes ``sqrt(1 + (a / g)^2)`` times the thrust, and a
+        rotor's power grows as thrust^1.5 (momentum theory), so the power of steady flight at
+        that speed is scaled by ``(1 + (a / g)^2)^0.75``; 7 % more at 3 m/s^2.
 
         Examples
         --------
         >>> m = EnergyModel(usable_wh=80.0, hover_w=300.0, cruise_w=270.0, cruise_speed_m_s=6.0)
         >>> round(m.power_w(3.0), 1), m.power_w(12.0)
         (292.5, 270.0)
+        >>> round(m.power_w(0.0, acceleration_m_s2=3.0) / m.power_w(0.0), 3)
+        1.069
         """
         ratio = abs(speed_m_s) / self.cruise_speed_m_s
         if self.cruise_w < self.hover_w:
             ratio = min(ratio, 1.0)
-        return self.hover_w + (self.cruise_w - self.hover_w) * ratio * ratio
+        level_w = self.hover_w + (self.cruise_w - self.hover_w) * ratio * ratio
+        if acceleration_m_s2 == 0.0:
+            return level_w
+        return level_w * (1.0 + (acceleration_m_s2 / STANDARD_GRAVITY_M_S2) ** 2) ** 0.75
 
     def energy_wh(self, duration_s: float, speed_m_s: float) -> float:
         """Energy of ``duration_s`` seconds at a steady ground speed (hover and climbs: 0)."""

@@ -29,9 +29,10 @@ def _sampled_wh(
     """The power integrated over the flown profile by the trapezoid rule, densely sampled."""
     segment = LineSegment.rest_to_rest((0.0, 0.0), (length_m, 0.0), limits)
     dt = segment.duration_s / samples
+    flown = [segment.sample(k * dt) for k in range(samples + 1)]
     powers = [
-        model.power_w(math.hypot(*segment.sample(k * dt).velocity_xy_m_s))
-        for k in range(samples + 1)
+        model.power_w(math.hypot(*s.velocity_xy_m_s), math.hypot(*s.acceleration_xy_m_s2))
+        for s in flown
     ]
     return (sum(powers) - (powers[0] + powers[-1]) / 2.0) * dt / 3600.0
 
@@ -67,8 +68,25 @@ def test_segment_energy_lies_between_hover_and_cruise_power(
     limits = Limits(v_max_m_s, a_max_m_s2)
     spend = move_spend(length_m, limits, DEFAULT_ENERGY)
     low = DEFAULT_ENERGY.energy_wh(spend.time_s, 0.0)
-    high = DEFAULT_ENERGY.energy_wh(spend.time_s, v_max_m_s)
-    assert low - 1e-12 <= spend.energy_wh <= high + 1e-12
+    # At most the power of cruise while accelerating at a_max throughout.
+    high_w = DEFAULT_ENERGY.power_w(v_max_m_s, a_max_m_s2)
+    assert low - 1e-12 <= spend.energy_wh <= high_w * spend.time_s / 3600.0 + 1e-12
+
+
+def test_accelerating_and_braking_cost_more_than_the_same_speeds_held() -> None:
+    # 10 m at 8 m/s and 3 m/s^2 is mostly acceleration: the thrust factor shows.
+    spend = move_spend(10.0, LIMITS, DEFAULT_ENERGY)
+    segment = LineSegment.rest_to_rest((0.0, 0.0), (10.0, 0.0), LIMITS)
+    dt = segment.duration_s / 2000
+    level_wh = (
+        sum(
+            DEFAULT_ENERGY.power_w(math.hypot(*segment.sample((k + 0.5) * dt).velocity_xy_m_s))
+            for k in range(2000)
+        )
+        * dt
+        / 3600.0
+    )
+    assert 1.01 * level_wh < spend.energy_wh < 1.07 * level_wh
 
 
 def test_takeoff_is_a_climb_at_hover_power() -> None:

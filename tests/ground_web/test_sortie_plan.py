@@ -69,12 +69,12 @@ def test_a_large_field_is_split_into_sorties_that_each_fit_the_pack() -> None:
         assert s["energy_fraction"] <= 1.0 - DEFAULT_ENERGY.reserve_fraction + 1e-9
         parts = s["outbound_wh"] + s["path_wh"] + s["inbound_wh"]
         assert s["energy_wh"] == pytest.approx(parts)
-    # The path's energy lies between hover and cruise power over the coverage time; the
-    # sorties' time adds take-offs, transits and landings to it.
+    # The path's energy lies between hover power and cruise power while accelerating at a_max
+    # over the coverage time; the sorties' time adds take-offs, transits and landings to it.
     coverage_s = result["metrics"]["flight_time_s"]
     path_wh = sum(s["path_wh"] for s in sorties)
     assert DEFAULT_ENERGY.energy_wh(coverage_s, 0.0) <= path_wh
-    assert path_wh <= DEFAULT_ENERGY.energy_wh(coverage_s, 8.0)
+    assert path_wh <= DEFAULT_ENERGY.power_w(8.0, 3.0) * coverage_s / 3600.0
     assert energy["time_s"] > coverage_s + len(sorties) * 15.0 / FLIGHT.climb_m_s
     assert any(
         w.startswith(f"the plan needs {len(sorties)} battery sorties") for w in result["warnings"]
