@@ -51,7 +51,6 @@ from onboard_daemon.watchdog import SafetyWatchdog, WatchdogLimits
 from shared.geo import GeoPoint, LocalFrame
 from shared.messages import (
     Ack,
-    AckOf,
     AckResult,
     Command,
     Event,
@@ -421,22 +420,7 @@ class Daemon:
 
 
 def _refusal(body: Mission | Command, reason: str, *, retry_later: bool = False) -> Ack:
-    if isinstance(body, Mission):
-        return Ack(
-            of_type=AckOf.MISSION,
-            ref_id=body.mission_id,
-            version=body.version,
-            result=AckResult.REFUSED,
-            error=reason,
-            retry_later=retry_later,
-        )
-    return Ack(
-        of_type=AckOf.COMMAND,
-        ref_id=body.command_id,
-        result=AckResult.REFUSED,
-        error=reason,
-        retry_later=retry_later,
-    )
+    return Ack.answering(body, AckResult.REFUSED, reason, retry_later=retry_later)
 
 
 # --- command line ----------------------------------------------------------------------------

@@ -128,7 +128,7 @@ class EnergyModel:
         level_w = self.hover_w + (self.cruise_w - self.hover_w) * ratio * ratio
         if acceleration_m_s2 == 0.0:
             return level_w
-        return level_w * (1.0 + (acceleration_m_s2 / STANDARD_GRAVITY_M_S2) ** 2) ** 0.75
+        return level_w * math.pow(1.0 + (acceleration_m_s2 / STANDARD_GRAVITY_M_S2) ** 2, 0.75)
 
     def energy_wh(self, duration_s: float, speed_m_s: float) -> float:
         """Energy of ``duration_s`` seconds at a steady ground speed (hover and climbs: 0)."""

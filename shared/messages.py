@@ -518,6 +518,42 @@ class Ack(_Informational):
             raise ValueError("only a refused ack can ask to retry later")
         return self
 
+    @classmethod
+    def answering(
+        cls,
+        body: Mission | Command,
+        result: AckResult,
+        error: str | None = None,
+        *,
+        retry_later: bool = False,
+    ) -> Ack:
+        """The ack of ``body``: its id, and its version for a mission; ``error`` is clipped.
+
+        Examples
+        --------
+        >>> abort = Command(command_id="c-7", kind=CommandKind.ABORT)
+        >>> ack = Ack.answering(abort, AckResult.REFUSED, "nothing to abort")
+        >>> ack.of_type.value, ack.ref_id, ack.version, ack.error
+        ('command', 'c-7', None, 'nothing to abort')
+        """
+        text = None if error is None else clip_text(error)
+        if isinstance(body, Mission):
+            return cls(
+                of_type=AckOf.MISSION,
+                ref_id=body.mission_id,
+                version=body.version,
+                result=result,
+                error=text,
+                retry_later=retry_later,
+            )
+        return cls(
+            of_type=AckOf.COMMAND,
+            ref_id=body.command_id,
+            result=result,
+            error=text,
+            retry_later=retry_later,
+        )
+
 
 class Telemetry(_Informational):
     """Vehicle -> ground: state and progress, sent at the telemetry rate.

@@ -35,7 +35,6 @@ from websockets.exceptions import ConnectionClosed, InvalidHandshake, InvalidURI
 from shared.messages import (
     MAX_MESSAGE_BYTES,
     Ack,
-    AckOf,
     AckResult,
     Command,
     ErrorMessage,
@@ -392,11 +391,4 @@ class GroundLink:
         except Exception as exc:
             # The handler's bug must not take down the link; the operator sees it in the ack.
             log.exception("handling %s failed", body.type)
-            if isinstance(body, Mission):
-                of_type, ref_id, version = AckOf.MISSION, body.mission_id, body.version
-            else:
-                of_type, ref_id, version = AckOf.COMMAND, body.command_id, None
-            text = clip_text(f"{type(exc).__name__}: {exc}")
-            return Ack(
-                of_type=of_type, ref_id=ref_id, version=version, result=AckResult.ERROR, error=text
-            )
+            return Ack.answering(body, AckResult.ERROR, f"{type(exc).__name__}: {exc}")

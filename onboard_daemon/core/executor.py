@@ -117,7 +117,6 @@ from shared.messages import (
     SORTIE_ENERGY_LOW,
     SORTIE_RETURNING,
     Ack,
-    AckOf,
     AckResult,
     Capture,
     Command,
@@ -268,17 +267,12 @@ class MissionExecutor(ExecutorCommands):
             return self._finish(vehicle)
         refusal = self._run_command(command, vehicle)
         if refusal is None:
-            ack = Ack(of_type=AckOf.COMMAND, ref_id=command.command_id, result=AckResult.ACCEPTED)
+            ack = Ack.answering(command, AckResult.ACCEPTED)
             self._event(
                 EventLevel.INFO, f"command.{command.kind.value}", self._command_text(command)
             )
         else:
-            ack = Ack(
-                of_type=AckOf.COMMAND,
-                ref_id=command.command_id,
-                result=AckResult.REFUSED,
-                error=refusal,
-            )
+            ack = Ack.answering(command, AckResult.REFUSED, refusal)
         self._seen_commands[command.command_id] = ack
         while len(self._seen_commands) > _MAX_SEEN_COMMANDS:
             self._seen_commands.popitem(last=False)

@@ -49,7 +49,6 @@ from onboard_daemon.core.timescale import ReferenceClock
 from onboard_daemon.core.tracker import Reference
 from shared.messages import (
     Ack,
-    AckOf,
     AckResult,
     Capture,
     EndBehaviour,
@@ -280,15 +279,7 @@ class ExecutorState:
         )
 
     def _ack_mission(self, mission: Mission, result: AckResult, error: str | None = None) -> None:
-        self._pending.acks.append(
-            Ack(
-                of_type=AckOf.MISSION,
-                ref_id=mission.mission_id,
-                version=mission.version,
-                result=result,
-                error=None if error is None else clip_text(error),
-            )
-        )
+        self._pending.acks.append(Ack.answering(mission, result, error))
 
     def _begin(self, now_s: float, vehicle: VehicleSnapshot) -> None:
         self._now_s = now_s

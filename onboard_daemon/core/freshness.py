@@ -36,7 +36,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from onboard_daemon.core.persist import PersistError
-from shared.messages import STOP_COMMANDS, Ack, AckOf, AckResult, Command, Mission
+from shared.messages import STOP_COMMANDS, Ack, AckResult, Command, Mission
 
 __all__ = [
     "MAX_SEEN_COMMANDS",
@@ -128,7 +128,7 @@ class SeenRequests:
         if isinstance(body, Command):
             if body.command_id not in self._commands:
                 return None
-            return Ack(of_type=AckOf.COMMAND, ref_id=body.command_id, result=AckResult.DUPLICATE)
+            return Ack.answering(body, AckResult.DUPLICATE)
         seen = self._missions.get(body.mission_id)
         if seen is None or body.version > seen or (body.mission_id, body.version) == current:
             return None
@@ -139,13 +139,7 @@ class SeenRequests:
                 f"{_name(body)} was received before and is not the mission held now: a repeated"
                 " or replayed mission is not flown again"
             )
-        return Ack(
-            of_type=AckOf.MISSION,
-            ref_id=body.mission_id,
-            version=body.version,
-            result=AckResult.REFUSED,
-            error=why,
-        )
+        return Ack.answering(body, AckResult.REFUSED, why)
 
     def record(self, body: Mission | Command) -> None:
         """Remember an accepted body."""
