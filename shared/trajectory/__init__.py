@@ -1,4 +1,5 @@
-"""Segment trajectories: the paper's rest-to-rest profiles, moving starts, chained missions, turns.
+"""Segment trajectories: the paper's rest-to-rest profiles, moving starts, chained missions, turns,
+and the stop-free path of a whole mission.
 
 Two-dimensional and frame-agnostic: ``(x, y)`` metres in whatever horizontal frame the caller uses.
 """
@@ -18,6 +19,7 @@ from shared.trajectory.minjerk import (
 from shared.trajectory.mission import MissionSample, MissionTrajectory
 from shared.trajectory.moving import MovingStartSegment, moving_start_segment, planar_peaks
 from shared.trajectory.segments import LineSegment
+from shared.trajectory.stop_free import StopFreePath, stop_free_path, velocity_reversal_bound_s
 from shared.trajectory.turn import (
     TURN_JERK_M_S3,
     TurnSegment,
@@ -38,6 +40,7 @@ __all__ = [
     "ProfileKind",
     "RestToRestProfile",
     "Segment",
+    "StopFreePath",
     "TailSegment",
     "TrajectoryError",
     "TrajectorySample",
@@ -47,7 +50,9 @@ __all__ = [
     "planar_peaks",
     "rest_to_rest_duration_s",
     "rest_to_rest_profile",
+    "stop_free_path",
     "stopping_distance_m",
     "threshold_length_m",
     "turn_overshoot_m",
+    "velocity_reversal_bound_s",
 ]

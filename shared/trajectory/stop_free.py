@@ -1,0 +1,411 @@
+"""The stop-free path of a whole mission: lines at cruise speed, turns between them that never stop.
+
+Every inspection line is a :class:`~shared.trajectory.cruise.CruiseSegment` at ``v_max``; every
+connection between two lines is a jerk-limited turn (:func:`~shared.trajectory.turn.plan_turn`)
+from the end of one line at cruise to the start of the next at cruise. The vehicle waits at rest
+on the backward extension of the first line and runs up to cruise speed before it (the run-up);
+after the last line it brakes to rest beyond it (the run-out).
+
+The mission's segment indexing is kept 1:1 (photos, sorties and progress are addressed by segment
+index): ``segments[i]`` flies mission segment ``i``. The run-up and run-out are extra pieces
+outside that indexing. Edge cases:
+
+- a connection at the very start or end of the path (say from the UAV's start point) starts or
+  ends at rest, and then takes the place of the run-up or run-out;
+- two lines in a row: chained at cruise if the velocity does not change, otherwise the first is
+  flown to its end and then loops back onto the second (a turn at the shared point);
+- a long connection, between blocks of a concave field, that no single turn keeps within the
+  limits, or that a single turn flies slowly: turned onto the chord, flown at cruise along it,
+  and turned onto the next line.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from shared.trajectory.base import Limits, Segment, TrajectoryError, Vec2, check_vec2
+from shared.trajectory.composite import ChainedSegment
+from shared.trajectory.cruise import CruiseSegment
+from shared.trajectory.mission import JOIN_TOLERANCE_M_S, MissionSample, MissionTrajectory
+from shared.trajectory.turn import TURN_JERK_M_S3, TurnSegment, _projection_max, plan_turn
+
+__all__ = ["StopFreePath", "stop_free_path", "velocity_reversal_bound_s"]
+
+LINE, CONNECTION = "line", "connection"
+CRUISE_TOLERANCE = 0.05  # a line counts as cruised where the speed is within 5 % of v_max
+_ZERO: Vec2 = (0.0, 0.0)
+# A connection longer than this many v^2 / a also tries the turn-cruise-turn form: a single turn
+# onto a far line is feasible there only with a low cross speed, which is slow.
+_LONG_CHORD_TURNS = 2.0
+_LEAD_TURNS = (0.5, 1.0, 2.0)  # lead-in distances (in v^2 / a) of the turns onto the chord tried
+
+
+def velocity_reversal_bound_s(
+    line_lengths_m: Sequence[float], turn_count: int, limits: Limits
+) -> float:
+    """The lower bound on a boustrophedon's coverage time: lines at cruise, a reversal per turn.
+
+    Each line takes ``length / v_max``; each turn reverses the velocity from ``+v_max`` to
+    ``-v_max``, which at ``|a| <= a_max`` takes at least ``2 v_max / a_max``.
+
+    Examples
+    --------
+    The paper's field at 4 m: 6 lines of 51 m and 5 turns at v 8 m/s, a 3 m/s^2.
+
+    >>> round(velocity_reversal_bound_s([51.0] * 6, 5, Limits(8.0, 3.0)), 1)
+    64.9
+    >>> velocity_reversal_bound_s([-1.0], 0, Limits(8.0, 3.0))
+    Traceback (most recent call last):
+    ...
+    shared.trajectory.base.TrajectoryError: line_lengths_m[0] must be a finite length >= 0, got -1.0
+    """
+    if not isinstance(limits, Limits):
+        raise TrajectoryError(f"limits must be a Limits, got {limits!r}")
+    if isinstance(turn_count, bool) or not isinstance(turn_count, int) or turn_count < 0:
+        raise TrajectoryError(f"turn_count must be an integer >= 0, got {turn_count!r}")
+    total_m = 0.0
+    for i, length in enumerate(line_lengths_m):
+        if not (math.isfinite(length) and length >= 0.0):
+            raise TrajectoryError(
+                f"line_lengths_m[{i}] must be a finite length >= 0, got {length!r}"
+            )
+        total_m += float(length)
+    v, a = limits.v_max_m_s, limits.a_max_m_s2
+    return total_m / v + turn_count * 2.0 * v / a
+
+
+def _reach_m(segment: Segment, origin: Vec2, direction: Vec2) -> float:
+    """Exact maximum of ``(p(t) - origin) . direction`` over a segment (turns, cruises, chains)."""
+    if isinstance(segment, TurnSegment):
+        return _projection_max(
+            segment.section_times_s, segment.sections, segment.duration_s, origin, direction
+        )
+    if isinstance(segment, ChainedSegment):
+        return max(_reach_m(piece, origin, direction) for piece in segment.pieces)
+    # A straight piece: the extremes of a linear function are at its ends.
+    return max(
+        (p[0] - origin[0]) * direction[0] + (p[1] - origin[1]) * direction[1]
+        for p in (segment.start_xy_m, segment.end_xy_m)
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class _Motion:
+    """A piece flown between lines, and the lines it leaves and joins (segment indices)."""
+
+    segment: Segment
+    after_line: int | None
+    before_line: int | None
+
+
+@dataclass(frozen=True, slots=True)
+class StopFreePath:
+    """A mission flown stop-free; build it with :func:`stop_free_path`.
+
+    ``segments[i]`` flies mission segment ``i`` (of kind ``kinds[i]``); ``line_pieces[i]`` is the
+    cruise that flies line ``i`` (``None`` for a connection). ``run_up`` starts at rest where the
+    vehicle waits and ends at the first line's start at cruise; ``run_out`` brakes from the last
+    line's end to rest. Either is ``None`` where the path starts or ends with a connection (that
+    connection then starts or ends at rest). The path's clock starts at the run-up's start.
+    """
+
+    segments: tuple[Segment, ...]
+    kinds: tuple[str, ...]
+    line_pieces: tuple[CruiseSegment | None, ...]
+    run_up: TurnSegment | None
+    run_out: TurnSegment | None
+    limits: Limits
+    motions: tuple[_Motion, ...]
+    chain: MissionTrajectory
+
+    @property
+    def start_xy_m(self) -> Vec2:
+        """Where the vehicle waits at rest before the path."""
+        return self.chain.segments[0].start_xy_m
+
+    @property
+    def end_xy_m(self) -> Vec2:
+        """Where the vehicle comes to rest after the path."""
+        return self.chain.segments[-1].end_xy_m
+
+    @property
+    def duration_s(self) -> float:
+        """Run-up, all segments and run-out."""
+        return self.chain.duration_s
+
+    @property
+    def segment_durations_s(self) -> tuple[float, ...]:
+        return tuple(seg.duration_s for seg in self.segments)
+
+    @property
+    def run_up_s(self) -> float:
+        return self.run_up.duration_s if self.run_up is not None else 0.0
+
+    @property
+    def run_out_s(self) -> float:
+        return self.run_out.duration_s if self.run_out is not None else 0.0
+
+    @property
+    def coverage_duration_s(self) -> float:
+        """From the first line's start to the last line's end (0.0 without lines)."""
+        lines = [i for i, kind in enumerate(self.kinds) if kind == LINE]
+        if not lines:
+            return 0.0
+        return sum(seg.duration_s for seg in self.segments[lines[0] : lines[-1] + 1])
+
+    @property
+    def line_cruise_fraction(self) -> float:
+        """Share of inspection-line length flown within 5 % of the cruise speed ``v_max``.
+
+        Measured from the line pieces' speed profiles, not assumed (0.0 without lines).
+        """
+        pieces = [p for p in self.line_pieces if p is not None]
+        total_m = sum(p.length_m for p in pieces)
+        floor_m_s = (1.0 - CRUISE_TOLERANCE) * self.limits.v_max_m_s
+        cruise_m = sum(p.distance_above_speed_m(floor_m_s) for p in pieces)
+        return cruise_m / total_m if total_m > 0.0 else 0.0
+
+    @property
+    def max_overshoot_m(self) -> float:
+        """How far the motion between lines reaches beyond the line ends, along each line.
+
+        For every line end: the furthest the adjacent turn, run-up or run-out goes beyond the end
+        point along the line's direction (beyond its start: against it). The turn area an operator
+        must allow past the line ends; 0.0 without lines.
+        """
+        best = 0.0
+        for motion in self.motions:
+            if motion.after_line is not None:
+                line = self.line_pieces[motion.after_line]
+                assert line is not None
+                best = max(best, _reach_m(motion.segment, line.end_xy_m, line.direction_xy))
+            if motion.before_line is not None:
+                line = self.line_pieces[motion.before_line]
+                assert line is not None
+                ux, uy = line.direction_xy
+                best = max(best, _reach_m(motion.segment, line.start_xy_m, (-ux, -uy)))
+        return best
+
+    def sample(self, t_s: float) -> MissionSample:
+        """The reference at ``t_s`` from the run-up's start, clamped to ``[0, duration_s]``.
+
+        ``segment_index`` is the mission's: -1 during the run-up, ``len(segments)`` during the
+        run-out; ``distance_along_m`` counts from the run-up's start.
+
+        Examples
+        --------
+        >>> points, kinds = [(0, 0), (50, 0), (50, 6), (0, 6)], ["line", "connection", "line"]
+        >>> path = stop_free_path(points, kinds, Limits(8.0, 3.0))
+        >>> path.sample(0.0).segment_index, path.sample(0.0).velocity_xy_m_s
+        (-1, (0.0, 0.0))
+        >>> on_line = path.sample(path.run_up_s + 1.0)
+        >>> on_line.segment_index, on_line.position_xy_m, on_line.velocity_xy_m_s
+        (0, (8.0, 0.0), (8.0, 0.0))
+        >>> path.sample(1e9).segment_index, path.sample(1e9).finished
+        (3, True)
+        """
+        s = self.chain.sample(t_s)
+        index = s.segment_index - (1 if self.run_up is not None else 0)
+        return MissionSample(
+            s.position_xy_m,
+            s.velocity_xy_m_s,
+            s.acceleration_xy_m_s2,
+            s.jerk_xy_m_s3,
+            index,
+            s.segment_t_s,
+            s.distance_along_m,
+            s.finished,
+        )
+
+
+def _straight_up_m(limits: Limits, jerk_max_m_s3: float) -> float:
+    """Distance a jerk-limited, time-optimal run from rest to ``v_max`` takes (1-D)."""
+    v, a, j = limits.v_max_m_s, limits.a_max_m_s2, jerk_max_m_s3
+    if v >= a * a / j:  # acceleration reaches a_max: ramp, hold, ramp down; symmetric in time
+        return v / 2.0 * (v / a + a / j)
+    return v * math.sqrt(v / j)  # acceleration peaks at sqrt(v j) after sqrt(v / j)
+
+
+def _connection(
+    index: int,
+    start: tuple[Vec2, Vec2],
+    end: tuple[Vec2, Vec2],
+    limits: Limits,
+    jerk_max_m_s3: float,
+) -> Segment:
+    """The quickest of a single turn and, for a long chord, turn onto it, cruise, turn off it.
+
+    ``start`` and ``end`` are (position, velocity) pairs.
+    """
+    (p0, v0), (p1, v1) = start, end
+    candidates: list[Segment] = []
+    failure: TrajectoryError | None = None
+    try:
+        candidates.append(plan_turn(p0, v0, p1, v1, limits, jerk_max_m_s3=jerk_max_m_s3))
+    except TrajectoryError as error:
+        failure = error
+    v, a = limits.v_max_m_s, limits.a_max_m_s2
+    chord = (p1[0] - p0[0], p1[1] - p0[1])
+    chord_m = math.hypot(*chord)
+    scale_m = v * v / a
+    if chord_m > _LONG_CHORD_TURNS * scale_m or not candidates:
+        c = (chord[0] / chord_m, chord[1] / chord_m)
+        vc = (v * c[0], v * c[1])
+        for lead in _LEAD_TURNS:
+            lead_m = lead * scale_m
+            if 2.0 * lead_m >= chord_m:
+                continue
+            q0 = (p0[0] + lead_m * c[0], p0[1] + lead_m * c[1])
+            q1 = (p1[0] - lead_m * c[0], p1[1] - lead_m * c[1])
+            try:
+                onto = plan_turn(p0, v0, q0, vc, limits, jerk_max_m_s3=jerk_max_m_s3)
+                off = plan_turn(q1, vc, p1, v1, limits, jerk_max_m_s3=jerk_max_m_s3)
+            except TrajectoryError as error:
+                failure = error
+                continue
+            cruise = CruiseSegment(q0, q1, v, limits)
+            candidates.append(ChainedSegment([onto, cruise, off], kind=CONNECTION))
+    if not candidates:
+        raise TrajectoryError(f"segment {index} (connection): {failure}")
+    return min(candidates, key=lambda seg: seg.duration_s)
+
+
+def stop_free_path(
+    points_xy_m: Sequence[Vec2],
+    kinds: Sequence[str],
+    limits: Limits,
+    *,
+    jerk_max_m_s3: float = TURN_JERK_M_S3,
+) -> StopFreePath:
+    """The stop-free path of a mission: each line at ``v_max``, turns between them at speed.
+
+    ``points_xy_m`` are the mission's turning points (any horizontal frame, metres), ``kinds``
+    the kind of each segment between them (``"line"`` or ``"connection"``). The limits are norms
+    in the plane; ``jerk_max_m_s3`` bounds the jerk of turns, run-up and run-out per axis of each
+    turn's frame. See the module notes for the edge cases.
+
+    Raises
+    ------
+    TrajectoryError
+        For fewer than two points, a ``kinds`` of the wrong length or with an unknown kind, a
+        non-finite point, a zero-length segment, or a connection no turn can fly (the message
+        names the segment index).
+
+    Examples
+    --------
+    Two 50 m lines 6 m apart at 8 m/s with 3 m/s^2: the turn takes a little more than the
+    velocity reversal ``2 v / a = 5.33 s`` and reaches 12.2 m beyond the line ends.
+
+    >>> path = stop_free_path([(0, 0), (50, 0), (50, 6), (0, 6)], ["line", "connection", "line"],
+    ...                       Limits(8.0, 3.0))
+    >>> [type(s).__name__ for s in path.segments]
+    ['CruiseSegment', 'TurnSegment', 'CruiseSegment']
+    >>> [round(t, 2) for t in path.segment_durations_s], round(path.run_up_s, 2)
+    ([6.25, 5.79, 6.25], 2.97)
+    >>> [round(c, 2) for c in path.start_xy_m], path.line_cruise_fraction
+    ([-11.87, 0.0], 1.0)
+    >>> round(path.max_overshoot_m, 1), round(path.duration_s, 2)
+    (12.2, 24.23)
+    >>> stop_free_path([(0, 0), (50, 0), (50, 0)], ["line", "connection"], Limits(8.0, 3.0))
+    Traceback (most recent call last):
+    ...
+    shared.trajectory.base.TrajectoryError: segment 1 (connection) has zero length at (50.0, 0.0)
+    """
+    if not isinstance(limits, Limits):
+        raise TrajectoryError(f"limits must be a Limits, got {limits!r}")
+    points = [check_vec2(f"points_xy_m[{i}]", p) for i, p in enumerate(points_xy_m)]
+    if len(points) < 2:
+        raise TrajectoryError(
+            f"a stop-free path needs at least 2 turning points, got {len(points)}"
+        )
+    n = len(points) - 1
+    kinds_t = tuple(kinds)
+    if len(kinds_t) != n:
+        raise TrajectoryError(
+            f"kinds must have one entry per segment ({n} for {n + 1} points), got {len(kinds_t)}"
+        )
+    for i, kind in enumerate(kinds_t):
+        if kind not in (LINE, CONNECTION):
+            raise TrajectoryError(f"segment {i}: kind must be 'line' or 'connection', got {kind!r}")
+        if points[i] == points[i + 1]:
+            raise TrajectoryError(f"segment {i} ({kind}) has zero length at {points[i]}")
+    v = limits.v_max_m_s
+    cruises: list[CruiseSegment | None] = [
+        CruiseSegment(points[i], points[i + 1], v, limits) if kind == LINE else None
+        for i, kind in enumerate(kinds_t)
+    ]
+
+    def entry_velocity(i: int) -> Vec2:  # the velocity segment i starts with
+        cruise = cruises[i] if 0 <= i < n else None
+        return cruise.start_velocity_xy_m_s if cruise is not None else _ZERO
+
+    def exit_velocity(i: int) -> Vec2:  # the velocity segment i ends with
+        cruise = cruises[i] if 0 <= i < n else None
+        return cruise.end_velocity_xy_m_s if cruise is not None else _ZERO
+
+    segments: list[Segment] = []
+    motions: list[_Motion] = []
+    for i, cruise in enumerate(cruises):
+        if cruise is None:
+            seg = _connection(
+                i,
+                (points[i], exit_velocity(i - 1)),
+                (points[i + 1], entry_velocity(i + 1)),
+                limits,
+                jerk_max_m_s3,
+            )
+            after = i - 1 if i > 0 and cruises[i - 1] is not None else None
+            before = i + 1 if i + 1 < n and cruises[i + 1] is not None else None
+            segments.append(seg)
+            motions.append(_Motion(seg, after, before))
+            continue
+        following = cruises[i + 1] if i + 1 < n else None
+        v_next = following.start_velocity_xy_m_s if following is not None else None
+        v_here = cruise.end_velocity_xy_m_s
+        if v_next is None or math.dist(v_here, v_next) <= JOIN_TOLERANCE_M_S:
+            segments.append(cruise)
+            continue
+        # A corner between two lines: fly this line to its end, then loop back onto the next.
+        try:
+            loop = plan_turn(
+                points[i + 1], v_here, points[i + 1], v_next, limits, jerk_max_m_s3=jerk_max_m_s3
+            )
+        except TrajectoryError as error:
+            raise TrajectoryError(
+                f"segment {i} (line): the corner onto line {i + 1}: {error}"
+            ) from error
+        segments.append(ChainedSegment([cruise, loop], kind=LINE))
+        motions.append(_Motion(loop, i, i + 1))
+
+    lead_m = _straight_up_m(limits, jerk_max_m_s3) + 1e-6  # a hair more: never short of speed
+    run_up = run_out = None
+    first, last = cruises[0], cruises[-1]
+    if first is not None:
+        (x, y), (ux, uy) = first.start_xy_m, first.direction_xy
+        run_up = plan_turn(
+            (x - lead_m * ux, y - lead_m * uy), _ZERO, (x, y), first.start_velocity_xy_m_s,
+            limits, jerk_max_m_s3=jerk_max_m_s3,
+        )  # fmt: skip
+        motions.insert(0, _Motion(run_up, None, 0))
+    if last is not None:
+        (x, y), (ux, uy) = last.end_xy_m, last.direction_xy
+        run_out = plan_turn(
+            (x, y), last.end_velocity_xy_m_s, (x + lead_m * ux, y + lead_m * uy), _ZERO,
+            limits, jerk_max_m_s3=jerk_max_m_s3,
+        )  # fmt: skip
+        motions.append(_Motion(run_out, n - 1, None))
+    chain = MissionTrajectory(
+        [*([run_up] if run_up else []), *segments, *([run_out] if run_out else [])]
+    )
+    return StopFreePath(
+        segments=tuple(segments),
+        kinds=kinds_t,
+        line_pieces=tuple(cruises),
+        run_up=run_up,
+        run_out=run_out,
+        limits=limits,
+        motions=tuple(motions),
+        chain=chain,
+    )
