@@ -173,7 +173,9 @@ class StopFreePath:
 
         For every line end: the furthest the adjacent turn, run-up or run-out goes beyond the end
         point along the line's direction (beyond its start: against it). The turn area an operator
-        must allow past the line ends; 0.0 without lines.
+        must allow past the line ends; 0.0 without lines. A connection to a far block of a
+        concave field counts its whole reach: where that block lies beyond a line end along the
+        line, the figure is the length of the link, not a turn area.
         """
         best = 0.0
         for motion in self.motions:
