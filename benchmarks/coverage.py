@@ -39,7 +39,15 @@ from ground_web.coverage.placement import (
 )
 from ground_web.fences import load_fence
 from shared.geo import enu_from_bearing_deg
-from shared.trajectory import Limits, rest_to_rest_duration_s
+from shared.trajectory import (
+    Limits,
+    MissionTrajectory,
+    StopFreePath,
+    TrajectoryError,
+    rest_to_rest_duration_s,
+    stop_free_path,
+    velocity_reversal_bound_s,
+)
 
 FIELDS = ROOT / "tests" / "data" / "fields"
 LIMITS = Limits(8.0, 3.0)
@@ -285,6 +293,140 @@ def width_sweep() -> None:
         )
 
 
+PAPER_LENGTH_M, PAPER_WIDTH_M = 55.0, 24.0  # the paper's field, long side east-west
+TURN_SAMPLE_S = 0.05  # sampling step of the pieces between lines, for the distance off the field
+
+
+def _off_field_m(field: Polygon, path: StopFreePath) -> float:
+    """Farthest the pieces between lines get from the field (outside the fence or over a hole).
+
+    Sampled every ``TURN_SAMPLE_S``: the lines themselves lie in the field.
+    """
+    pieces = [seg for seg, kind in zip(path.segments, path.kinds, strict=True) if kind != "line"]
+    pieces += [seg for seg in (path.run_up, path.run_out) if seg is not None]
+    xy = [
+        seg.sample(float(t)).position_xy_m
+        for seg in pieces
+        for t in np.arange(0.0, seg.duration_s + TURN_SAMPLE_S, TURN_SAMPLE_S)
+    ]
+    if not xy:
+        return 0.0
+    points = shapely.points(np.asarray(xy))
+    return float(np.max(shapely.distance(field, points)))
+
+
+@dataclass(frozen=True)
+class StyleFigures:
+    """Planned figures of one plan flown both ways (nothing here is flown)."""
+
+    lines: int
+    bound_s: float
+    stop_free_s: float  # every segment of the plan, stop-free
+    coverage_s: float  # first line start to last line end, stop-free
+    run_up_s: float
+    run_out_s: float
+    rest_s: float  # every segment of the plan, rest to rest (the station's prediction)
+    stop_free_cruise: float
+    rest_cruise: float
+    overshoot_m: float
+    off_field_m: float
+    build_ms: float
+
+
+def style_figures(field: Polygon, params: CoverageParams) -> StyleFigures:
+    """One plan's planned time and cruise fraction, stop-free against rest-to-rest."""
+    plan = plan_coverage(field, params)
+    points = list(plan.turning_points_enu_m)
+    kinds = [seg.kind for seg in plan.segments]
+    limits = Limits(params.v_max_m_s, params.a_max_m_s2)
+    start = time.thread_time()
+    path = stop_free_path(points, kinds, limits)
+    build_ms = 1e3 * (time.thread_time() - start)
+    rest = MissionTrajectory.from_waypoints(points, limits, kinds)
+    assert plan.metrics.flight_time_s is not None
+    lines = [math.dist(points[i], points[i + 1]) for i, k in enumerate(kinds) if k == "line"]
+    return StyleFigures(
+        lines=len(lines),
+        bound_s=velocity_reversal_bound_s(lines, max(len(lines) - 1, 0), limits),
+        stop_free_s=sum(path.segment_durations_s),
+        coverage_s=path.coverage_duration_s,
+        run_up_s=path.run_up_s,
+        run_out_s=path.run_out_s,
+        rest_s=plan.metrics.flight_time_s,
+        stop_free_cruise=path.line_cruise_fraction,
+        rest_cruise=rest.cruise_fraction(0.05),
+        overshoot_m=path.max_overshoot_m,
+        off_field_m=_off_field_m(field, path),
+        build_ms=build_ms,
+    )
+
+
+def stop_free_tables(width_m: float) -> None:
+    """Planned (not flown) figures of the stop-free style beside rest-to-rest, v 8, a 3."""
+    v, a = LIMITS.v_max_m_s, LIMITS.a_max_m_s2
+    print(
+        f"\nstop-free against rest-to-rest, PLANNED figures (not flown), v {v:g} m/s, "
+        f"a {a:g} m/s^2, turn jerk 10 m/s^3; cruise: share of line length within 5 % of v_max"
+    )
+    print(
+        f"paper field {PAPER_WIDTH_M:g} m x {PAPER_LENGTH_M:g} m, lines east-west (bearing 90), "
+        "default mode; bound: lines at cruise + 2 v / a per turn; coverage: first line start to "
+        "last line end"
+    )
+    print(
+        f"{'width m':>7} {'ln':>3} {'bound s':>7} {'stop-free s':>11} {'run-up s':>8} "
+        f"{'run-out s':>9} {'sf/bound':>8} {'rest s':>7} {'rest/bound':>10} {'cruise sf':>9} "
+        f"{'cruise rest':>11} {'overshoot m':>11} {'off field m':>11}"
+    )
+    field = shapely.box(0.0, 0.0, PAPER_LENGTH_M, PAPER_WIDTH_M)
+    for width in (4.0, 6.0):
+        params = CoverageParams(width, Direction.bearing(90.0), v_max_m_s=v, a_max_m_s2=a)
+        f = style_figures(field, params)
+        print(
+            f"{width:7g} {f.lines:3d} {f.bound_s:7.1f} {f.coverage_s:11.1f} {f.run_up_s:8.2f} "
+            f"{f.run_out_s:9.2f} {f.coverage_s / f.bound_s:8.3f} {f.rest_s:7.1f} "
+            f"{f.rest_s / f.bound_s:10.3f} {f.stop_free_cruise:9.3f} {f.rest_cruise:11.3f} "
+            f"{f.overshoot_m:11.1f} {f.off_field_m:11.1f}"
+        )
+    print(
+        f"\nreal fields, auto direction, width {width_m:g} m: time of every segment of the plan "
+        "(stop-free: + run-up and run-out apart); overshoot: beyond the line ends along the lines "
+        "(a link to a far block counts whole); off field: farthest a turn gets from the field; "
+        "build: CPU ms of the stop-free path"
+    )
+    print(
+        f"{'field':30} {'ln':>4} {'rest s':>7} {'stop-free s':>11} {'+ru/ro s':>8} {'sf/rest':>7} "
+        f"{'cruise rest':>11} {'cruise sf':>9} {'overshoot m':>11} {'off field m':>11} "
+        f"{'build ms':>8}"
+    )
+    ratios, cruises, builds, failed = [], [], [], []
+    for name, polygon, _ in real_fields():
+        params = CoverageParams(width_m, Direction.auto(), v_max_m_s=v, a_max_m_s2=a)
+        try:
+            f = style_figures(polygon, params)
+        except TrajectoryError as error:
+            failed.append(name)
+            print(f"{name[:30]:30} failed: {error}")
+            continue
+        ratios.append(f.stop_free_s / f.rest_s)
+        cruises.append(f.stop_free_cruise)
+        builds.append((f.build_ms, name))
+        print(
+            f"{name[:30]:30} {f.lines:4d} {f.rest_s:7.0f} {f.stop_free_s:11.0f} "
+            f"{f.run_up_s + f.run_out_s:8.1f} {f.stop_free_s / f.rest_s:7.3f} "
+            f"{f.rest_cruise:11.3f} {f.stop_free_cruise:9.3f} {f.overshoot_m:11.1f} "
+            f"{f.off_field_m:11.1f} {f.build_ms:8.0f}"
+        )
+    if ratios:
+        slowest_ms, slowest = max(builds)
+        print(
+            f"stop-free / rest-to-rest: median {statistics.median(ratios):.3f}, worst "
+            f"{max(ratios):.3f}, best {min(ratios):.3f}; stop-free cruise fraction min "
+            f"{min(cruises):.3f}; build median {statistics.median(b for b, _ in builds):.0f} ms, "
+            f"slowest {slowest_ms:.0f} ms ({slowest}); failed: {', '.join(failed) or 'none'}"
+        )
+
+
 def row(name: str, a: Figures, b: Figures) -> str:
     return (
         f"{name[:30]:30} {a.ms:6.1f} {a.lines:4d} {a.connection_m:7.0f} {a.outside_m:6.0f} "
@@ -309,9 +451,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--sweep", action="store_true", help="only the coverage of the real fields at 2-25 m"
     )
+    parser.add_argument(
+        "--stop-free",
+        action="store_true",
+        help="only the planned figures of the stop-free style beside rest-to-rest",
+    )
     args = parser.parse_args(argv)
     if args.sweep:
         width_sweep()
+        return 0
+    if args.stop_free:
+        stop_free_tables(args.width)
         return 0
     repeats = 3 if args.quick else args.repeats
     width = args.width
@@ -361,6 +511,7 @@ def main(argv: list[str] | None = None) -> int:
             f"coverage {100 * g.coverage:.2f} %; strips flown (after): {a.ms:.1f} ms, "
             f"{a.lines} lines, coverage {100 * a.coverage:.2f} %"
         )
+    stop_free_tables(width)
     return 0
 
 
