@@ -12,6 +12,8 @@ outside that indexing. Edge cases:
 
 - a connection at the very start or end of the path (say from the UAV's start point) starts or
   ends at rest, and then takes the place of the run-up or run-out;
+- two connections in a row (a link routed round a corner): the shared vertex is passed moving
+  where that is quicker;
 - two lines in a row: chained at cruise if the velocity does not change, otherwise the first is
   flown to its end and then loops back onto the second (a turn at the shared point);
 - a long connection, between blocks of a concave field, that no single turn keeps within the
@@ -40,6 +42,8 @@ _ZERO: Vec2 = (0.0, 0.0)
 # onto a far line is feasible there only with a low cross speed, which is slow.
 _LONG_CHORD_TURNS = 2.0
 _LEAD_TURNS = (0.5, 1.0, 2.0)  # lead-in distances (in v^2 / a) of the turns onto the chord tried
+_THROUGH_SPEEDS = (1.0, 0.4)  # of v_max cos(half the turn angle): vertex speeds tried
+_THROUGH_MIN_COS = 0.1  # sharper vertices than some 170 degrees are passed at rest
 
 
 def velocity_reversal_bound_s(
@@ -274,6 +278,54 @@ def _connection(
     return min(candidates, key=lambda seg: seg.duration_s)
 
 
+def _through_link(
+    index: int,
+    start: tuple[Vec2, Vec2],
+    ahead: Sequence[Vec2],
+    after_velocity_xy_m_s: Vec2,
+    *,
+    limits: Limits,
+    jerk_max_m_s3: float,
+) -> Segment:
+    """Connection ``index``, followed by another connection: through their shared vertex moving.
+
+    A link routed as several connections (round a concave corner) would otherwise stop at every
+    vertex. The vertex is passed along the bisector of the two chords, at a speed chosen from a
+    few (rest included) for the shortest of this connection and a first plan of the next one
+    (to ``ahead[1]``, arriving with ``after_velocity_xy_m_s``): greedy, one vertex at a time.
+    """
+    (p0, _), (p1, p2) = start, ahead
+    c_in = (p1[0] - p0[0], p1[1] - p0[1])
+    c_out = (p2[0] - p1[0], p2[1] - p1[1])
+    n_in, n_out = math.hypot(*c_in), math.hypot(*c_out)
+    bx, by = c_in[0] / n_in + c_out[0] / n_out, c_in[1] / n_in + c_out[1] / n_out
+    half_cos = math.hypot(bx, by) / 2.0  # cos of half the turn angle at the vertex
+    candidates: list[Vec2] = [_ZERO]
+    if half_cos > _THROUGH_MIN_COS:
+        b = math.hypot(bx, by)
+        for fraction in _THROUGH_SPEEDS:
+            speed = fraction * half_cos * limits.v_max_m_s
+            candidates.append((speed * bx / b, speed * by / b))
+    best: tuple[float, Segment] | None = None
+    failure: TrajectoryError | None = None
+    for velocity in candidates:
+        try:
+            here = _connection(index, start, (p1, velocity), limits, jerk_max_m_s3)
+            nxt = _connection(
+                index + 1, (p1, velocity), (p2, after_velocity_xy_m_s), limits, jerk_max_m_s3
+            )
+        except TrajectoryError as error:
+            failure = error
+            continue
+        total = here.duration_s + nxt.duration_s
+        if best is None or total < best[0]:
+            best = (total, here)
+    if best is None:
+        assert failure is not None
+        raise failure
+    return best[1]
+
+
 def stop_free_path(
     points_xy_m: Sequence[Vec2],
     kinds: Sequence[str],
@@ -343,21 +395,19 @@ def stop_free_path(
         cruise = cruises[i] if 0 <= i < n else None
         return cruise.start_velocity_xy_m_s if cruise is not None else _ZERO
 
-    def exit_velocity(i: int) -> Vec2:  # the velocity segment i ends with
-        cruise = cruises[i] if 0 <= i < n else None
-        return cruise.end_velocity_xy_m_s if cruise is not None else _ZERO
-
     segments: list[Segment] = []
     motions: list[_Motion] = []
     for i, cruise in enumerate(cruises):
         if cruise is None:
-            seg = _connection(
-                i,
-                (points[i], exit_velocity(i - 1)),
-                (points[i + 1], entry_velocity(i + 1)),
-                limits,
-                jerk_max_m_s3,
-            )
+            start = (points[i], segments[-1].end_velocity_xy_m_s if segments else _ZERO)
+            if i + 1 < n and cruises[i + 1] is None:
+                seg = _through_link(
+                    i, start, points[i + 1 : i + 3], entry_velocity(i + 2),
+                    limits=limits, jerk_max_m_s3=jerk_max_m_s3,
+                )  # fmt: skip
+            else:
+                end = (points[i + 1], entry_velocity(i + 1))
+                seg = _connection(i, start, end, limits, jerk_max_m_s3)
             after = i - 1 if i > 0 and cruises[i - 1] is not None else None
             before = i + 1 if i + 1 < n and cruises[i + 1] is not None else None
             segments.append(seg)

@@ -17,6 +17,7 @@ from shared.trajectory import (
     StopFreePath,
     TrajectoryError,
     TurnSegment,
+    plan_turn,
     stop_free_path,
     velocity_reversal_bound_s,
 )
@@ -309,3 +310,19 @@ def test_velocity_reversal_bound() -> None:
         velocity_reversal_bound_s([1.0], -1, LIMITS)
     with pytest.raises(TrajectoryError, match=r"line_lengths_m\[1\] must be a finite length"):
         velocity_reversal_bound_s([1.0, math.inf], 0, LIMITS)
+
+
+def test_a_link_of_two_connections_passes_its_vertex_moving_when_quicker() -> None:
+    points = [(0.0, 0.0), (50.0, 0.0), (100.0, 20.0), (150.0, 0.0), (200.0, 0.0)]
+    kinds = ["line", "connection", "connection", "line"]
+    path = stop_free_path(points, kinds, LIMITS)
+    first, second = path.segments[1], path.segments[2]
+    vertex_velocity = first.end_velocity_xy_m_s
+    assert vertex_velocity == second.start_velocity_xy_m_s
+    assert math.hypot(*vertex_velocity) > 1.0
+    at_rest = plan_turn((50.0, 0.0), (V, 0.0), (100.0, 20.0), (0.0, 0.0), LIMITS, jerk_max_m_s3=10)
+    on = plan_turn((100.0, 20.0), (0.0, 0.0), (150.0, 0.0), (V, 0.0), LIMITS, jerk_max_m_s3=10)
+    assert first.duration_s + second.duration_s < at_rest.duration_s + on.duration_s
+    _, velocity, acceleration = _dense(path)
+    assert np.max(np.hypot(*velocity.T)) <= V * (1 + REL)
+    assert np.max(np.hypot(*acceleration.T)) <= A * (1 + REL)
