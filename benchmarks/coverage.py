@@ -1,6 +1,6 @@
 """Coverage planning: time and plan figures on every real field, beside the paper's method.
 
-Run: ``.venv/bin/python benchmarks/coverage.py [--repeats 7] [--width 4] [--quick]``.
+Run: ``.venv/bin/python benchmarks/coverage.py [--repeats 7] [--width 4] [--quick] [--stop-free]``.
 For each of the 25 real fields of ``tests/data/fields``: the median planning time over repeats
 of ``plan_coverage`` (default mode, lines east-west and ``auto``) and of the paper's Section 3
 method written out as printed (``benchmarks/paper_baseline.py``), both on the same ENU polygon,
@@ -12,7 +12,10 @@ field, ``auto`` <= 50 ms on a real field. ``--sweep``: only the square and headl
 2-25 m. Then line placement before and after in the same run:
 the one-grid placement (``grid_placement``, the baseline) against the default that flies the
 strips it leaves (``block_placement``), on four concave shapes and on the real fields, and the
-default with one headland pass. Nothing is asserted: timings depend on the machine.
+default with one headland pass. Last, planned (not flown) figures of the stop-free flight
+style beside rest-to-rest: the paper's 24 m x 55 m field at 4 and 6 m against the
+velocity-reversal bound, and the real fields (``--stop-free``: only these). Nothing is asserted:
+timings depend on the machine.
 """
 
 from __future__ import annotations
