@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from shared.trajectory.base import Limits, Segment, TrajectoryError, Vec2, check_vec2
 from shared.trajectory.composite import ChainedSegment
@@ -121,23 +121,24 @@ class StopFreePath:
     run_up: TurnSegment | None
     run_out: TurnSegment | None
     limits: Limits
-    motions: tuple[_Motion, ...]
-    chain: MissionTrajectory
+    # How it is flown, for the properties below: not part of the value's contract.
+    _motions: tuple[_Motion, ...] = field(repr=False, compare=False)
+    _chain: MissionTrajectory = field(repr=False, compare=False)
 
     @property
     def start_xy_m(self) -> Vec2:
         """Where the vehicle waits at rest before the path."""
-        return self.chain.segments[0].start_xy_m
+        return self._chain.segments[0].start_xy_m
 
     @property
     def end_xy_m(self) -> Vec2:
         """Where the vehicle comes to rest after the path."""
-        return self.chain.segments[-1].end_xy_m
+        return self._chain.segments[-1].end_xy_m
 
     @property
     def duration_s(self) -> float:
         """Run-up, all segments and run-out."""
-        return self.chain.duration_s
+        return self._chain.duration_s
 
     @property
     def segment_durations_s(self) -> tuple[float, ...]:
@@ -182,7 +183,7 @@ class StopFreePath:
         line, the figure is the length of the link, not a turn area.
         """
         best = 0.0
-        for motion in self.motions:
+        for motion in self._motions:
             if motion.after_line is not None:
                 line = self.line_pieces[motion.after_line]
                 assert line is not None
@@ -212,7 +213,7 @@ class StopFreePath:
         >>> path.sample(1e9).segment_index, path.sample(1e9).finished
         (3, True)
         """
-        s = self.chain.sample(t_s)
+        s = self._chain.sample(t_s)
         index = s.segment_index - (1 if self.run_up is not None else 0)
         return MissionSample(
             s.position_xy_m,
@@ -458,6 +459,6 @@ def stop_free_path(
         run_up=run_up,
         run_out=run_out,
         limits=limits,
-        motions=tuple(motions),
-        chain=chain,
+        _motions=tuple(motions),
+        _chain=chain,
     )
