@@ -679,6 +679,26 @@ class Store:
         )
         return [(r[0], r[1], r[2], int(r[3]), int(r[4] or 0)) for r in rows]
 
+    def cruise_samples(self, flight_id: str) -> list[tuple[float, int, int, float, float]]:
+        """(t_s, mission_version, segment_index, distance_along_m, horizontal speed) of the rows
+        flown in phase coverage, in order: how fast each line was flown."""
+        rows = self._read(
+            "SELECT t_s, mission_version, json_extract(body, '$.segment_index'),"
+            " json_extract(body, '$.distance_along_m'),"
+            " json_extract(body, '$.velocity_ned_m_s[0]'),"
+            " json_extract(body, '$.velocity_ned_m_s[1]')"
+            " FROM telemetry WHERE flight_id = ? AND json_extract(body, '$.phase') = 'coverage'"
+            " AND mission_version IS NOT NULL ORDER BY received_s, rowid",
+            (flight_id,),
+        )
+        # A row whose values are not numbers (a vehicle's bug) says nothing of its speed.
+        return [
+            (r[0], int(r[1]), r[2], float(r[3]), math.hypot(r[4], r[5]))
+            for r in rows
+            if isinstance(r[2], int)
+            and all(isinstance(v, int | float) and not isinstance(v, bool) for v in r[3:6])
+        ]
+
     def track_count(self, flight_id: str) -> int:
         """How many telemetry rows a flight has (from the index, without reading them)."""
         rows = self._read("SELECT COUNT(*) FROM telemetry WHERE flight_id = ?", (flight_id,))

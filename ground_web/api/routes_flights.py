@@ -20,6 +20,7 @@ from starlette.concurrency import run_in_threadpool
 from ground_web import captures as photos
 from ground_web.api.deps import Operator, hub_of, iso_utc, not_found, store_of
 from ground_web.api.schemas import ERRORS, FlightOut, FlightSummary
+from ground_web.cruise_share import flown_cruise_fraction, planned_cruise_fraction
 from ground_web.fences import fence_from_geojson
 from ground_web.flight_report import (
     Planned,
@@ -35,6 +36,7 @@ from ground_web.planning import covered_area_enu
 from ground_web.remainder_plan import flown_runs
 from ground_web.store import FlightRecord, MissionRecord, Store, TelemetryRow
 from shared.messages import MISSION_COMPLETED
+from shared.trajectory import Limits
 
 MAX_POINTS_LIMIT = 1_000_000
 DEFAULT_MAX_POINTS = 10_000
@@ -181,6 +183,33 @@ def _covered_fraction(store: Store, flight_id: str, versions: FlightVersions) ->
     return float(covered.area / field.area)
 
 
+def _cruise_fractions(
+    store: Store, flight_id: str, versions: FlightVersions
+) -> dict[str, float | None]:
+    """Share of the line length at cruise speed: as the first version's plan predicts it, and as
+    the stored track shows it (every version at its own cruise speed)."""
+    kinds: dict[int, list[str]] = {}
+    cruise: dict[int, float] = {}
+    planned = None
+    for mission in versions.flown():
+        limits = mission.body.get("limits") or {}
+        v_max, a_max = limits.get("v_max_m_s"), limits.get("a_max_m_s2")
+        if not isinstance(v_max, int | float) or not isinstance(a_max, int | float):
+            continue
+        kinds[mission.version] = [str(k) for k in mission.body.get("segment_kinds", [])]
+        cruise[mission.version] = float(v_max)
+        plan = versions.plan_of(mission)
+        if planned is None and plan is not None:
+            lengths = [
+                float(seg["length_m"])
+                for seg in plan.result.get("segments", [])
+                if seg.get("kind") == "line" and isinstance(seg.get("length_m"), int | float)
+            ]
+            planned = planned_cruise_fraction(lengths, Limits(float(v_max), float(a_max)))
+    flown = flown_cruise_fraction(store.cruise_samples(flight_id), kinds, cruise)
+    return {"cruise_fraction_planned": planned, "cruise_fraction_flown": flown}
+
+
 def _fence_rings(versions: FlightVersions) -> list[list[list[float]]]:
     for plan in versions.plans_newest_first():
         geometry = plan.fence.get("geometry", plan.fence)
@@ -268,6 +297,7 @@ def _flight_detail(store: Store, flight: FlightRecord, max_points: int) -> bytes
             "stats": {
                 **stats.to_json_dict(),
                 "covered_fraction": _covered_fraction(store, flight.id, versions),
+                **_cruise_fractions(store, flight.id, versions),
             },
             "events": store.events(flight.id),
             "alerts": store.alerts(flight.id),

@@ -189,6 +189,8 @@ def test_flight_history_shows_planned_versus_flown(
         covered = stats.get_by_role("row", name="Field covered").get_by_role("cell")
         expect(covered).to_have_text(re.compile(r"^\d+\.\d %$"))
         assert float(covered.inner_text().split()[0]) > 0  # the lines flown swept the field
+        cruise = stats.get_by_role("row", name="Lines at cruise speed").get_by_role("cell")
+        expect(cruise).to_have_text(re.compile(r"^(\d+\.\d %|—) \(planned \d+\.\d %\)$"))
         plot = page.get_by_role("img", name=re.compile("^Tracking error plot"))
         expect(plot).to_have_attribute("aria-label", re.compile(r"\d+ samples over \d+ s"))
         expect(page.get_by_role("img", name="Planned versus flown plot")).to_be_visible()

@@ -201,3 +201,28 @@ def test_track_winds_read_the_estimate_out_of_the_stored_body(tmp_path: Path) ->
         assert store.track_winds("f") == [(2.5, -1.0), None, None, None, (0.0, 3.0)]
     finally:
         store.close()
+
+
+def test_cruise_samples_read_progress_and_speed_of_the_coverage_rows(tmp_path: Path) -> None:
+    store = Store.open(tmp_path / "g.sqlite3")
+    try:
+        bodies: list[dict[str, object]] = [
+            {"phase": "coverage", "segment_index": 2, "distance_along_m": 4.5,
+             "velocity_ned_m_s": [3.0, 4.0, 0.5]},
+            {"phase": "transit", "segment_index": 0, "distance_along_m": 1.0,
+             "velocity_ned_m_s": [1.0, 0.0, 0.0]},  # not on the coverage path
+            {"phase": "coverage", "segment_index": 2, "distance_along_m": "far",
+             "velocity_ned_m_s": [1.0, 0.0, 0.0]},  # a vehicle's bug says nothing
+            {"phase": "coverage", "segment_index": 3, "distance_along_m": 0,
+             "velocity_ned_m_s": [0, -2]},
+        ]  # fmt: skip
+        store.append_telemetry(
+            [dataclasses.replace(_row("f", i), body=body) for i, body in enumerate(bodies)]
+        )
+        samples = store.cruise_samples("f")
+        assert [(version, index, along, speed) for _, version, index, along, speed in samples] == [
+            (1, 2, 4.5, 5.0),
+            (1, 3, 0.0, 2.0),
+        ]
+    finally:
+        store.close()

@@ -82,6 +82,8 @@ export class FlightsPanel {
       ["Working rate", fixed(s.rate_ha_h, 1, "ha/h")],
       // the field swept along inspection lines, by every version and battery sortie
       ["Field covered", percent(s.covered_fraction)],
+      // the share of the lines' length flown within 5 % of cruise speed, and the plan's own
+      ["Lines at cruise speed", `${percent(s.cruise_fraction_flown)} (planned ${percent(s.cruise_fraction_planned)})`],
       // the vehicle's own estimates, from its tracking, over every sample that had one
       ["Mean wind", windSpeedFrom(s.wind_mean_m_s, s.wind_from_deg)],
       ["Max wind", fixed(s.wind_max_m_s, 1, "m/s")],

@@ -12,7 +12,9 @@ import httpx
 import pytest
 from websockets.asyncio.client import connect
 
+from ground_web.cruise_share import planned_cruise_fraction
 from shared.messages import Command, Mission
+from shared.trajectory import Limits
 from tests.ground_web.api.conftest import VEHICLE_TOKEN, Ground, upload_fence
 from tests.support.scripted_daemon import DaemonScript, ScriptedDaemon
 
@@ -307,10 +309,18 @@ async def test_the_flight_record_says_how_much_of_the_field_was_covered(
             return flight["ended_at"] is not None
 
         await _until(ended, timeout_s=30.0)
-    whole = (await api.get(f"/api/flights/{flight_id}")).json()["stats"]["covered_fraction"]
+    stats = (await api.get(f"/api/flights/{flight_id}")).json()["stats"]
+    whole = stats["covered_fraction"]
     # Swept along the lines at the plan's width, against the planner's own figure.
     assert 0.2 < half < 0.8
     assert whole == pytest.approx(plan["metrics"]["coverage_fraction"], abs=0.03)
+    # The share of the lines at cruise speed: planned rest-to-rest at the plan's limits, and
+    # flown: none, as the scripted vehicle flies far faster than cruise.
+    lines_m = [s["length_m"] for s in plan["segments"] if s["kind"] == "line"]
+    assert stats["cruise_fraction_planned"] == pytest.approx(
+        planned_cruise_fraction(lines_m, Limits(8.0, 3.0))
+    )
+    assert stats["cruise_fraction_flown"] == 0.0
 
 
 async def test_change_without_a_flight_is_409(ground: Ground, api: httpx.AsyncClient) -> None:
