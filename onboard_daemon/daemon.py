@@ -27,7 +27,7 @@ import logging
 import signal
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Coroutine, Sequence
 from pathlib import Path
 
 from onboard_daemon.adapters.ground_link import GroundLink, tls_context
@@ -42,6 +42,7 @@ from onboard_daemon.core.executor import (
     VehicleSnapshot,
 )
 from onboard_daemon.core.freshness import FreshnessLimits, SeenRequests, staleness
+from onboard_daemon.core.mission import MissionError, stop_free_flight
 from onboard_daemon.core.persist import PersistedMission, PersistError
 from onboard_daemon.core.tracker import TrackerGains, TrackerKind
 from onboard_daemon.settings import DaemonSettings, SettingsError, load_settings
@@ -60,8 +61,11 @@ from shared.messages import (
     Telemetry,
     clip_text,
 )
+from shared.trajectory import Limits, StopFreePath
 
 __all__ = ["SOFTWARE_VERSION", "Daemon", "main"]
+
+_NO_HOME = "waiting for the vehicle's home: its position and local origin are not known yet"
 
 log = logging.getLogger("onboard_daemon")
 
@@ -208,7 +212,8 @@ class Daemon:
             state=(out.phase if out is not None else self.executor.phase).value,
         )
 
-    def _handle(self, body: Mission | Command) -> Ack:
+    def _handle(self, body: Mission | Command) -> Ack | Coroutine[None, None, Ack]:
+        """The ack now, or (a stop-free path to plan first) a coroutine the link awaits."""
         stale = staleness(body, time.time(), self.freshness)
         if stale is not None:
             log.warning("refused: %s", stale)
@@ -223,15 +228,35 @@ class Daemon:
         now_s = asyncio.get_running_loop().time()
         snap = self.loop.snapshot(now_s)
         if snap is None:
-            return _refusal(
-                body,
-                "waiting for the vehicle's home: its position and local origin are not known yet",
-                retry_later=True,
-            )
+            return _refusal(body, _NO_HOME, retry_later=True)
+        to_build = self.executor.flight_to_build(body, snap)
+        if to_build is not None:
+            return self._handle_built(body, to_build)
+        return self._run(body, now_s, snap, None)
+
+    async def _handle_built(
+        self, body: Mission | Command, to_build: tuple[Mission, GeoPoint, Limits | None]
+    ) -> Ack:
+        # A stop-free path can take a second to plan on a large field: in a worker thread,
+        # so the 50 Hz loop keeps streaming setpoints meanwhile.
+        flight = await asyncio.to_thread(_build_flight, *to_build)
+        now_s = asyncio.get_running_loop().time()
+        snap = self.loop.snapshot(now_s)
+        if snap is None:
+            return _refusal(body, _NO_HOME, retry_later=True)
+        return self._run(body, now_s, snap, flight)
+
+    def _run(
+        self,
+        body: Mission | Command,
+        now_s: float,
+        snap: VehicleSnapshot,
+        flight: StopFreePath | MissionError | None,
+    ) -> Ack:
         if isinstance(body, Mission):
-            out = self.executor.handle_mission(body, now_s, snap)
+            out = self.executor.handle_mission(body, now_s, snap, flight=flight)
         else:
-            out = self.executor.handle_command(body, now_s, snap)
+            out = self.executor.handle_command(body, now_s, snap, flight=flight)
         self.loop.apply(out)
         if not out.acks:
             raise RuntimeError(f"the executor produced no ack for a {body.type}")
@@ -475,3 +500,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         return 2
     return asyncio.run(_serve(settings))
+
+
+def _build_flight(
+    mission: Mission, origin: GeoPoint, limits: Limits | None
+) -> StopFreePath | MissionError:
+    """The stop-free path, or the error that says why there is none (for the executor's ack)."""
+    try:
+        path = stop_free_flight(mission, origin, limits)
+    except MissionError as exc:
+        return exc
+    assert path is not None  # only stop-free missions are built
+    return path

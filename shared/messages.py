@@ -98,6 +98,7 @@ __all__ = [
     "ErrorMessage",
     "Event",
     "EventLevel",
+    "FlightStyle",
     "Hello",
     "LatLon",
     "MessageError",
@@ -211,6 +212,18 @@ class SegmentKind(StrEnum):
 
 SEGMENT_KINDS = frozenset(SegmentKind)
 """The segment kinds, for membership tests on plain strings (``"line" in SEGMENT_KINDS``)."""
+
+
+class FlightStyle(StrEnum):
+    """How the vehicle flies the turning points.
+
+    ``rest-to-rest`` is the paper's: it stops at every turning point. ``stop-free`` flies every
+    line at cruise speed and turns between lines without stopping, beyond the line ends, in the
+    turn area (fence + ``turn_margin_m``).
+    """
+
+    REST_TO_REST = "rest-to-rest"
+    STOP_FREE = "stop-free"
 
 
 class TrackerChoice(StrEnum):
@@ -407,6 +420,10 @@ class Mission(_Lifetime):
     vehicle is held if it strays more than ``fence_margin_m`` (plus the daemon's tolerance)
     outside it during coverage. Holes are not guarded; the path already avoids them.
 
+    ``flight_style`` says how the points are flown (:class:`FlightStyle`). A stop-free flight
+    turns beyond the line ends; ``turn_margin_m`` is how far beyond the fence it may, and the
+    geofence guard then allows the larger of the two margins.
+
     Battery sorties: ``sortie_starts`` are the segment indices where the second, third...
     sortie begins. The vehicle flies up to the next one, returns to ``home`` (its take-off point
     when ``home`` is None), lands and waits for ``resume`` after a battery change. With
@@ -430,6 +447,10 @@ class Mission(_Lifetime):
         Annotated[tuple[LatLon, ...], Field(min_length=3, max_length=MAX_FENCE_POINTS)] | None
     ) = None
     fence_margin_m: Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0.0, le=1000.0)] = (
+        0.0
+    )
+    flight_style: FlightStyle = FlightStyle.REST_TO_REST
+    turn_margin_m: Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0.0, le=1000.0)] = (
         0.0
     )
     home: LatLon | None = None

@@ -25,7 +25,7 @@ import random
 import ssl
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Coroutine
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -119,7 +119,7 @@ class LinkStats:
     errors_sent: int = 0
 
 
-Handler = Callable[[Mission | Command], Ack]
+Handler = Callable[[Mission | Command], Ack | Coroutine[None, None, Ack]]
 
 
 def _guess_seq(text: str | bytes) -> int | None:
@@ -144,7 +144,9 @@ class GroundLink:
     hello
         Builds the hello for each new connection (it carries the mission the vehicle holds now).
     handle
-        Called with each mission and command; returns the ack to send. Must not block.
+        Called with each mission and command; returns the ack to send. Must not block: work
+        that takes long (planning a stop-free path) returns a coroutine that gives the ack; the
+        link awaits it before it reads the next frame, so requests are still answered in order.
     """
 
     def __init__(
@@ -300,7 +302,9 @@ class GroundLink:
             except ConnectionClosed as exc:
                 self._closed(exc)
                 return False
-            self._on_frame(first)
+            pending = self._on_frame(first)
+            if pending is not None:
+                await pending
             if not self._welcomed:
                 log.warning("ground station did not welcome us: first frame %.200r", first)
                 return False
@@ -319,7 +323,9 @@ class GroundLink:
     async def _reader(self, ws: ClientConnection) -> None:
         try:
             async for frame in ws:
-                self._on_frame(frame)
+                pending = self._on_frame(frame)
+                if pending is not None:
+                    await pending
         except ConnectionClosed as exc:
             self._closed(exc)
         else:
@@ -354,7 +360,8 @@ class GroundLink:
         await ws.send(envelope.to_json())
         self.stats.frames_out += 1
 
-    def _on_frame(self, frame: str | bytes) -> None:
+    def _on_frame(self, frame: str | bytes) -> Coroutine[None, None, None] | None:
+        """Handle one frame; a coroutine to await if its ack is not ready yet."""
         self.stats.frames_in += 1
         try:
             envelope = parse_envelope(frame)
@@ -364,7 +371,7 @@ class GroundLink:
             self._queue_priority(
                 ErrorMessage(error=clip_text(str(exc)), ref_seq=_guess_seq(frame)), None
             )
-            return
+            return None
         body = envelope.body
         if isinstance(body, Welcome):
             if not self._welcomed:
@@ -375,7 +382,10 @@ class GroundLink:
                 if self._on_state is not None:
                     self._on_state(True)
         elif isinstance(body, Mission | Command):
-            self._queue_priority(self._safe_handle(body), envelope.seq)
+            answer = self._safe_handle(body)
+            if not isinstance(answer, Ack):
+                return self._queue_when_done(body, answer, envelope.seq)
+            self._queue_priority(answer, envelope.seq)
         elif isinstance(body, ErrorMessage):
             log.warning(
                 "ground station reports an error: %s (ref_seq %s)", body.error, body.ref_seq
@@ -384,11 +394,25 @@ class GroundLink:
             self.stats.errors_sent += 1
             error = f"a {body.type} message is not expected from the ground station"
             self._queue_priority(ErrorMessage(error=error, ref_seq=envelope.seq), None)
+        return None
 
-    def _safe_handle(self, body: Mission | Command) -> Ack:
+    def _safe_handle(self, body: Mission | Command) -> Ack | Coroutine[None, None, Ack]:
         try:
             return self._handle(body)
         except Exception as exc:
-            # The handler's bug must not take down the link; the operator sees it in the ack.
-            log.exception("handling %s failed", body.type)
-            return Ack.answering(body, AckResult.ERROR, f"{type(exc).__name__}: {exc}")
+            return self._handler_failed(body, exc)
+
+    async def _queue_when_done(
+        self, body: Mission | Command, answer: Coroutine[None, None, Ack], seq: int
+    ) -> None:
+        try:
+            ack = await answer
+        except Exception as exc:
+            ack = self._handler_failed(body, exc)
+        self._queue_priority(ack, seq)
+
+    @staticmethod
+    def _handler_failed(body: Mission | Command, exc: Exception) -> Ack:
+        # The handler's bug must not take down the link; the operator sees it in the ack.
+        log.exception("handling %s failed", body.type)
+        return Ack.answering(body, AckResult.ERROR, f"{type(exc).__name__}: {exc}")

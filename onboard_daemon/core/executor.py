@@ -108,6 +108,7 @@ from onboard_daemon.core.persist import PersistedMission
 from onboard_daemon.core.phases import AIRBORNE_COMMANDING, Phase, Trigger
 from onboard_daemon.core.progress import ResumePoint
 from onboard_daemon.core.safety import Guard, check_estimate, failsafe_due
+from shared.geo import GeoPoint
 from shared.messages import (
     CAMERA_CAPTURED,
     CAMERA_ERROR,
@@ -120,11 +121,13 @@ from shared.messages import (
     AckResult,
     Capture,
     Command,
+    CommandKind,
     EndBehaviour,
     EventLevel,
+    FlightStyle,
     Mission,
 )
-from shared.trajectory import TrajectoryError
+from shared.trajectory import Limits, StopFreePath, TrajectoryError
 
 __all__ = [
     "EVENT_CODES",
@@ -216,10 +219,20 @@ class MissionExecutor(ExecutorCommands):
         return self._finish(vehicle)
 
     def handle_mission(
-        self, mission: Mission, now_s: float, vehicle: VehicleSnapshot
+        self,
+        mission: Mission,
+        now_s: float,
+        vehicle: VehicleSnapshot,
+        *,
+        flight: StopFreePath | MissionError | None = None,
     ) -> ExecutorOutput:
-        """Accept, ignore (duplicate) or refuse one mission version."""
+        """Accept, ignore (duplicate) or refuse one mission version.
+
+        ``flight``: the mission's stop-free path (or the error building it) if the caller built
+        it already, off the control loop (:meth:`flight_to_build`).
+        """
         self._begin(now_s, vehicle)
+        self._prepared = flight
         seen = self._seen_missions.get(mission.mission_id)
         if seen is not None and mission.version == seen:
             self._ack_mission(mission, AckResult.DUPLICATE)
@@ -254,10 +267,20 @@ class MissionExecutor(ExecutorCommands):
         return self._finish(vehicle)
 
     def handle_command(
-        self, command: Command, now_s: float, vehicle: VehicleSnapshot
+        self,
+        command: Command,
+        now_s: float,
+        vehicle: VehicleSnapshot,
+        *,
+        flight: StopFreePath | MissionError | None = None,
     ) -> ExecutorOutput:
-        """Execute or refuse one operator command; a repeated command_id is not run again."""
+        """Execute or refuse one operator command; a repeated command_id is not run again.
+
+        ``flight``: for ``change_limits``, the stop-free path under the new limits if the caller
+        built it already (:meth:`flight_to_build`).
+        """
         self._begin(now_s, vehicle)
+        self._prepared = flight
         previous = self._seen_commands.get(command.command_id)
         if previous is not None:
             result = (
@@ -278,6 +301,25 @@ class MissionExecutor(ExecutorCommands):
             self._seen_commands.popitem(last=False)
         self._pending.acks.append(ack)
         return self._finish(vehicle)
+
+    def flight_to_build(
+        self, body: Mission | Command, vehicle: VehicleSnapshot
+    ) -> tuple[Mission, GeoPoint, Limits | None] | None:
+        """What :func:`~onboard_daemon.core.mission.stop_free_flight` must build for ``body``
+        (None: nothing, it flies rest to rest or is no new plan): the caller builds it off the
+        control loop and hands it to ``handle_mission`` / ``handle_command``."""
+        if isinstance(body, Mission):
+            if body.flight_style is FlightStyle.STOP_FREE:
+                return (body, vehicle.origin, None)
+            return None
+        plan, limits = self._plan, body.limits
+        if body.kind is CommandKind.CHANGE_LIMITS and limits is not None and plan is not None:
+            return (
+                None
+                if plan.flight is None
+                else (plan.mission, plan.origin, limits_from_message(limits))
+            )
+        return None
 
     def tick(
         self, now_s: float, vehicle: VehicleSnapshot, captures: Sequence[Capture] = ()

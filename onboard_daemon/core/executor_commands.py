@@ -15,8 +15,8 @@ from onboard_daemon.core.legs import LegKind, brake_target
 from onboard_daemon.core.mission import MissionError, limits_from_message
 from onboard_daemon.core.phases import AIRBORNE_COMMANDING, Phase, Trigger
 from onboard_daemon.core.progress import ResumePoint
-from shared.messages import Command, CommandKind, EndBehaviour
-from shared.trajectory import Limits, TrajectoryError, stopping_distance_m
+from shared.messages import Command, CommandKind, EndBehaviour, SegmentKind
+from shared.trajectory import Limits, LineSegment, TrajectoryError, stopping_distance_m
 
 __all__ = ["ExecutorCommands"]
 
@@ -129,7 +129,7 @@ class ExecutorCommands(ExecutorSorties):
         if plan is None:
             return f"cannot change limits in phase {self._phase.value}: no mission"
         try:
-            new_plan = plan.with_limits(limits)
+            new_plan = plan.with_limits(limits, self._prepared)
         except MissionError as exc:
             return f"cannot change limits: {exc}"
         reason = f"limits changed by command {command.command_id}"
@@ -145,12 +145,16 @@ class ExecutorCommands(ExecutorSorties):
         plan, leg = self._plan, self._leg
         assert plan is not None and leg is not None
         state = self._commanded_state()
-        if leg.kind is LegKind.SEGMENT:
-            seg = plan.segments[leg.segment_index]
+        if leg.kind is LegKind.SEGMENT and plan.flight is not None:
+            # Stop-free: brake straight ahead, in the turn area past a line's end if need be (a
+            # stop on the line would brake harder than the limits); resume joins at speed again.
             along = None
-            if seg.length_m > 0.0:
-                (x0, y0), (x1, y1) = seg.start_xy_m, seg.end_xy_m
-                along = ((x1 - x0) / seg.length_m, (y1 - y0) / seg.length_m)
+            if plan.kinds[leg.segment_index] is SegmentKind.LINE:
+                along = _direction(plan.segments[leg.segment_index])
+            target = brake_target(state, plan.limits, along)
+            offset = 0.0
+        elif leg.kind is LegKind.SEGMENT:
+            along = _direction(plan.segments[leg.segment_index])
             target = brake_target(state, plan.limits, along)
             # Stop on the line, never past its end: resume then continues the same segment.
             target = plan.point_at(leg.segment_index, plan.offset_of(leg.segment_index, target))
@@ -182,6 +186,10 @@ class ExecutorCommands(ExecutorSorties):
         if self._paused_kind is LegKind.HOME:
             self._leg = self._home_leg(plan, state, self._resume)
             self._go(Trigger.RESUME, reason)
+        elif self._paused_kind is LegKind.SEGMENT and plan.flight is not None:
+            # Stop-free: wait behind the next unflown place and run up to join the path at speed.
+            self._leg = self._transit_leg(plan, state, self._current_resume_point())
+            self._go(Trigger.RESUME, reason)
         elif self._paused_kind is LegKind.SEGMENT and i < plan.segment_count:
             self._leg = self._segment_from_state(plan, i, state)
             self._arm_fence(True)
@@ -194,3 +202,11 @@ class ExecutorCommands(ExecutorSorties):
             )
             self._leg = self._transit_leg(plan, state, target)
             self._go(Trigger.RESUME, reason)
+
+
+def _direction(segment: LineSegment) -> tuple[float, float] | None:
+    """The unit vector from a segment's start to its end (None for a zero-length one)."""
+    if segment.length_m <= 0.0:
+        return None
+    (x0, y0), (x1, y1) = segment.start_xy_m, segment.end_xy_m
+    return ((x1 - x0) / segment.length_m, (y1 - y0) / segment.length_m)

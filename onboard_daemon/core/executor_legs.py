@@ -20,7 +20,7 @@ from dataclasses import replace
 from onboard_daemon.core.energy_guard import EnergyWatch
 from onboard_daemon.core.executor_io import RequestKind, VehicleSnapshot
 from onboard_daemon.core.executor_state import ExecutorState, estimate_sample
-from onboard_daemon.core.legs import Leg, LegKind, LegState
+from onboard_daemon.core.legs import Leg, LegKind, LegState, VerticalMove
 from onboard_daemon.core.mission import MissionError, MissionPlan
 from onboard_daemon.core.offboard import Offboard
 from onboard_daemon.core.phases import Phase, Trigger
@@ -37,6 +37,7 @@ from shared.messages import (
     StartBehaviour,
 )
 from shared.trajectory import Limits
+from shared.trajectory.stop_free_entry import entry
 
 __all__ = ["ExecutorLegs", "flies_at_once"]
 
@@ -64,6 +65,7 @@ class ExecutorLegs(ExecutorState):
             limits=limits,
             max_distance_m=self.config.max_mission_distance_m,
             fence_tolerance_m=self.config.fence_tolerance_m,
+            flight=self._prepared,
         )
         if plan.home_xy_m is not None:
             # The flight home must not trip the far-from-field guard half way.
@@ -168,6 +170,17 @@ class ExecutorLegs(ExecutorState):
         self._go(trigger, reason)
 
     def _transit_leg(self, plan: MissionPlan, state: LegState, target: ResumePoint) -> Leg:
+        if plan.flight is not None and target.segment_index < plan.segment_count:
+            # Stop-free: to where the vehicle waits to join the path at speed (a run-up).
+            joined = entry(plan.flight, target.segment_index, target.distance_along_m)
+            return self._leg_from_state(
+                plan,
+                LegKind.TRANSIT,
+                joined.index,
+                joined.offset_m,
+                state,
+                target_xy_m=joined.rest_xy_m,
+            )
         i = min(target.segment_index, plan.segment_count - 1)
         offset = target.distance_along_m if i == target.segment_index else plan.segments[i].length_m
         return self._leg_from_state(
@@ -231,6 +244,15 @@ class ExecutorLegs(ExecutorState):
         start = seg.start_xy_m if start_xy is None else start_xy
         self._arm_fence(True)
         self._resume = ResumePoint(index, plan.offset_of(index, start))
+        if plan.flight is not None:
+            # Stop-free: from a transit, join the path at speed; else fly on along it.
+            down = VerticalMove.level(plan.down_m)
+            if start_xy is None:
+                return Leg(
+                    LegKind.SEGMENT, index, 0.0, plan.flight.flown_segment(index), down, t0_s
+                )
+            joined = entry(plan.flight, index, self._resume.distance_along_m)
+            return Leg(LegKind.SEGMENT, joined.index, 0.0, joined.segment, down, t0_s)
         return Leg.rest_to_rest(
             segment_index=index,
             start_xy_m=start,
@@ -374,7 +396,8 @@ class ExecutorLegs(ExecutorState):
             self._leg = new_leg
             if new_leg.kind is LegKind.SEGMENT:
                 self._arm_fence(True)
-            self._go(Trigger.REPLAN, reason)
+            rejoins = new_leg.kind is LegKind.TRANSIT and self._phase is Phase.COVERAGE
+            self._go(Trigger.REJOIN if rejoins else Trigger.REPLAN, reason)
         elif self._restored_waiting:
             self._event(
                 EventLevel.WARNING,
@@ -393,7 +416,12 @@ class ExecutorLegs(ExecutorState):
             return self._home_leg(plan, state, self._resume)
         if leg.kind is not LegKind.SEGMENT:
             return self._transit_leg(plan, state, ResumePoint(leg.segment_index, leg.offset_m))
-        new_leg = self._segment_from_state(plan, leg.segment_index, state)
+        if plan.flight is not None:
+            # Stop-free: back to where the path is joined at the new speed, from the moving
+            # state; the way there is checked against the turn area like any switch.
+            new_leg = self._transit_leg(plan, state, self._current_resume_point())
+        else:
+            new_leg = self._segment_from_state(plan, leg.segment_index, state)
         if plan.fence is not None:
             # Slower limits can stretch the stop past the line's end, out of the field.
             over_m = plan.fence.worst_excursion_m(new_leg.path_xy_m())

@@ -30,7 +30,7 @@ from onboard_daemon.core.executor_io import (
     VehicleSnapshot,
 )
 from onboard_daemon.core.legs import Leg, LegKind, LegState, Vec3
-from onboard_daemon.core.mission import MissionPlan
+from onboard_daemon.core.mission import MissionError, MissionPlan
 from onboard_daemon.core.offboard import Offboard
 from onboard_daemon.core.persist import PersistedMission
 from onboard_daemon.core.phases import AIRBORNE_COMMANDING, Phase, Trigger, next_phase
@@ -58,7 +58,7 @@ from shared.messages import (
     MissionLimits,
     clip_text,
 )
-from shared.trajectory import Limits
+from shared.trajectory import Limits, StopFreePath
 
 __all__ = ["ExecutorState", "estimate_sample"]
 
@@ -92,6 +92,8 @@ class ExecutorState:
         self._phase = Phase.IDLE
         self._phase_since_s = 0.0
         self._plan: MissionPlan | None = None
+        # A stop-free path built off the control loop for the mission or command in hand.
+        self._prepared: StopFreePath | MissionError | None = None
         self._leg: Leg | None = None
         self._resume = ResumePoint()
         # The furthest place on the path the vehicle was measured at: resumes never start past it.
@@ -286,6 +288,7 @@ class ExecutorState:
         self._leg_s = self.reference_clock.reference_time_s(now_s)
         self._wall_s = vehicle.wall_time_s
         self._pending = _Pending()
+        self._prepared = None
 
     def _finish(self, vehicle: VehicleSnapshot) -> ExecutorOutput:
         reference = self._reference(vehicle)

@@ -6,8 +6,11 @@ computes; so the path is projected once, with the vehicle's origin, when the mis
 Horizontal positions are ``(north_m, east_m)`` pairs, the ``(x, y)`` of :mod:`shared.trajectory`.
 ``altitude_m`` is height above the origin, so the path is flown at ``down_m = -altitude_m``.
 
-Each segment is the paper's rest-to-rest profile (Section 4.1): the vehicle stops at every
-turning point.
+In the ``rest-to-rest`` flight style each segment is the paper's rest-to-rest profile (Section
+4.1): the vehicle stops at every turning point. In the ``stop-free`` style the plan also holds the
+:class:`~shared.trajectory.StopFreePath` the executor flies (lines at cruise, turns at speed);
+``segments`` stay the straight lines between the points, which progress, photos and resume
+points are measured along.
 """
 
 from __future__ import annotations
@@ -18,10 +21,20 @@ from dataclasses import dataclass
 from onboard_daemon.core.safety import FenceGuard, SafetyError
 from shared.energy import EnergyModel
 from shared.geo import GeoError, GeoPoint, LocalFrame
-from shared.messages import LatLon, Mission, MissionLimits, SegmentKind
-from shared.trajectory import Limits, LineSegment, TrajectoryError
+from shared.messages import FlightStyle, LatLon, Mission, MissionLimits, SegmentKind
+from shared.trajectory import (
+    Limits,
+    LineSegment,
+    Segment,
+    StopFreePath,
+    TrajectoryError,
+    stop_free_path,
+)
 
-__all__ = ["MissionError", "MissionPlan", "limits_from_message"]
+__all__ = ["MissionError", "MissionPlan", "limits_from_message", "stop_free_flight"]
+
+#: The stop-free path is checked against the guard's area at this time step.
+_CHECK_STEP_S = 0.1
 
 Vec2 = tuple[float, float]
 
@@ -70,6 +83,7 @@ class MissionPlan:
     fence: FenceGuard | None
     home_xy_m: Vec2 | None = None
     energy: EnergyModel | None = None
+    flight: StopFreePath | None = None  # the stop-free style's path; None: rest to rest
 
     @property
     def sortie_starts(self) -> tuple[int, ...]:
@@ -89,14 +103,20 @@ class MissionPlan:
         limits: Limits | None = None,
         max_distance_m: float = 20_000.0,
         fence_tolerance_m: float = 1.0,
+        flight: StopFreePath | MissionError | None = None,
     ) -> MissionPlan:
         """Project ``mission`` around ``origin`` and plan every segment.
+
+        ``flight`` is the stop-free path if the caller built it already, or the error building
+        it raised (:func:`stop_free_flight`, off the control loop: it can take a second on a
+        large field); a path is used only if it flies these points under these limits.
 
         Raises
         ------
         MissionError
             A point is too far from the origin (wrong origin or wrong field), the fence is not a
-            simple polygon, or a turning point lies outside fence + margin.
+            simple polygon, a turning point lies outside fence + margin, or a stop-free path
+            cannot be planned or leaves the turn area.
         """
         try:
             frame = LocalFrame(origin)
@@ -129,8 +149,11 @@ class MissionPlan:
                 [p.lat for p in mission.fence], [p.lon for p in mission.fence]
             )
             ring = [(float(n), float(e)) for n, e in zip(f_north, f_east, strict=True)]
+            margin_m = mission.fence_margin_m
+            if mission.flight_style is FlightStyle.STOP_FREE:
+                margin_m = max(margin_m, mission.turn_margin_m)
             try:
-                fence = FenceGuard.from_ring(ring, mission.fence_margin_m, fence_tolerance_m)
+                fence = FenceGuard.from_ring(ring, margin_m, fence_tolerance_m)
             except SafetyError as exc:
                 raise MissionError(str(exc)) from exc
             for i, point in enumerate(points):
@@ -139,7 +162,7 @@ class MissionPlan:
                     raise MissionError(
                         f"turning point {i} ({where.lat:.7f}, {where.lon:.7f}) is"
                         f" {fence.outside_by_m(point):.2f} m outside the fence"
-                        f" (margin {mission.fence_margin_m} m)"
+                        f" (margin {margin_m} m)"
                     )
         use_limits = limits if limits is not None else limits_from_message(mission.limits)
         try:
@@ -149,12 +172,16 @@ class MissionPlan:
             )
         except TrajectoryError as exc:
             raise MissionError(f"cannot plan the segments: {exc}") from exc
+        stop_free = None
+        if mission.flight_style is FlightStyle.STOP_FREE:
+            stop_free = _checked_flight(mission, points, use_limits, fence, flight)
         cumulative = [0.0]
         for seg in segments:
             cumulative.append(cumulative[-1] + seg.length_m)
-        remaining = [0.0]
-        for seg in reversed(segments):
-            remaining.append(remaining[-1] + seg.duration_s)
+        flown: tuple[Segment, ...] = segments if stop_free is None else stop_free.segments
+        remaining = [0.0 if stop_free is None else stop_free.run_out_s]
+        for piece in reversed(flown):
+            remaining.append(remaining[-1] + piece.duration_s)
         return cls(
             mission=mission,
             origin=origin,
@@ -168,15 +195,19 @@ class MissionPlan:
             fence=fence,
             home_xy_m=home,
             energy=None if mission.energy is None else EnergyModel(**mission.energy.model_dump()),
+            flight=stop_free,
         )
 
-    def with_limits(self, limits: Limits) -> MissionPlan:
+    def with_limits(
+        self, limits: Limits, flight: StopFreePath | MissionError | None = None
+    ) -> MissionPlan:
         """The same path re-planned with other limits (the change_limits command)."""
         return MissionPlan.build(
             self.mission,
             self.origin,
             limits=limits,
             fence_tolerance_m=self.fence.tolerance_m if self.fence else 1.0,
+            flight=flight,
         )
 
     @property
@@ -226,6 +257,75 @@ class MissionPlan:
     def same_path(self, other: MissionPlan) -> bool:
         """True if ``other`` flies the same turning points (only limits, altitude... differ)."""
         return self.points_xy_m == other.points_xy_m and self.kinds == other.kinds
+
+
+def stop_free_flight(
+    mission: Mission, origin: GeoPoint, limits: Limits | None = None
+) -> StopFreePath | None:
+    """The stop-free path of ``mission`` around ``origin`` (None for the rest-to-rest style).
+
+    For :meth:`MissionPlan.build`'s ``flight``: pure, and safe to run in a worker thread.
+
+    Raises
+    ------
+    MissionError
+        The points cannot be projected, or no stop-free path flies them.
+    """
+    if mission.flight_style is not FlightStyle.STOP_FREE:
+        return None
+    try:
+        east, north = LocalFrame(origin).to_enu(
+            [p.lat for p in mission.turning_points], [p.lon for p in mission.turning_points]
+        )
+    except GeoError as exc:
+        raise MissionError(f"cannot project the turning points: {exc}") from exc
+    points = [(float(n), float(e)) for n, e in zip(north, east, strict=True)]
+    use_limits = limits if limits is not None else limits_from_message(mission.limits)
+    try:
+        return stop_free_path(points, [k.value for k in mission.segment_kinds], use_limits)
+    except TrajectoryError as exc:
+        raise MissionError(f"cannot plan the stop-free flight: {exc}") from exc
+
+
+def _checked_flight(
+    mission: Mission,
+    points: tuple[Vec2, ...],
+    limits: Limits,
+    fence: FenceGuard | None,
+    given: StopFreePath | MissionError | None,
+) -> StopFreePath:
+    """The stop-free path of ``points`` (``given`` if it is theirs), inside the turn area."""
+    if isinstance(given, MissionError):
+        raise MissionError(str(given))
+    flight = given
+    if flight is None or not _flies(flight, points, limits):
+        try:
+            flight = stop_free_path(points, [k.value for k in mission.segment_kinds], limits)
+        except TrajectoryError as exc:
+            raise MissionError(f"cannot plan the stop-free flight: {exc}") from exc
+    if fence is None:
+        return flight
+    steps = max(math.ceil(flight.duration_s / _CHECK_STEP_S), 1)
+    times = [flight.duration_s * k / steps for k in range(steps + 1)]
+    samples = [flight.sample(t) for t in times]
+    over = fence.excursions_m([s.position_xy_m for s in samples])
+    worst = max(range(len(over)), key=over.__getitem__)
+    if over[worst] > 0.0:
+        index = min(max(samples[worst].segment_index, 0), len(points) - 2)
+        raise MissionError(
+            f"the stop-free flight leaves the turn area by {over[worst]:.1f} m near segment"
+            f" {index} (the turns need {flight.max_overshoot_m:.1f} m beyond the line ends;"
+            f" turn margin {mission.turn_margin_m} m): raise turn_margin_m or fly rest-to-rest"
+        )
+    return flight
+
+
+def _flies(flight: StopFreePath, points: tuple[Vec2, ...], limits: Limits) -> bool:
+    """``flight`` was planned for these points under these limits."""
+    if flight.limits != limits or len(flight.segments) != len(points) - 1:
+        return False
+    starts = [seg.start_xy_m for seg in flight.segments] + [flight.segments[-1].end_xy_m]
+    return all(math.dist(a, b) <= 1e-6 for a, b in zip(starts, points, strict=True))
 
 
 def _example_plan() -> MissionPlan:

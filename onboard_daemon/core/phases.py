@@ -52,6 +52,7 @@ class Trigger(StrEnum):
 
     MISSION = "mission"  # a mission with another path was accepted in flight
     REPLAN = "replan"  # the same path with other limits or altitude
+    REJOIN = "rejoin"  # the same path, stop-free: back to where it is joined at speed
     ARM = "arm"  # start: arm and take off
     WAIT_FOR_PILOT = "wait_for_pilot"  # start: wait for the pilot's takeoff
     ARMED = "armed"
@@ -108,6 +109,7 @@ TRANSITIONS.update(
         (P.TRANSIT, T.REPLAN): P.TRANSIT,
         (P.COVERAGE, T.MISSION): P.TRANSIT,
         (P.COVERAGE, T.REPLAN): P.COVERAGE,
+        (P.COVERAGE, T.REJOIN): P.TRANSIT,
         (P.COVERAGE, T.FINISHED): P.ENDING,
         (P.PAUSED, T.MISSION): P.PAUSED,
         (P.PAUSED, T.CONTINUE): P.COVERAGE,

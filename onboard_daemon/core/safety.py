@@ -138,8 +138,19 @@ class FenceGuard:
         """
         if len(points_xy_m) == 0:
             return 0.0
+        return max(self.excursions_m(points_xy_m))
+
+    def excursions_m(self, points_xy_m: Sequence[Sequence[float]]) -> list[float]:
+        """How far each point lies beyond fence + margin (0.0 within).
+
+        Examples
+        --------
+        >>> guard = FenceGuard.from_ring([(0, 0), (10, 0), (10, 10), (0, 10)], margin_m=1.0)
+        >>> guard.excursions_m([(5, 5), (14, 5)])
+        [0.0, 3.0]
+        """
         points = shapely.points([(float(p[0]), float(p[1])) for p in points_xy_m])
-        return float(max(shapely.distance(self._reference_area, points)))
+        return [float(d) for d in shapely.distance(self._reference_area, points)]
 
     def outside_by_m(self, xy_m: Sequence[float]) -> float:
         """Distance from the field itself (0 inside), for messages."""

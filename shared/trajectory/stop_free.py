@@ -121,6 +121,7 @@ class StopFreePath:
     run_up: TurnSegment | None
     run_out: TurnSegment | None
     limits: Limits
+    jerk_max_m_s3: float
     # How it is flown, for the properties below: not part of the value's contract.
     _motions: tuple[_Motion, ...] = field(repr=False, compare=False)
     _chain: MissionTrajectory = field(repr=False, compare=False)
@@ -143,6 +144,17 @@ class StopFreePath:
     @property
     def segment_durations_s(self) -> tuple[float, ...]:
         return tuple(seg.duration_s for seg in self.segments)
+
+    def remaining_s(self, index: int) -> float:
+        """Flight time of segments ``index..`` and the run-out (0.0 past the last segment)."""
+        return sum(seg.duration_s for seg in self.segments[max(index, 0) :]) + self.run_out_s
+
+    def flown_segment(self, index: int) -> Segment:
+        """What flying segment ``index`` means: the segment, with the run-out after the last."""
+        seg = self.segments[index]
+        if index == len(self.segments) - 1 and self.run_out is not None:
+            return ChainedSegment([seg, self.run_out], kind=seg.kind)
+        return seg
 
     @property
     def run_up_s(self) -> float:
@@ -459,6 +471,7 @@ def stop_free_path(
         run_up=run_up,
         run_out=run_out,
         limits=limits,
+        jerk_max_m_s3=jerk_max_m_s3,
         _motions=tuple(motions),
         _chain=chain,
     )

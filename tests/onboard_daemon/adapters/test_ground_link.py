@@ -5,7 +5,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Coroutine
 
 import pytest
 from hypothesis import given, settings
@@ -140,6 +140,42 @@ async def test_handler_failure_becomes_an_error_ack_and_the_link_survives() -> N
             assert ack.result is AckResult.ERROR and "boom" in (ack.error or "")
             seq = await ground.send(Command(command_id="c-2", kind=CommandKind.PAUSE))
             assert (await ground.wait_ack(seq)).result is AckResult.ACCEPTED
+
+
+class SlowPlanner(Vehicle):
+    """Plans missions off the loop: the ack of a mission comes from a coroutine."""
+
+    def handle(self, body: Mission | Command) -> Ack | Coroutine[None, None, Ack]:  # type: ignore[override]
+        if not isinstance(body, Mission):
+            return super().handle(body)
+
+        async def planned() -> Ack:
+            await asyncio.sleep(0.3)  # a worker thread planning a stop-free path
+            if body.version == 2:
+                raise RuntimeError("planner bug")
+            return super(SlowPlanner, self).handle(body)
+
+        return planned()
+
+
+async def test_a_slow_ack_is_awaited_in_order_and_its_failure_is_an_error_ack() -> None:
+    async with TestGround() as ground:
+        vehicle = SlowPlanner()
+        link = _link(ground, vehicle)
+        async with running(link):
+            await ground.wait_for(lambda: link.connected)
+            first = await ground.send(_mission(1))
+            failing = await ground.send(_mission(2))
+            command = await ground.send(Command(command_id="c-1", kind=CommandKind.PAUSE))
+            acks = [await ground.wait_ack(seq) for seq in (first, failing, command)]
+            assert [a.result for a in acks] == [
+                AckResult.ACCEPTED,
+                AckResult.ERROR,
+                AckResult.ACCEPTED,
+            ]
+            assert "planner bug" in (acks[1].error or "")
+            # The command was handed over only after the missions before it were answered.
+            assert [type(b).__name__ for b in vehicle.handled] == ["Mission", "Command"]
 
 
 @pytest.mark.parametrize(

@@ -1,0 +1,196 @@
+"""The executor flies the stop-free style: lines at cruise, turns at speed, every join from rest.
+
+A perfect vehicle flies the reference exactly, so what is checked is the reference itself: the
+limits, continuity, lines at cruise, and the places a pause, a resume, a change of limits and a
+restart join the path again.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import pytest
+
+from onboard_daemon.core.executor import ExecutorConfig, MissionExecutor
+from onboard_daemon.core.phases import Phase
+from shared.messages import AckResult, CommandKind, Mission, MissionLimits
+from tests.support.executor_harness import ZIGZAG, Flight, PerfectVehicle, fly_to_coverage
+from tests.support.executor_harness import zigzag_mission as _zigzag
+
+DT = 0.02
+V, A = 8.0, 3.0
+#: The zigzag's field, its lines' ends on the fence; the turns reach some 12 m beyond.
+FENCE = [(10.0, -1.0), (60.0, -1.0), (60.0, 13.0), (10.0, 13.0)]
+
+
+def _mission(**kw: object) -> Mission:
+    kw = {
+        "v_max": V,
+        "a_max": A,
+        "flight_style": "stop-free",
+        "turn_margin_m": 15.0,
+        "fence_ne": FENCE,
+        "fence_margin_m": 2.0,
+        **kw,
+    }
+    return _zigzag(**kw)
+
+
+def _flight(**config: object) -> Flight:
+    executor = MissionExecutor(ExecutorConfig(vehicle_id="uav-1", **config))  # type: ignore[arg-type]
+    return Flight(executor, PerfectVehicle(), dt_s=DT)
+
+
+def _on_lines(flight: Flight, since: int = 0) -> list[tuple[float, float, float, float]]:
+    """(north, east, speed, t) of the coverage references between the lines' ends."""
+    out = []
+    for t, o in flight.references(since):
+        ref = o.reference
+        assert ref is not None
+        n, e, _ = ref.position_ned_m
+        on_a_line = 10.0 + 1e-6 < n < 60.0 - 1e-6 and min(abs(e - k) for k in (0, 6, 12)) < 1e-6
+        if o.phase is Phase.COVERAGE and on_a_line:
+            out.append((n, e, math.hypot(*ref.velocity_ned_m_s[:2]), t))
+    return out
+
+
+def _within_limits_and_continuous(flight: Flight, since: int = 0) -> None:
+    refs = [o.reference for _, o in flight.references(since) if o.phase is Phase.COVERAGE]
+    for a, b in itertools.pairwise(refs):
+        assert a is not None and b is not None
+        assert math.dist(a.position_ned_m, b.position_ned_m) <= V * DT + 1e-6
+        assert math.dist(a.velocity_ned_m_s, b.velocity_ned_m_s) <= A * DT + 1e-6
+        assert math.hypot(*b.velocity_ned_m_s[:2]) <= V + 1e-6
+        assert math.hypot(*b.acceleration_ned_m_s2[:2]) <= A + 1e-6
+
+
+def test_lines_are_flown_at_cruise_and_turns_never_stop() -> None:
+    flight = _flight()
+    fly_to_coverage(flight, _mission())
+    start = len(flight.records)
+    flight.until_phase(Phase.DONE, max_s=300.0)
+    _within_limits_and_continuous(flight, start)
+    speeds = [s for _, _, s, _ in _on_lines(flight, start)]
+    assert len(speeds) > 3 * 50 / V / DT * 0.9  # all three lines, every tick on them
+    assert min(speeds) == pytest.approx(V, abs=1e-6)
+    # Between the first line's start and the last line's end the vehicle never stops.
+    coverage = [
+        math.hypot(*o.reference.velocity_ned_m_s[:2])
+        for _, o in flight.references(start)
+        if o.reference is not None and o.phase is Phase.COVERAGE
+    ]
+    first = next(i for i, s in enumerate(coverage) if s >= V - 1e-6)
+    last = len(coverage) - next(i for i, s in enumerate(reversed(coverage)) if s >= V - 1e-6)
+    assert min(coverage[first:last]) > 1.0  # a 6 m reversal slows to some 2 m/s, never to 0
+    # The plan's time: 3 lines at cruise and two turns (5.8 s each) between the lines' ends.
+    on_lines = _on_lines(flight, start)
+    assert on_lines[-1][3] - on_lines[0][3] == pytest.approx(3 * 50 / V + 2 * 5.79, abs=0.2)
+
+
+def test_the_turns_stay_in_the_turn_area_and_a_margin_too_small_is_refused() -> None:
+    flight = _flight()
+    out = flight.mission(_mission(turn_margin_m=5.0))
+    assert out.acks[0].result is AckResult.REFUSED
+    error = out.acks[0].error or ""
+    assert "leaves the turn area" in error and "turn margin 5.0 m" in error, error
+    assert "raise turn_margin_m or fly rest-to-rest" in error
+    fly_to_coverage(flight, _mission(version=2))
+    flight.until_phase(Phase.DONE, max_s=300.0)
+    norths = [p[0] for p in flight.positions()]
+    assert 60.0 + 10.0 < max(norths) <= 60.0 + 15.0  # beyond the line ends, inside the area
+
+
+def test_pause_on_a_line_then_resume_rejoins_at_cruise_where_it_stopped() -> None:
+    flight = _flight()
+    fly_to_coverage(flight, _mission())
+    flight.run_for(3.0)  # on line 0, at cruise
+    out = flight.command(CommandKind.PAUSE, "c-pause")
+    assert out.acks[0].result is AckResult.ACCEPTED and out.phase is Phase.PAUSED
+    flight.run_for(8.0)
+    held = flight.records[-1].out.reference
+    assert held is not None and math.hypot(*held.velocity_ned_m_s) < 1e-9
+    stopped = held.position_ned_m
+    out = flight.command(CommandKind.RESUME, "c-resume")
+    assert out.acks[0].result is AckResult.ACCEPTED
+    resumed = len(flight.records)
+    flight.until_phase(Phase.DONE, max_s=300.0)
+    _within_limits_and_continuous(flight, resumed)
+    line0 = [(n, s) for n, e, s, _ in _on_lines(flight, resumed) if abs(e) < 1e-6]
+    # Line 0 is flown again from at most where the reference was when the pause came, at cruise.
+    rejoined = [n for n, s in line0 if s >= V - 1e-6]
+    assert rejoined and max(rejoined) == pytest.approx(60.0, abs=V * DT)
+    paused_at = min(stopped[0], 60.0)
+    assert min(rejoined) <= paused_at - 10.0  # the braking distance is flown again at cruise
+    assert flight.event_codes().count("mission.completed") == 1
+
+
+def test_pause_in_a_turn_brakes_ahead_and_resume_joins_the_next_line() -> None:
+    flight = _flight()
+    fly_to_coverage(flight, _mission())
+    flight.run(
+        lambda o: o.reference is not None and o.reference.position_ned_m[0] > 62.0, max_s=60.0
+    )
+    out = flight.command(CommandKind.PAUSE, "c-pause")
+    assert out.acks[0].result is AckResult.ACCEPTED
+    flight.run_for(8.0)
+    out = flight.command(CommandKind.RESUME, "c-resume")
+    assert out.acks[0].result is AckResult.ACCEPTED
+    resumed = len(flight.records)
+    flight.until_phase(Phase.DONE, max_s=300.0)
+    _within_limits_and_continuous(flight, resumed)
+    lines = {round(e) for _, e, s, _ in _on_lines(flight, resumed) if s >= V - 1e-6}
+    assert lines == {6, 12}  # both remaining lines, each at cruise
+    # Nothing flew further out than the turn area allows.
+    assert max(p[0] for p in flight.positions()) <= 60.0 + 15.0 + 2.0
+
+
+def test_change_limits_mid_line_rejoins_at_the_new_cruise_speed() -> None:
+    flight = _flight()
+    fly_to_coverage(flight, _mission())
+    flight.run_for(2.0)
+    limits = MissionLimits(v_max_m_s=5.0, a_max_m_s2=A)
+    out = flight.command(CommandKind.CHANGE_LIMITS, "c-lim", limits)
+    assert out.acks[0].result is AckResult.ACCEPTED, out.acks
+    changed = len(flight.records)
+    flight.until_phase(Phase.DONE, max_s=300.0)
+    speeds = {round(s, 6) for _, _, s, _ in _on_lines(flight, changed) if s > 4.0}
+    assert max(speeds) == pytest.approx(5.0, abs=1e-6)
+    lines = {round(e) for _, e, s, _ in _on_lines(flight, changed) if abs(s - 5.0) < 1e-6}
+    assert lines == {0, 6, 12}
+
+
+def test_a_restart_mid_line_resumes_by_running_up_to_the_stored_point() -> None:
+    flight = _flight()
+    fly_to_coverage(flight, _mission())
+    flight.run_for(5.5)  # the run-up (3 s) and some 20 m of line 0: saved every 10 m
+    stored = next(r.out.persist for r in reversed(flight.records) if r.out.persist is not None)
+    assert stored.resume.segment_index == 0 and stored.resume.distance_along_m > 9.0
+    # A new process on the same vehicle, hovering where it was.
+    fresh = Flight(
+        MissionExecutor(ExecutorConfig(vehicle_id="uav-1")), flight.vehicle, dt_s=DT, t_s=flight.t_s
+    )
+    fresh.vehicle.flight_mode = "hold"
+    fresh.executor.restore(stored, fresh.t_s, fresh.vehicle.snapshot(fresh.t_s))
+    out = fresh.command(CommandKind.RESUME, "c-resume")
+    assert out.acks[0].result is AckResult.ACCEPTED, out.acks
+    fresh.until_phase(Phase.DONE, max_s=300.0)
+    line0 = [n for n, e, s, _ in _on_lines(fresh) if abs(e) < 1e-6 and s >= V - 1e-6]
+    assert min(line0) <= 10.0 + stored.resume.distance_along_m + V * DT
+    assert {round(e) for _, e, s, _ in _on_lines(fresh) if s >= V - 1e-6} == {0, 6, 12}
+
+
+def test_rest_to_rest_stays_the_default_and_stops_at_every_turning_point() -> None:
+    flight = _flight()
+    mission = _zigzag(v_max=V, a_max=A)
+    assert mission.flight_style.value == "rest-to-rest"
+    fly_to_coverage(flight, mission)
+    flight.until_phase(Phase.DONE, max_s=300.0)
+    at_points = [
+        o.reference
+        for _, o in flight.references()
+        if o.reference is not None
+        and o.phase is Phase.COVERAGE
+        and min(math.dist(o.reference.position_ned_m[:2], p) for p in ZIGZAG) < 1e-6
+    ]
+    assert at_points and all(math.hypot(*r.velocity_ned_m_s) < 1e-3 for r in at_points)
