@@ -31,6 +31,7 @@ from ground_web.planning import (
 )
 from shared.camera import PRESETS
 from shared.geo import GeoError, GeoPoint
+from shared.messages import FlightStyle
 
 __all__ = ["build_parser", "main", "summary_lines"]
 
@@ -77,6 +78,20 @@ def build_parser() -> argparse.ArgumentParser:
         "--margin-m", type=float, default=0.0, help="clearance from fence and holes"
     )
     parser.add_argument("--mode", choices=("default", "paper"), default="default")
+    parser.add_argument(
+        "--flight",
+        choices=[style.value for style in FlightStyle],
+        default=FlightStyle.REST_TO_REST.value,
+        help="rest-to-rest: stop at every turning point (the paper's, default); stop-free: each"
+        " line at cruise speed, turns at speed beyond the line ends",
+    )
+    parser.add_argument(
+        "--turn-margin-m",
+        type=float,
+        default=0.0,
+        metavar="M",
+        help="stop-free: how far beyond the fence the turns may reach, holes excluded (default 0)",
+    )
     parser.add_argument(
         "--headland-passes",
         type=int,
@@ -156,10 +171,20 @@ def summary_lines(fence: Fence, plan: GeoPlan, camera: dict[str, Any] | None = N
         f"coverage   {100 * m.coverage_fraction:.1f} % (d x d footprint), "
         f"{100 * m.coverage_fraction_swath:.1f} % (flat-ended swath)",
     ]
-    if m.flight_time_s is not None and m.rate_ha_h is not None:
+    figures = plan.to_json_dict()["metrics"]
+    time_s, rate = figures["flight_time_s"], figures["rate_ha_h"]
+    if time_s is not None and rate is not None:
+        lines.append(f"time       {_minutes(time_s)} ({time_s:.1f} s), {rate:.2f} ha/h")
+    if plan.flight is not None:
+        turns = plan.flight.style.value
+        if plan.flight.style is FlightStyle.STOP_FREE:
+            turns += (
+                f", turns reach {plan.flight.max_overshoot_m:.1f} m beyond the line ends"
+                f" (turn margin {plan.flight.turn_margin_m:g} m)"
+            )
         lines.append(
-            f"time       {_minutes(m.flight_time_s)} ({m.flight_time_s:.1f} s), "
-            f"{m.rate_ha_h:.2f} ha/h"
+            f"flight     {turns}; {100 * plan.flight.cruise_fraction:.0f} % of the lines at"
+            " cruise speed"
         )
     first = plan.turning_points[0]
     lines.append(f"start      {first.lat_deg:.7f}, {first.lon_deg:.7f}")
@@ -212,6 +237,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             a_max_m_s2=args.a_max,
             headland_passes=args.headland_passes,
             camera=camera,
+            flight_style=FlightStyle(args.flight),
+            turn_margin_m=args.turn_margin_m,
         )
         photos = None
         if camera is None:

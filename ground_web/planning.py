@@ -36,6 +36,7 @@ from ground_web.coverage import (
 from ground_web.coverage.triggers import trigger_points
 from ground_web.energy_plan import FlightEnergy
 from ground_web.fences import Fence, fence_from_geojson
+from ground_web.flight_style import FlightFigures, flight_figures
 from ground_web.flown_cover import CoveredRun
 from ground_web.sortie_plan import (
     HomeSource,
@@ -46,6 +47,7 @@ from ground_web.sortie_plan import (
 from shared.geo import GeoPoint, LocalFrame
 from shared.messages import (
     EndBehaviour,
+    FlightStyle,
     LatLon,
     Mission,
     MissionLimits,
@@ -127,6 +129,10 @@ class PlanRequest:
     home: GeoPoint | None = None
     # Photos: the plan lists the camera's trigger points (the caller sets width and altitude).
     camera: CameraRequest | None = None
+    # How the points are flown; a stop-free flight turns beyond the line ends, within the fence
+    # grown by turn_margin_m (without holes).
+    flight_style: FlightStyle = FlightStyle.REST_TO_REST
+    turn_margin_m: float = 0.0
 
     def direction(self) -> Direction:
         """The direction asked for; :class:`CoverageError` if more than one was given."""
@@ -163,18 +169,26 @@ class GeoPlan:
     frame: LocalFrame
     # The ground covered before, in the frame's ENU metres (a plan of what is left).
     covered_enu: BaseGeometry | None = None
+    # Times and cruise share in the request's flight style (None: no path to fly).
+    flight: FlightFigures | None = None
 
     def to_json_dict(self) -> dict[str, Any]:
         """The ``plan --json`` object: turning points, segments, metrics, direction.
 
         Besides the agreed keys it carries ``spacing_m`` and ``warnings`` (a list of strings).
         """
-        m = self.plan.metrics
+        m, flight = self.plan.metrics, self.flight
+        durations = [s.duration_s for s in self.plan.segments]
+        flight_time_s, rate_ha_h = m.flight_time_s, m.rate_ha_h
+        if flight is not None and flight.style is FlightStyle.STOP_FREE:
+            durations = list(flight.segment_durations_s)
+            flight_time_s = flight.flight_time_s
+            rate_ha_h = m.area_ha / (flight_time_s / 3600.0) if flight_time_s > 0.0 else 0.0
         return {
             "turning_points": [{"lat": p.lat_deg, "lon": p.lon_deg} for p in self.turning_points],
             "segments": [
-                {"kind": s.kind, "length_m": s.length_m, "duration_s": s.duration_s}
-                for s in self.plan.segments
+                {"kind": s.kind, "length_m": s.length_m, "duration_s": d}
+                for s, d in zip(self.plan.segments, durations, strict=True)
             ],
             "metrics": {
                 "lines": m.lines,
@@ -184,9 +198,13 @@ class GeoPlan:
                 "area_ha": m.area_ha,
                 "coverage_fraction": _num(m.coverage_fraction),
                 "coverage_fraction_swath": _num(m.coverage_fraction_swath),
-                "flight_time_s": m.flight_time_s,
-                "rate_ha_h": m.rate_ha_h,
+                "flight_time_s": flight_time_s,
+                "rate_ha_h": rate_ha_h,
+                "cruise_fraction": None if flight is None else flight.cruise_fraction,
             },
+            "flight_style": (flight.style if flight else FlightStyle.REST_TO_REST).value,
+            "turn_margin_m": flight.turn_margin_m if flight else 0.0,
+            "turn_overshoot_m": flight.max_overshoot_m if flight else 0.0,
             "direction_bearing_deg": self.plan.direction_bearing_deg,
             "spacing_m": self.plan.spacing_m,
             "warnings": list(self.plan.warnings),
@@ -325,6 +343,16 @@ def plan_fence(fence: Fence, request: PlanRequest) -> GeoPlan:
         away_m = field_enu.distance(Point(start_enu))
         if away_m > FAR_START_M:
             plan = replace(plan, warnings=(*plan.warnings, _far_start_warning(away_m)))
+    flight = None
+    if len(plan.turning_points_enu_m) >= 2:
+        flight = flight_figures(
+            plan.turning_points_enu_m,
+            [s.kind for s in plan.segments],
+            Limits(request.v_max_m_s, request.a_max_m_s2),
+            request.flight_style,
+            field_enu=field_enu,
+            turn_margin_m=request.turn_margin_m,
+        )
     if plan.turning_points_enu_m:
         east_m = [p[0] for p in plan.turning_points_enu_m]
         north_m = [p[1] for p in plan.turning_points_enu_m]
@@ -332,7 +360,7 @@ def plan_fence(fence: Fence, request: PlanRequest) -> GeoPlan:
         points = tuple(GeoPoint(a, o) for a, o in zip(lat.tolist(), lon.tolist(), strict=True))
     else:
         points = ()
-    return GeoPlan(points, plan, frame, covered_enu)
+    return GeoPlan(points, plan, frame, covered_enu, flight)
 
 
 def plan_result_json(fence_geojson: dict[str, Any], request: PlanRequest) -> dict[str, Any]:
@@ -504,6 +532,8 @@ def mission_from_plan(
         end_behaviour=options.end_behaviour,
         fence=(tuple(LatLon(lat=c[1], lon=c[0]) for c in exterior[:-1]) if exterior else None),
         fence_margin_m=options.fence_margin_m,
+        flight_style=FlightStyle(params.get("flight_style", FlightStyle.REST_TO_REST.value)),
+        turn_margin_m=float(params.get("turn_margin_m", 0.0)),
         photos=_mission_photos(result),
         **mission_sortie_fields(result),
     )

@@ -30,6 +30,7 @@ from ground_web.planning import DEFAULT_ALTITUDE_M, PlanRequest, plan_result_jso
 from ground_web.settings import GroundSettings
 from ground_web.store import PlanRecord, Store
 from shared.geo import GeoError, GeoPoint
+from shared.messages import FlightStyle
 
 log = logging.getLogger(__name__)
 _PLAN_ERRORS = (CoverageError, FenceError, GeoError, ValueError)
@@ -81,6 +82,8 @@ def _plan_request(params: dict[str, Any], energy: FlightEnergy | None) -> PlanRe
         energy=energy,
         home=_geo_point(params.get("home")),
         camera=camera_request(params["camera"]) if params.get("camera") else None,
+        flight_style=FlightStyle(params.get("flight_style", FlightStyle.REST_TO_REST.value)),
+        turn_margin_m=float(params.get("turn_margin_m", 0.0)),
     )
 
 

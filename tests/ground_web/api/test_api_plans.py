@@ -141,3 +141,27 @@ def test_plans_are_listed_newest_first_without_their_paths(ground: Ground) -> No
     assert refused.status_code == 422 and "limit" in refused.text
     unknown = client.get("/api/plans", params={"newest": "yes"})
     assert unknown.status_code == 422 and "newest" in unknown.text
+
+
+def test_a_stop_free_plan_has_its_time_cruise_share_and_turn_margin(ground: Ground) -> None:
+    rest = _plan(ground, bearing_deg=0.0)
+    free = _plan(ground, bearing_deg=0.0, flight_style="stop-free", turn_margin_m=40.0)
+    assert free["turning_points"] == rest["turning_points"]
+    assert free["flight_style"] == "stop-free" and free["turn_margin_m"] == 40.0
+    assert free["params"]["flight_style"] == "stop-free"  # type: ignore[index]
+    m_free, m_rest = free["metrics"], rest["metrics"]
+    assert isinstance(m_free, dict) and isinstance(m_rest, dict)
+    assert m_free["cruise_fraction"] == pytest.approx(1.0)
+    assert m_rest["cruise_fraction"] < m_free["cruise_fraction"]
+    assert rest["flight_style"] == "rest-to-rest" and m_free["flight_time_s"] > 0
+
+
+def test_a_stop_free_plan_whose_turns_leave_the_fence_is_refused(ground: Ground) -> None:
+    client = ground.client()
+    fence = upload_fence(client)
+    body = {"fence_id": fence["id"], "width_m": 6.0, "flight_style": "stop-free"}
+    response = client.post("/api/plans", json=body)
+    assert response.status_code == 422, response.text
+    detail = response.json()["detail"]
+    assert "turn area" in detail and "allow turn_margin_m of at least" in detail
+    assert ground.store.count("plans") == 0

@@ -132,3 +132,18 @@ def test_headland_passes_close_the_flat_ended_swath() -> None:
     assert laps["coverage_fraction"] >= 0.99
     bad = _run(*args, "--headland-passes", "-1")
     assert bad.returncode == 1 and "headland_passes" in bad.stderr
+
+
+def test_plan_stop_free_with_a_turn_margin() -> None:
+    field = ("plan", str(FIELDS_DIR / "fiboa_cli.geojson"), "--feature", "fiboa_jecam_36",
+             "--width-m", "12", "--auto", "--json")  # fmt: skip
+    rest = json.loads(_run(*field).stdout)
+    out = _run(*field, "--flight", "stop-free", "--turn-margin-m", "15")
+    assert out.returncode == 0, out.stderr
+    free = json.loads(out.stdout)
+    assert free["flight_style"] == "stop-free" and free["turn_margin_m"] == 15.0
+    assert free["metrics"]["cruise_fraction"] == pytest.approx(1.0)
+    assert rest["metrics"]["cruise_fraction"] < 0.95
+    assert free["metrics"]["flight_time_s"] < rest["metrics"]["flight_time_s"]
+    refused = _run(*field, "--flight", "stop-free")
+    assert refused.returncode == 1 and "allow turn_margin_m of at least" in refused.stderr
