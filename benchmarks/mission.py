@@ -45,10 +45,12 @@ from shared.geo import GeoPoint, LocalFrame
 V_MAX_M_S, A_MAX_M_S2, ALTITUDE_M = 8.0, 3.0, 10.0
 LENGTH_M, WIDTH_FIELD_M = 55.0, 24.0
 PUBLISHED = {4.0: (3.3, 2.7), 6.0: (5.0, 4.0)}  # width -> (paper's system, DJI MG-1) in ha/h
-CASES = [  # label, planner mode, tracker
-    ("paper algorithm", "paper", "paper"),
-    ("project default", "default", "improved"),
+CASES = [  # label, planner mode, tracker, flight style
+    ("paper algorithm", "paper", "paper", "rest-to-rest"),
+    ("project default", "default", "improved", "rest-to-rest"),
+    ("stop-free", "default", "improved", "stop-free"),
 ]
+TURN_MARGIN_M = 15.0  # the stop-free turns need some 12 m beyond the line ends at 8 m/s, 3 m/s^2
 
 
 def paper_field(path: Path, origin: GeoPoint) -> Fence:
@@ -73,6 +75,8 @@ class Flown:
     total_s: float
     planned_cruise: float
     flown_cruise: float
+    deviation_mean_m: float
+    deviation_max_m: float
     plot: Path
 
 
@@ -115,6 +119,40 @@ def measured_cruise_fraction(
     return fast / line_distance if line_distance > 0 else math.nan
 
 
+def path_deviation_m(
+    fence: Fence, truth: TruthTrack, plan: dict[str, Any], t_range_s: tuple[float, float]
+) -> tuple[float, float]:
+    """Mean and max distance of the ground truth from the planned path, turns included.
+
+    The planned path is the stop-free trajectory (sampled every 20 ms) for a stop-free plan, the
+    polyline of the turning points for a rest-to-rest one; from the first line's start to the
+    last line's end.
+    """
+    from shared.trajectory import Limits, stop_free_path
+
+    frame = fence.frame()
+    pts = plan["turning_points"]
+    east, north = frame.to_enu([p["lat"] for p in pts], [p["lon"] for p in pts])
+    points = list(zip(east.tolist(), north.tolist(), strict=True))
+    if plan.get("flight_style") == "stop-free":
+        path = stop_free_path(
+            points, [s["kind"] for s in plan["segments"]], Limits(V_MAX_M_S, A_MAX_M_S2)
+        )
+        start, end = path.run_up_s, path.duration_s - path.run_out_s
+        steps = int((end - start) / 0.02)
+        planned = [
+            path.sample(start + (end - start) * k / steps).position_xy_m for k in range(steps + 1)
+        ]
+    else:
+        planned = points
+    line = shapely.LineString(planned)
+    t = np.array(truth.t_s)
+    keep = (t >= t_range_s[0]) & (t <= t_range_s[1])
+    te, tn = frame.to_enu(np.array(truth.lat_deg)[keep], np.array(truth.lon_deg)[keep])
+    far = shapely.distance(line, shapely.points(te, tn))
+    return float(np.mean(far)), float(np.max(far))
+
+
 def flown_coverage_s(
     fence: Fence, truth: TruthTrack, plan: dict[str, Any], t_range_s: tuple[float, float]
 ) -> float:
@@ -128,7 +166,7 @@ def flown_coverage_s(
 
 def fly(
     stack: Stack, fence: Fence, fence_id: str, *, width_m: float, mode: str, tracker: str,
-    label: str, out: Path,
+    label: str, out: Path, style: str = "rest-to-rest",
 ) -> Flown:  # fmt: skip
     plan = stack.request(
         "POST",
@@ -136,7 +174,8 @@ def fly(
         json={
             "fence_id": fence_id, "width_m": width_m, "bearing_deg": 90.0, "mode": mode,
             "v_max_m_s": V_MAX_M_S, "a_max_m_s2": A_MAX_M_S2, "altitude_m": ALTITUDE_M,
-            "vehicle_id": stack.config.vehicle_id,
+            "vehicle_id": stack.config.vehicle_id, "flight_style": style,
+            "turn_margin_m": TURN_MARGIN_M if style == "stop-free" else 0.0,
         },
     )  # fmt: skip
     from shared.trajectory import Limits, MissionTrajectory
@@ -161,19 +200,30 @@ def fly(
             break
         time.sleep(0.5)
     _wait(stack, lambda t: not t.get("in_air"), 120, "landing")
-    plot = out / f"fig7-{mode}-{width_m:g}m.png"
+    plot = out / f"fig7-{mode}-{style}-{width_m:g}m.png"
     plot.write_bytes(stack.client.get(f"/api/flights/{flight_id}/plot.png").content)
     truth = read_truth_log(stack.truth_log)
     coverage_s = flown_coverage_s(fence, truth, plan, (t0, t1))
+    planned_s, planned_cruise = (
+        float(plan["metrics"]["flight_time_s"]),
+        planned.cruise_fraction(0.05),
+    )
+    if style == "stop-free":  # from the first line's start to the last line's end, as flown
+        planned_s = sum(float(seg["duration_s"]) for seg in plan["segments"])
+        planned_cruise = float(plan["metrics"]["cruise_fraction"])
+    first_line = arrival_s(fence, truth, plan["turning_points"][0], t0 - 3.0, t0 + 10.0)
+    deviation = path_deviation_m(fence, truth, plan, (first_line, first_line + coverage_s))
     return Flown(
         label=label,
         width_m=width_m,
         lines=int(plan["metrics"]["lines"]),
-        planned_s=float(plan["metrics"]["flight_time_s"]),
+        planned_s=planned_s,
         coverage_s=coverage_s,
         total_s=time.monotonic() - started_wall,
-        planned_cruise=planned.cruise_fraction(0.05),
+        planned_cruise=planned_cruise,
         flown_cruise=measured_cruise_fraction(fence, truth, plan, (t0, t1)),
+        deviation_mean_m=deviation[0],
+        deviation_max_m=deviation[1],
         plot=plot,
     )
 
@@ -204,11 +254,11 @@ def main(argv: list[str] | None = None) -> int:
         fence_id = stack.upload_fence(args.out / "paper_24x55.geojson", None)["id"]
         stack.wait_vehicle()
         for width in (4.0, 6.0):
-            for label, mode, tracker in CASES:
+            for label, mode, tracker, style in CASES:
                 print(f"flying {label} at {width:g} m ...", flush=True)
                 results.append(
                     fly(stack, fence, fence_id, width_m=width, mode=mode, tracker=tracker,
-                        label=label, out=args.out)
+                        label=label, out=args.out, style=style)
                 )  # fmt: skip
     area_ha = fence.area_ha()
     print()
@@ -223,7 +273,7 @@ def main(argv: list[str] | None = None) -> int:
 
     row("paper's system (published)", [f"{PUBLISHED[w][0]:.1f}" + " " * 8 for w in (4.0, 6.0)])
     row("DJI MG-1 (published)", [f"{PUBLISHED[w][1]:.1f}" + " " * 8 for w in (4.0, 6.0)])
-    for label, _, _ in CASES:
+    for label, _, _, _ in CASES:
         for source in ("plan", "flown"):
             cells = []
             for width in (4.0, 6.0):
@@ -234,6 +284,14 @@ def main(argv: list[str] | None = None) -> int:
             row(f"{label} ({source})", cells)
     row("bound d x v_max", [f"{w * V_MAX_M_S * 0.36:.1f}" + " " * 8 for w in (4.0, 6.0)])
     print()
+    print(
+        "Path deviation (ground truth from the planned path, first line to last, turns included):"
+    )
+    for r in results:
+        print(
+            f"  {r.label:16} {r.width_m:g} m: mean {r.deviation_mean_m:.3f} m,"
+            f" max {r.deviation_max_m:.3f} m"
+        )
     for r in results:
         print(f"{r.label:16} {r.width_m:g} m: take-off to landing {r.total_s:.0f} s, map {r.plot}")
     print(f"Fig. 3: {args.out / 'fig3.png'}")
