@@ -5,37 +5,30 @@ them (:class:`shared.messages.FlightStyle`). Both styles are timed with the traj
 daemon flies (:mod:`shared.trajectory`): rest to rest, each segment stops at its end; stop-free,
 each line is flown at cruise and the turns lie beyond the line ends.
 
-A stop-free plan must keep its turns in the **turn area**: the field's outer boundary grown by
-``turn_margin_m``, without its holes. A plan whose turns leave it is refused with the margin the
-turns need, so the operator can allow it or fly rest to rest.
+A stop-free plan keeps its turns in the **turn area**: the field's outer boundary grown by
+``turn_margin_m``, without its holes. Where a turn at cruise speed does not fit, the line ends
+next to it are flown slower (:mod:`ground_web.turn_fit`); a turn that does not fit even slowed
+right down is refused, with what to change.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-import shapely
 from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
 from ground_web.coverage import CoverageError
+from ground_web.turn_fit import fit_turns
 from shared.messages import FlightStyle
-from shared.trajectory import (
-    Limits,
-    LineSegment,
-    StopFreePath,
-    TrajectoryError,
-    stop_free_path,
-)
+from shared.trajectory import Limits, LineSegment, StopFreePath, TrajectoryError
 
 __all__ = ["CRUISE_TOLERANCE", "FlightFigures", "flight_figures", "turn_area_enu"]
 
 CRUISE_TOLERANCE = 0.05
 """A line counts as cruised where the speed is within 5 % of the cruise speed."""
-_CHECK_STEP_S = 0.1  # the stop-free path is checked against the turn area at this time step
-_INSIDE_M = 1e-6
 
 Vec2 = tuple[float, float]
 
@@ -48,6 +41,11 @@ class FlightFigures:
     (stop-free: with the run-up before the first line and the run-out after the last);
     ``cruise_fraction`` the share of line length flown within 5 % of the cruise speed;
     ``max_overshoot_m`` how far the motion reaches beyond the line ends (0.0 rest to rest).
+    Stop-free only: ``turn_area_enu`` is the area the turns must stay in, ``turns_enu`` the
+    flown path of each turn, run-up and run-out (ENU metres, every 0.25 s), for the map;
+    ``point_speeds_m_s`` the speed each turning point is passed at where some turns had to be
+    slowed to fit (:mod:`ground_web.turn_fit`), ``slowed_points`` how many, and
+    ``full_speed_excess_m`` how far the turns at cruise would have left the turn area.
     """
 
     style: FlightStyle
@@ -56,6 +54,11 @@ class FlightFigures:
     flight_time_s: float
     cruise_fraction: float
     max_overshoot_m: float
+    turn_area_enu: BaseGeometry | None = field(default=None, repr=False, compare=False)
+    turns_enu: tuple[tuple[Vec2, ...], ...] = field(default=(), repr=False, compare=False)
+    point_speeds_m_s: tuple[float, ...] = ()  # () : every line end at cruise
+    slowed_points: int = 0
+    full_speed_excess_m: float = 0.0
 
 
 def turn_area_enu(field_enu: Polygon, turn_margin_m: float) -> BaseGeometry:
@@ -105,20 +108,22 @@ def flight_figures(
     ...                       field_enu=field, turn_margin_m=13.0)
     >>> round(free.flight_time_s, 2), free.cruise_fraction, round(free.max_overshoot_m, 1)
     (24.23, 1.0, 12.2)
-    >>> flight_figures(points, kinds, Limits(8.0, 3.0), FlightStyle.STOP_FREE, field_enu=field)
-    Traceback (most recent call last):
-    ...
-    ground_web.coverage.errors.CoverageError: stop-free: the turn after segment 0 reaches 12.2 m \
-outside the turn area (the fence + turn_margin_m 0 m, holes excluded); allow turn_margin_m of \
-at least 12.2 m or fly rest-to-rest
+
+    Without a turn margin the turns are slowed to fit the field: the lines end at its edge.
+
+    >>> tight = flight_figures(points, kinds, Limits(8.0, 3.0), FlightStyle.STOP_FREE,
+    ...                        field_enu=field.buffer(1.0, join_style="mitre"))
+    >>> tight.slowed_points, [round(s, 1) for s in tight.point_speeds_m_s]
+    (4, [1.9, 1.0, 1.0, 1.9])
     """
     if style is FlightStyle.REST_TO_REST:
         return _rest_to_rest(points_enu_m, kinds, limits, turn_margin_m)
+    area = turn_area_enu(field_enu, turn_margin_m)
     try:
-        path = stop_free_path(points_enu_m, kinds, limits)
+        fitted = fit_turns(points_enu_m, kinds, limits, area)
     except TrajectoryError as exc:
         raise CoverageError(f"stop-free: {exc}") from exc
-    _check_turn_area(path, field_enu, turn_margin_m)
+    path = fitted.path
     return FlightFigures(
         style=style,
         turn_margin_m=turn_margin_m,
@@ -126,7 +131,26 @@ at least 12.2 m or fly rest-to-rest
         flight_time_s=path.duration_s,
         cruise_fraction=path.line_cruise_fraction,
         max_overshoot_m=path.max_overshoot_m,
+        turn_area_enu=area,
+        turns_enu=_turns(path),
+        point_speeds_m_s=path.point_speeds_m_s if fitted.slowed else (),
+        slowed_points=fitted.slowed,
+        full_speed_excess_m=fitted.full_speed_excess_m,
     )
+
+
+def _turns(path: StopFreePath, step_s: float = 0.25) -> tuple[tuple[Vec2, ...], ...]:
+    """The run-up, every connection and the run-out as sampled positions."""
+    pieces = [seg for seg, kind in zip(path.segments, path.kinds, strict=True) if kind != "line"]
+    pieces = [*([path.run_up] if path.run_up else []), *pieces]
+    pieces += [path.run_out] if path.run_out else []
+    out = []
+    for piece in pieces:
+        n = max(math.ceil(piece.duration_s / step_s), 1)
+        out.append(
+            tuple(piece.sample(piece.duration_s * k / n).position_xy_m for k in range(n + 1))
+        )
+    return tuple(out)
 
 
 def _rest_to_rest(
@@ -148,33 +172,4 @@ def _rest_to_rest(
         flight_time_s=sum(durations),
         cruise_fraction=cruise_m / line_m if line_m > 0.0 else 0.0,
         max_overshoot_m=0.0,
-    )
-
-
-def _check_turn_area(path: StopFreePath, field_enu: Polygon, turn_margin_m: float) -> None:
-    area = turn_area_enu(field_enu, turn_margin_m)
-    steps = max(math.ceil(path.duration_s / _CHECK_STEP_S), 1)
-    samples = [path.sample(path.duration_s * k / steps) for k in range(steps + 1)]
-    points = shapely.points([s.position_xy_m for s in samples])
-    outside = shapely.distance(area, points)
-    worst = int(outside.argmax())
-    if float(outside[worst]) <= _INSIDE_M:
-        return
-    # The margin the turns need past the outer boundary (holes cannot be fixed by a margin).
-    needed_m = float(shapely.distance(Polygon(field_enu.exterior), points).max())
-    index = samples[worst].segment_index
-    where = "the run-up" if index < 0 else f"the turn after segment {max(index - 1, 0)}"
-    if index >= len(path.segments):
-        where = "the run-out"
-    elif index >= 0 and path.kinds[index] == "line":
-        where = f"segment {index} (line)"
-    advice = (
-        f"allow turn_margin_m of at least {math.ceil(needed_m * 10.0) / 10.0:.1f} m"
-        if needed_m > turn_margin_m
-        else "a hole is in the way: fly rest-to-rest"
-    )
-    raise CoverageError(
-        f"stop-free: {where} reaches {float(outside[worst]):.1f} m outside the turn area (the"
-        f" fence + turn_margin_m {turn_margin_m:g} m, holes excluded); {advice}"
-        + (" or fly rest-to-rest" if needed_m > turn_margin_m else "")
     )

@@ -21,7 +21,7 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 import shapely
-from shapely.geometry import LineString, Point, mapping
+from shapely.geometry import LineString, MultiLineString, Point, mapping
 from shapely.geometry.base import BaseGeometry
 
 from ground_web.camera_plan import CameraRequest, camera_json
@@ -205,23 +205,31 @@ class GeoPlan:
             "flight_style": (flight.style if flight else FlightStyle.REST_TO_REST).value,
             "turn_margin_m": flight.turn_margin_m if flight else 0.0,
             "turn_overshoot_m": flight.max_overshoot_m if flight else 0.0,
+            "point_speeds_m_s": list(flight.point_speeds_m_s) if flight else [],
             "direction_bearing_deg": self.plan.direction_bearing_deg,
             "spacing_m": self.plan.spacing_m,
-            "warnings": list(self.plan.warnings),
+            "warnings": [*self.plan.warnings, *_flight_warnings(flight)],
             "covered": self._covered_geojson(),
+            "turn_area": self._geojson(None if flight is None else flight.turn_area_enu, 0.1),
+            "turns": self._geojson(
+                MultiLineString(flight.turns_enu) if flight and flight.turns_enu else None, 0.02
+            ),
         }
 
     def _covered_geojson(self) -> dict[str, Any] | None:
         """The ground covered before, as GeoJSON in WGS84 (None for a plan of a whole field)."""
-        covered = self.covered_enu
-        if covered is None or covered.is_empty:
+        return self._geojson(self.covered_enu, 0.05)
+
+    def _geojson(self, geometry: BaseGeometry | None, simplify_m: float) -> dict[str, Any] | None:
+        """An ENU geometry of the plan's frame as GeoJSON in WGS84 (None if there is none)."""
+        if geometry is None or geometry.is_empty:
             return None
 
         def to_lon_lat(xy: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
             lat, lon = self.frame.to_geo(xy[:, 0], xy[:, 1])
             return np.column_stack((lon, lat))
 
-        return dict(mapping(shapely.transform(covered.simplify(0.05), to_lon_lat)))
+        return dict(mapping(shapely.transform(geometry.simplify(simplify_m), to_lon_lat)))
 
     def path_geojson(self) -> dict[str, Any]:
         """The path as a FeatureCollection of LineStrings, one per run of segments of one kind."""
@@ -239,6 +247,18 @@ class GeoPlan:
         if run:
             features.append(_line_feature(run, kind))
         return {"type": "FeatureCollection", "features": features}
+
+
+def _flight_warnings(flight: FlightFigures | None) -> list[str]:
+    """What the flight style had to give up: turns slowed to fit the turn area."""
+    if flight is None or not flight.slowed_points:
+        return []
+    return [
+        f"stop-free: {flight.slowed_points} line ends are flown slower than cruise so that the"
+        f" turns stay in the turn area ({100 * flight.cruise_fraction:.0f} % of the lines at"
+        f" cruise); a turn margin of about {flight.turn_margin_m + flight.full_speed_excess_m:.0f}"
+        " m would let every turn fly at cruise"
+    ]
 
 
 def _line_feature(coords: list[list[float]], kind: str | None) -> dict[str, Any]:
@@ -534,6 +554,7 @@ def mission_from_plan(
         fence_margin_m=options.fence_margin_m,
         flight_style=FlightStyle(params.get("flight_style", FlightStyle.REST_TO_REST.value)),
         turn_margin_m=float(params.get("turn_margin_m", 0.0)),
+        point_speeds_m_s=tuple(float(v) for v in result.get("point_speeds_m_s", ())),
         photos=_mission_photos(result),
         **mission_sortie_fields(result),
     )

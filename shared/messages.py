@@ -422,7 +422,9 @@ class Mission(_Lifetime):
 
     ``flight_style`` says how the points are flown (:class:`FlightStyle`). A stop-free flight
     turns beyond the line ends; ``turn_margin_m`` is how far beyond the fence it may, and the
-    geofence guard then allows the larger of the two margins.
+    geofence guard then allows the larger of the two margins. ``point_speeds_m_s`` (empty, or
+    one per turning point) is the speed a stop-free flight passes each point at, where the
+    ground station slowed turns to fit them in (cruise where it is higher).
 
     Battery sorties: ``sortie_starts`` are the segment indices where the second, third...
     sortie begins. The vehicle flies up to the next one, returns to ``home`` (its take-off point
@@ -453,6 +455,10 @@ class Mission(_Lifetime):
     turn_margin_m: Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0.0, le=1000.0)] = (
         0.0
     )
+    point_speeds_m_s: Annotated[
+        tuple[Annotated[float, Field(allow_inf_nan=False, gt=0.0, le=100.0)], ...],
+        Field(max_length=MAX_TURNING_POINTS),
+    ] = ()
     home: LatLon | None = None
     energy: EnergyBudget | None = None
     sortie_starts: Annotated[tuple[Count, ...], Field(max_length=MAX_TURNING_POINTS)] = ()
@@ -465,6 +471,16 @@ class Mission(_Lifetime):
             raise ValueError(
                 f"segment_kinds has {len(self.segment_kinds)} entries but"
                 f" {len(self.turning_points)} turning points need {expected}"
+            )
+        return self
+
+    @model_validator(mode="after")
+    def _one_speed_per_point(self) -> Mission:
+        speeds, points = len(self.point_speeds_m_s), len(self.turning_points)
+        if speeds not in (0, points):
+            raise ValueError(
+                f"point_speeds_m_s has {speeds} entries but there are {points} turning points"
+                " (give one per point, or none)"
             )
         return self
 

@@ -282,7 +282,12 @@ def stop_free_flight(
     points = [(float(n), float(e)) for n, e in zip(north, east, strict=True)]
     use_limits = limits if limits is not None else limits_from_message(mission.limits)
     try:
-        return stop_free_path(points, [k.value for k in mission.segment_kinds], use_limits)
+        return stop_free_path(
+            points,
+            [k.value for k in mission.segment_kinds],
+            use_limits,
+            point_speeds_m_s=_speeds(mission),
+        )
     except TrajectoryError as exc:
         raise MissionError(f"cannot plan the stop-free flight: {exc}") from exc
 
@@ -298,9 +303,14 @@ def _checked_flight(
     if isinstance(given, MissionError):
         raise MissionError(str(given))
     flight = given
-    if flight is None or not _flies(flight, points, limits):
+    if flight is None or not _flies(flight, points, limits, mission):
         try:
-            flight = stop_free_path(points, [k.value for k in mission.segment_kinds], limits)
+            flight = stop_free_path(
+                points,
+                [k.value for k in mission.segment_kinds],
+                limits,
+                point_speeds_m_s=_speeds(mission),
+            )
         except TrajectoryError as exc:
             raise MissionError(f"cannot plan the stop-free flight: {exc}") from exc
     if fence is None:
@@ -320,9 +330,20 @@ def _checked_flight(
     return flight
 
 
-def _flies(flight: StopFreePath, points: tuple[Vec2, ...], limits: Limits) -> bool:
-    """``flight`` was planned for these points under these limits."""
+def _speeds(mission: Mission) -> tuple[float, ...] | None:
+    """The speeds the ground station slowed the turns to (None: every line end at cruise)."""
+    return tuple(mission.point_speeds_m_s) or None
+
+
+def _flies(
+    flight: StopFreePath, points: tuple[Vec2, ...], limits: Limits, mission: Mission
+) -> bool:
+    """``flight`` was planned for these points, speeds and limits."""
     if flight.limits != limits or len(flight.segments) != len(points) - 1:
+        return False
+    speeds = _speeds(mission)
+    wanted = (limits.v_max_m_s,) * len(points) if speeds is None else speeds
+    if flight.point_speeds_m_s != tuple(min(s, limits.v_max_m_s) for s in wanted):
         return False
     starts = [seg.start_xy_m for seg in flight.segments] + [flight.segments[-1].end_xy_m]
     return all(math.dist(a, b) <= 1e-6 for a, b in zip(starts, points, strict=True))

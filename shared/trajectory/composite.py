@@ -17,7 +17,7 @@ from shared.trajectory.base import Limits, Segment, TrajectoryError, TrajectoryS
 from shared.trajectory.minjerk import ProfileKind
 from shared.trajectory.segments import LineSegment
 
-__all__ = ["ChainedSegment", "TailSegment"]
+__all__ = ["ChainedSegment", "LaterPart", "TailSegment", "time_at_distance_s"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -195,3 +195,107 @@ class ChainedSegment:
 
     def distance_above_speed_m(self, speed_m_s: float) -> float:
         return sum(p.distance_above_speed_m(speed_m_s) for p in self.pieces)
+
+
+class LaterPart:
+    """A segment flown from ``t0_s`` on: its own clock starts where the segment's reads ``t0_s``.
+
+    What a vehicle that joins a line part way flies of it (the rest of the line's profile, slow
+    ends included).
+
+    Examples
+    --------
+    >>> line = LineSegment.rest_to_rest((0.0, 0.0), (50.0, 0.0), Limits(10.0, 5.0))
+    >>> rest = LaterPart(line, 2.0)
+    >>> rest.start_xy_m == line.sample(2.0).position_xy_m, rest.end_xy_m
+    (True, (50.0, 0.0))
+    >>> round(rest.duration_s + 2.0 - line.duration_s, 12), round(rest.length_m, 3)
+    (0.0, 43.518)
+    """
+
+    __slots__ = ("_before_m", "duration_s", "segment", "t0_s")
+
+    def __init__(self, segment: Segment, t0_s: float) -> None:
+        if not 0.0 <= t0_s <= segment.duration_s:
+            raise TrajectoryError(f"t0_s must lie in [0, {segment.duration_s}], got {t0_s!r}")
+        self.segment = segment
+        self.t0_s = float(t0_s)
+        self.duration_s: float = segment.duration_s - self.t0_s
+        self._before_m = segment.distance_at_m(self.t0_s)
+
+    @property
+    def kind(self) -> str:
+        return self.segment.kind
+
+    @property
+    def limits(self) -> Limits:
+        return self.segment.limits
+
+    @property
+    def length_m(self) -> float:
+        return self.segment.length_m - self._before_m
+
+    @property
+    def start_xy_m(self) -> Vec2:
+        return self.segment.sample(self.t0_s).position_xy_m
+
+    @property
+    def end_xy_m(self) -> Vec2:
+        return self.segment.end_xy_m
+
+    @property
+    def start_velocity_xy_m_s(self) -> Vec2:
+        return self.segment.sample(self.t0_s).velocity_xy_m_s
+
+    @property
+    def end_velocity_xy_m_s(self) -> Vec2:
+        return self.segment.end_velocity_xy_m_s
+
+    @property
+    def peak_velocity_m_s(self) -> float:
+        return self.segment.peak_velocity_m_s  # of the whole segment: an upper bound
+
+    @property
+    def peak_acceleration_m_s2(self) -> float:
+        return self.segment.peak_acceleration_m_s2
+
+    def sample(self, t_s: float) -> TrajectorySample:
+        return self.segment.sample(self.t0_s + min(max(t_s, 0.0), self.duration_s))
+
+    def distance_at_m(self, t_s: float) -> float:
+        t = self.t0_s + min(max(t_s, 0.0), self.duration_s)
+        return self.segment.distance_at_m(t) - self._before_m
+
+    def distance_above_speed_m(self, speed_m_s: float) -> float:
+        # Sampled: the part is only ever flown, never measured for the plan's figures.
+        n = 200
+        total = 0.0
+        for k in range(n):
+            a, b = self.duration_s * k / n, self.duration_s * (k + 1) / n
+            if self.sample((a + b) / 2.0).speed_m_s >= speed_m_s:
+                total += self.distance_at_m(b) - self.distance_at_m(a)
+        return total
+
+
+def time_at_distance_s(segment: Segment, distance_m: float) -> float:
+    """When ``segment`` has flown ``distance_m`` of its length (clamped; bisection).
+
+    Examples
+    --------
+    >>> line = LineSegment.rest_to_rest((0.0, 0.0), (50.0, 0.0), Limits(10.0, 5.0))
+    >>> t = time_at_distance_s(line, 25.0)
+    >>> round(line.distance_at_m(t), 6), round(t, 3) == round(line.duration_s / 2, 3)
+    (25.0, True)
+    """
+    if distance_m <= 0.0:
+        return 0.0
+    if distance_m >= segment.length_m:
+        return segment.duration_s
+    lo, hi = 0.0, segment.duration_s
+    for _ in range(60):
+        mid = (lo + hi) / 2.0
+        if segment.distance_at_m(mid) < distance_m:
+            lo = mid
+        else:
+            hi = mid
+    return hi

@@ -109,7 +109,9 @@ class StopFreePath:
     """A mission flown stop-free; build it with :func:`stop_free_path`.
 
     ``segments[i]`` flies mission segment ``i`` (of kind ``kinds[i]``); ``line_pieces[i]`` is the
-    cruise that flies line ``i`` (``None`` for a connection). ``run_up`` starts at rest where the
+    motion along line ``i`` (``None`` for a connection): a cruise, or where a line end is passed
+    slower than cruise (``point_speeds_m_s``, one per turning point), a straight run that slows
+    to that speed at the end and speeds up from it at the start. ``run_up`` starts at rest where the
     vehicle waits and ends at the first line's start at cruise; ``run_out`` brakes from the last
     line's end to rest. Either is ``None`` where the path starts or ends with a connection (that
     connection then starts or ends at rest). The path's clock starts at the run-up's start.
@@ -117,11 +119,12 @@ class StopFreePath:
 
     segments: tuple[Segment, ...]
     kinds: tuple[str, ...]
-    line_pieces: tuple[CruiseSegment | None, ...]
+    line_pieces: tuple[Segment | None, ...]
     run_up: TurnSegment | None
     run_out: TurnSegment | None
     limits: Limits
     jerk_max_m_s3: float
+    point_speeds_m_s: tuple[float, ...]
     # How it is flown, for the properties below: not part of the value's contract.
     _motions: tuple[_Motion, ...] = field(repr=False, compare=False)
     _chain: MissionTrajectory = field(repr=False, compare=False)
@@ -199,11 +202,11 @@ class StopFreePath:
             if motion.after_line is not None:
                 line = self.line_pieces[motion.after_line]
                 assert line is not None
-                best = max(best, _reach_m(motion.segment, line.end_xy_m, line.direction_xy))
+                best = max(best, _reach_m(motion.segment, line.end_xy_m, line_direction(line)))
             if motion.before_line is not None:
                 line = self.line_pieces[motion.before_line]
                 assert line is not None
-                ux, uy = line.direction_xy
+                ux, uy = line_direction(line)
                 best = max(best, _reach_m(motion.segment, line.start_xy_m, (-ux, -uy)))
         return best
 
@@ -239,12 +242,59 @@ class StopFreePath:
         )
 
 
+def line_direction(piece: Segment) -> Vec2:
+    """The unit vector from a line piece's start to its end."""
+    (x0, y0), (x1, y1) = piece.start_xy_m, piece.end_xy_m
+    length = math.hypot(x1 - x0, y1 - y0)
+    return ((x1 - x0) / length, (y1 - y0) / length)
+
+
+def _line_piece(
+    index: int, start: Vec2, end: Vec2, speeds: tuple[float, float], *, limits: Limits, jerk: float
+) -> Segment:
+    """Line ``index`` from ``start`` at ``speeds[0]`` to ``end`` at ``speeds[1]``, at cruise
+    between them; a plain cruise when both are the cruise speed."""
+    v = limits.v_max_m_s
+    if min(speeds) >= v * (1.0 - 1e-12):
+        return CruiseSegment(start, end, v, limits)
+    dx, dy = end[0] - start[0], end[1] - start[1]
+    length = math.hypot(dx, dy)
+    ux, uy = dx / length, dy / length
+    try:
+        return plan_turn(
+            start, (speeds[0] * ux, speeds[0] * uy), end, (speeds[1] * ux, speeds[1] * uy),
+            limits, jerk_max_m_s3=jerk,
+        )  # fmt: skip
+    except TrajectoryError as error:
+        raise TrajectoryError(f"segment {index} (line): {error}") from error
+
+
 def _straight_up_m(limits: Limits, jerk_max_m_s3: float) -> float:
     """Distance a jerk-limited, time-optimal run from rest to ``v_max`` takes (1-D)."""
     v, a, j = limits.v_max_m_s, limits.a_max_m_s2, jerk_max_m_s3
     if v >= a * a / j:  # acceleration reaches a_max: ramp, hold, ramp down; symmetric in time
         return v / 2.0 * (v / a + a / j)
     return v * math.sqrt(v / j)  # acceleration peaks at sqrt(v j) after sqrt(v / j)
+
+
+def run_up_length_m(speed_m_s: float, limits: Limits, jerk_max_m_s3: float) -> float:
+    """How far behind a point a run from rest to ``speed_m_s`` there starts (a hair more than
+    the straight, time-optimal run needs: never short of speed)."""
+    return _straight_up_m(Limits(speed_m_s, limits.a_max_m_s2), jerk_max_m_s3) + 1e-6
+
+
+def _point_speeds(given: Sequence[float] | None, count: int, v_max_m_s: float) -> tuple[float, ...]:
+    if given is None:
+        return (v_max_m_s,) * count
+    speeds = tuple(given)
+    if len(speeds) != count:
+        raise TrajectoryError(
+            f"point_speeds_m_s must have one entry per turning point ({count}), got {len(speeds)}"
+        )
+    for i, speed in enumerate(speeds):
+        if not (math.isfinite(speed) and speed > 0.0):
+            raise TrajectoryError(f"point_speeds_m_s[{i}] must be a speed > 0, got {speed!r}")
+    return tuple(min(float(speed), v_max_m_s) for speed in speeds)
 
 
 def _connection(
@@ -345,13 +395,17 @@ def stop_free_path(
     limits: Limits,
     *,
     jerk_max_m_s3: float = TURN_JERK_M_S3,
+    point_speeds_m_s: Sequence[float] | None = None,
 ) -> StopFreePath:
     """The stop-free path of a mission: each line at ``v_max``, turns between them at speed.
 
     ``points_xy_m`` are the mission's turning points (any horizontal frame, metres), ``kinds``
     the kind of each segment between them (``"line"`` or ``"connection"``). The limits are norms
     in the plane; ``jerk_max_m_s3`` bounds the jerk of turns, run-up and run-out per axis of each
-    turn's frame. See the module notes for the edge cases.
+    turn's frame. ``point_speeds_m_s`` (one per turning point, default ``v_max`` everywhere;
+    above ``v_max`` counts as ``v_max``) is the speed a line passes its end points at: a turn in
+    a tight turn area is flown slower, the line slowing down before its end and speeding up
+    after its start. See the module notes for the edge cases.
 
     Raises
     ------
@@ -399,8 +453,18 @@ def stop_free_path(
         if points[i] == points[i + 1]:
             raise TrajectoryError(f"segment {i} ({kind}) has zero length at {points[i]}")
     v = limits.v_max_m_s
-    cruises: list[CruiseSegment | None] = [
-        CruiseSegment(points[i], points[i + 1], v, limits) if kind == LINE else None
+    speeds = _point_speeds(point_speeds_m_s, len(points), v)
+    cruises: list[Segment | None] = [
+        _line_piece(
+            i,
+            points[i],
+            points[i + 1],
+            (speeds[i], speeds[i + 1]),
+            limits=limits,
+            jerk=jerk_max_m_s3,
+        )
+        if kind == LINE
+        else None
         for i, kind in enumerate(kinds_t)
     ]
 
@@ -444,18 +508,19 @@ def stop_free_path(
         segments.append(ChainedSegment([cruise, loop], kind=LINE))
         motions.append(_Motion(loop, i, i + 1))
 
-    lead_m = _straight_up_m(limits, jerk_max_m_s3) + 1e-6  # a hair more: never short of speed
     run_up = run_out = None
     first, last = cruises[0], cruises[-1]
     if first is not None:
-        (x, y), (ux, uy) = first.start_xy_m, first.direction_xy
+        lead_m = run_up_length_m(math.hypot(*first.start_velocity_xy_m_s), limits, jerk_max_m_s3)
+        (x, y), (ux, uy) = first.start_xy_m, line_direction(first)
         run_up = plan_turn(
             (x - lead_m * ux, y - lead_m * uy), _ZERO, (x, y), first.start_velocity_xy_m_s,
             limits, jerk_max_m_s3=jerk_max_m_s3,
         )  # fmt: skip
         motions.insert(0, _Motion(run_up, None, 0))
     if last is not None:
-        (x, y), (ux, uy) = last.end_xy_m, last.direction_xy
+        lead_m = run_up_length_m(math.hypot(*last.end_velocity_xy_m_s), limits, jerk_max_m_s3)
+        (x, y), (ux, uy) = last.end_xy_m, line_direction(last)
         run_out = plan_turn(
             (x, y), last.end_velocity_xy_m_s, (x + lead_m * ux, y + lead_m * uy), _ZERO,
             limits, jerk_max_m_s3=jerk_max_m_s3,
@@ -472,6 +537,7 @@ def stop_free_path(
         run_out=run_out,
         limits=limits,
         jerk_max_m_s3=jerk_max_m_s3,
+        point_speeds_m_s=speeds,
         _motions=tuple(motions),
         _chain=chain,
     )

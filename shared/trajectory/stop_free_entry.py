@@ -14,14 +14,14 @@ import math
 from dataclasses import dataclass
 
 from shared.trajectory.base import Segment, TrajectoryError, Vec2
-from shared.trajectory.composite import ChainedSegment
-from shared.trajectory.cruise import CruiseSegment
+from shared.trajectory.composite import ChainedSegment, LaterPart, time_at_distance_s
 from shared.trajectory.stop_free import (
     CONNECTION,
     LINE,
     StopFreePath,
     _connection,
-    _straight_up_m,
+    line_direction,
+    run_up_length_m,
 )
 from shared.trajectory.turn import plan_turn
 
@@ -92,22 +92,24 @@ def _with_run_out(path: StopFreePath, index: int, pieces: list[Segment], kind: s
 
 def _line_entry(path: StopFreePath, index: int, offset_m: float) -> Entry:
     line = path.line_pieces[index]
-    assert line is not None  # a line's piece is its cruise
+    assert line is not None  # a line's piece is its motion along it
     offset = min(max(offset_m, 0.0), line.length_m)
-    (x0, y0), (ux, uy) = line.start_xy_m, line.direction_xy
-    joining = (x0 + offset * ux, y0 + offset * uy)
-    lead_m = _straight_up_m(path.limits, path.jerk_max_m_s3) + 1e-6
+    t_s = time_at_distance_s(line, offset)
+    state = line.sample(t_s)
+    joining = state.position_xy_m
+    ux, uy = line_direction(line)
+    lead_m = run_up_length_m(state.speed_m_s, path.limits, path.jerk_max_m_s3)
     rest = (joining[0] - lead_m * ux, joining[1] - lead_m * uy)
     try:
         run_up = plan_turn(
-            rest, _ZERO, joining, line.start_velocity_xy_m_s, path.limits,
+            rest, _ZERO, joining, state.velocity_xy_m_s, path.limits,
             jerk_max_m_s3=path.jerk_max_m_s3,
         )  # fmt: skip
     except TrajectoryError as error:
         raise TrajectoryError(f"segment {index} (line): the run-up: {error}") from error
     pieces: list[Segment] = [run_up]
     if line.length_m - offset > _AT_END_M:
-        pieces.append(CruiseSegment(joining, line.end_xy_m, line.speed_m_s, path.limits))
+        pieces.append(LaterPart(line, t_s))
     flown = path.segments[index]
     if isinstance(flown, ChainedSegment):  # the line's end loops back onto the next line
         pieces.extend(flown.pieces[1:])

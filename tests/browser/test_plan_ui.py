@@ -111,6 +111,34 @@ def test_uploaded_field_is_planned_drawn_and_replanned(
     expect(page.get_by_role("table", name="Plan metrics")).to_be_hidden()
 
 
+def test_stop_free_plan_asks_for_a_turn_margin_and_draws_the_turns(
+    ground: GroundServer, page: Page, one_field_geojson: Path
+) -> None:
+    login(page, ground)
+    upload_fence(page, one_field_geojson)
+    expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
+    (fence,) = _stored_fences(ground)
+    rest_to_rest = count_pixels(page, CONNECTION_RGB)
+    margin = page.get_by_label("Turn margin (m)", exact=True)
+    expect(margin).to_be_disabled()
+    page.get_by_label("Flight", exact=True).select_option("stop-free")
+    expect(margin).to_be_enabled()
+    # Turns inside the fence do not fit at 8 m/s: they are slowed, and the plan says so.
+    expect(page.get_by_label("Plan warnings")).to_contain_text("flown slower than cruise")
+    assert metric(page, "Lines at cruise speed") != "100.0 %"
+    margin.fill("40")
+    body = _default_plan_body(fence["id"], flight_style="stop-free", turn_margin_m=40.0)
+    expected = plan_via_api(ground, body)
+    expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
+    assert metric(page, "Flight") == "stop-free"
+    assert metric(page, "Lines at cruise speed") == "100.0 %"
+    assert metric(page, "Turns reach").startswith(f"{round(expected['turn_overshoot_m'])} m")
+    assert expected["metrics"]["cruise_fraction"] == 1.0
+    # The turns are drawn (in the connections' orange): longer than the straight connections
+    # they replace, with the run-up and run-out besides.
+    assert wait_for_pixels(page, CONNECTION_RGB, rest_to_rest + 1) > rest_to_rest
+
+
 def test_file_with_many_fields_offers_a_choice(ground: GroundServer, page: Page) -> None:
     login(page, ground)
     collection = FIELDS / "fiboa_cli.geojson"

@@ -11,9 +11,10 @@ from ground_web.coverage import CoverageError
 from ground_web.fences import Fence
 from ground_web.flight_style import flight_figures, turn_area_enu
 from ground_web.planning import MissionOptions, PlanRequest, mission_from_plan, plan_fence
+from ground_web.turn_fit import MIN_TURN_SPEED_M_S, excursions_m
 from shared.geo import GeoPoint, LocalFrame
 from shared.messages import FlightStyle
-from shared.trajectory import Limits, velocity_reversal_bound_s
+from shared.trajectory import Limits, stop_free_path, velocity_reversal_bound_s
 
 V, A = 8.0, 3.0
 
@@ -53,24 +54,56 @@ def test_stop_free_on_the_paper_field_is_near_the_velocity_reversal_bound(
     assert rest.to_json_dict()["metrics"]["flight_time_s"] == rest.plan.metrics.flight_time_s
 
 
-def test_turns_that_leave_the_turn_area_are_refused_with_the_margin_they_need() -> None:
+@pytest.mark.parametrize("width_m", [4.0, 6.0])
+def test_without_a_turn_margin_the_turns_are_slowed_to_stay_inside_the_field(
+    width_m: float,
+) -> None:
     fence = _paper_field()
-    request = PlanRequest(width_m=6.0, bearing_deg=90.0, flight_style=FlightStyle.STOP_FREE)
-    with pytest.raises(CoverageError, match=r"allow turn_margin_m of at least 9\.\d m"):
-        plan_fence(fence, request)
+    asked = PlanRequest(width_m=width_m, bearing_deg=90.0, v_max_m_s=V, a_max_m_s2=A)
+    rest = plan_fence(fence, asked)
+    tight = plan_fence(fence, replace(asked, flight_style=FlightStyle.STOP_FREE))
+    flight = tight.flight
+    assert flight is not None and rest.flight is not None
+    assert flight.slowed_points > 0 and 0.5 < flight.cruise_fraction < 0.95
+    assert len(flight.point_speeds_m_s) == len(tight.turning_points)
+    assert min(flight.point_speeds_m_s) >= MIN_TURN_SPEED_M_S
+    # The whole flight, run-up and run-out included, stays in the field.
+    path = stop_free_path(
+        tight.plan.turning_points_enu_m,
+        [s.kind for s in tight.plan.segments],
+        Limits(V, A),
+        point_speeds_m_s=flight.point_speeds_m_s,
+    )
+    _, outside = excursions_m(path, fence.polygon_enu())
+    assert float(outside.max()) <= 1e-6
+    # At least 10 % faster than rest-to-rest, line ends slowed and all.
+    assert sum(flight.segment_durations_s) <= 0.9 * rest.flight.flight_time_s
+    doc = tight.to_json_dict()
+    assert doc["point_speeds_m_s"] == list(flight.point_speeds_m_s)
+    assert any("flown slower than cruise" in w for w in doc["warnings"])
 
 
-def test_a_hole_in_the_way_of_a_turn_cannot_be_fixed_by_a_margin() -> None:
+def test_a_hole_in_the_way_slows_the_turn_and_a_turn_with_no_room_is_refused() -> None:
     field = Polygon(
         [(0, 0), (100, 0), (100, 20), (0, 20)], [[(45, 5), (55, 5), (55, 15), (45, 15)]]
     )
-    points, kinds = [(0, 8), (44, 8), (44, 12), (0, 12)], ["line", "connection", "line"]
-    with pytest.raises(CoverageError, match="a hole is in the way: fly rest-to-rest"):
+    kinds = ["line", "connection", "line"]
+    near = flight_figures(
+        [(3, 8), (43, 8), (43, 12), (3, 12)], kinds, Limits(V, A), FlightStyle.STOP_FREE,
+        field_enu=field, turn_margin_m=30.0,
+    )  # fmt: skip
+    # The turn by the hole is slowed (2 m of room); the run-up and run-out have 30 m of margin.
+    speeds = near.point_speeds_m_s
+    assert speeds[1] == speeds[2] < 4.0 and speeds[0] == speeds[3] == V
+    with pytest.raises(CoverageError, match=r"even slowed to .* or fly rest-to-rest"):
         flight_figures(
-            points, kinds, Limits(V, A), FlightStyle.STOP_FREE, field_enu=field,
-            turn_margin_m=30.0,
+            [(3, 8), (45, 8), (45, 12), (3, 12)], kinds, Limits(V, A), FlightStyle.STOP_FREE,
+            field_enu=field, turn_margin_m=30.0,
         )  # fmt: skip
-    rest = flight_figures(points, kinds, Limits(V, A), FlightStyle.REST_TO_REST, field_enu=field)
+    rest = flight_figures(
+        [(3, 8), (45, 8), (45, 12), (3, 12)], kinds, Limits(V, A), FlightStyle.REST_TO_REST,
+        field_enu=field,
+    )  # fmt: skip
     assert rest.max_overshoot_m == 0.0
     area = turn_area_enu(field, 30.0)
     assert not area.contains(Polygon([(46, 6), (54, 6), (54, 14), (46, 14)]))
@@ -84,5 +117,9 @@ def test_the_mission_carries_the_flight_style_and_turn_margin() -> None:
     params = {"flight_style": "stop-free", "turn_margin_m": 14.0}
     mission = mission_from_plan(result, params, {}, MissionOptions("m-1", 1))
     assert mission.flight_style is FlightStyle.STOP_FREE and mission.turn_margin_m == 14.0
+    slowed = mission_from_plan(
+        {**result, "point_speeds_m_s": [8.0, 2.5]}, params, {}, MissionOptions("m-1", 1)
+    )
+    assert slowed.point_speeds_m_s == (8.0, 2.5)
     default = mission_from_plan(result, {}, {}, MissionOptions("m-1", 1))
     assert default.flight_style is FlightStyle.REST_TO_REST and default.turn_margin_m == 0.0

@@ -488,3 +488,19 @@ def test_a_capture_rides_on_an_event() -> None:
     parsed = parse_envelope(_frame(event))
     assert isinstance(parsed.body, Event) and parsed.body.capture is not None
     assert parsed.body.capture.index == 3
+
+
+def test_flight_style_turn_margin_and_point_speeds() -> None:
+    mission = Mission.model_validate(
+        _mission_dict(flight_style="stop-free", turn_margin_m=12.5, point_speeds_m_s=[8.0, 2.5])
+    )
+    assert mission.flight_style.value == "stop-free" and mission.point_speeds_m_s == (8.0, 2.5)
+    assert Mission.model_validate(_mission_dict()).flight_style.value == "rest-to-rest"
+    for bad, fragment in (
+        ({"point_speeds_m_s": [8.0]}, "1 entries but there are 2 turning points"),
+        ({"point_speeds_m_s": [8.0, 0.0]}, "point_speeds_m_s"),
+        ({"flight_style": "zigzag"}, "flight_style"),
+        ({"turn_margin_m": -1.0}, "turn_margin_m"),
+    ):
+        with pytest.raises(ValidationError, match=fragment):
+            Mission.model_validate(_mission_dict(**bad))

@@ -17,6 +17,8 @@ export const COLORS = {
   vehicleStale: "#8d99a6",
   plannedGhost: "rgba(21, 101, 192, 0.45)",
   covered: "rgba(0, 137, 123, 0.30)",
+  turnArea: "rgba(239, 108, 0, 0.10)",
+  turn: "#ef6c00",
   footprint: "#ff8f00",
 };
 
@@ -137,8 +139,31 @@ export function planLayer() {
       const lines = pathLines(this.plan.path);
       ctx.lineJoin = "round";
       ctx.lineCap = "round";
+      // Stop-free: the area the turns may use (fence + turn margin, holes cut out), the turns.
+      const area = polygonRings(this.plan.turn_area);
+      if (area.length) {
+        ctx.beginPath();
+        for (const ring of area) {
+          ring.forEach(([lon, lat], i) => {
+            const [x, y] = map.toScreen(lat, lon);
+            if (i === 0) ctx.moveTo(x, y);
+            else ctx.lineTo(x, y);
+          });
+          ctx.closePath();
+        }
+        ctx.fillStyle = COLORS.turnArea;
+        ctx.fill("evenodd");
+      }
+      const turns = this.plan.turns && this.plan.turns.type === "MultiLineString" ? this.plan.turns.coordinates : [];
+      for (const coords of turns) {
+        ctx.setLineDash([]);
+        ctx.lineWidth = 2;
+        ctx.strokeStyle = COLORS.turn;
+        tracePath(ctx, map, coords);
+        ctx.stroke();
+      }
       for (const seg of lines) {
-        if (seg.kind !== "connection") continue;
+        if (seg.kind !== "connection" || turns.length) continue; // stop-free: the turns instead
         ctx.setLineDash([7, 5]);
         ctx.lineWidth = 2;
         ctx.strokeStyle = COLORS.connection;

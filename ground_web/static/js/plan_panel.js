@@ -46,6 +46,10 @@ export class PlanPanel {
       $("p-bearing").disabled = $("p-direction-mode").value === "auto";
       this.edited();
     });
+    $("p-flight").addEventListener("change", () => {
+      $("p-turn-margin").disabled = $("p-flight").value !== "stop-free";
+      this.edited();
+    });
     $("start-pick").addEventListener("click", () => this.pickStart());
     $("start-clear").addEventListener("click", () => this.setStart(null));
     $("send-vehicle").addEventListener("change", () => {
@@ -99,6 +103,9 @@ export class PlanPanel {
     set("p-amax", p.a_max_m_s2);
     set("p-alt", p.altitude_m);
     set("p-mode", p.mode);
+    set("p-flight", p.flight_style ?? "rest-to-rest");
+    set("p-turn-margin", p.turn_margin_m ?? 0);
+    $("p-turn-margin").disabled = $("p-flight").value !== "stop-free";
     const auto = p.bearing_deg === "auto" || p.bearing_deg === null || p.bearing_deg === undefined;
     $("p-direction-mode").value = auto ? "auto" : "bearing";
     $("p-bearing").disabled = auto;
@@ -123,6 +130,8 @@ export class PlanPanel {
       a_max_m_s2: num("p-amax"),
       altitude_m: num("p-alt"),
       mode: $("p-mode").value,
+      flight_style: $("p-flight").value,
+      turn_margin_m: $("p-flight").value === "stop-free" ? (num("p-turn-margin") ?? 0) : 0,
       start: this.start ? { lat: this.start.lat, lon: this.start.lon } : null,
       vehicle_id: $("send-vehicle").value || null,
     };
@@ -190,6 +199,11 @@ export class PlanPanel {
       ["Coverage (swath)", percent(m.coverage_fraction_swath)],
       ["Flight time", duration(m.flight_time_s)],
       ["Working rate", fixed(m.rate_ha_h, 1, "ha/h")],
+      ["Flight", plan.flight_style === "stop-free" ? "stop-free" : "rest to rest"],
+      ["Lines at cruise speed", percent(m.cruise_fraction)],
+      ...(plan.flight_style === "stop-free"
+        ? [["Turns reach", `${metres(plan.turn_overshoot_m)} beyond the line ends (margin ${metres(plan.turn_margin_m)})`]]
+        : []),
       ...sortieRows(plan),
       ...photoRows(plan.camera),
     ]);

@@ -156,12 +156,11 @@ def test_a_stop_free_plan_has_its_time_cruise_share_and_turn_margin(ground: Grou
     assert rest["flight_style"] == "rest-to-rest" and m_free["flight_time_s"] > 0
 
 
-def test_a_stop_free_plan_whose_turns_leave_the_fence_is_refused(ground: Ground) -> None:
-    client = ground.client()
-    fence = upload_fence(client)
-    body = {"fence_id": fence["id"], "width_m": 6.0, "flight_style": "stop-free"}
-    response = client.post("/api/plans", json=body)
-    assert response.status_code == 422, response.text
-    detail = response.json()["detail"]
-    assert "turn area" in detail and "allow turn_margin_m of at least" in detail
-    assert ground.store.count("plans") == 0
+def test_a_stop_free_plan_without_a_margin_slows_its_turns_and_says_so(ground: Ground) -> None:
+    plan = _plan(ground, bearing_deg=0.0, flight_style="stop-free")
+    metrics = plan["metrics"]
+    assert isinstance(metrics, dict) and metrics["cruise_fraction"] < 1.0
+    speeds = plan["point_speeds_m_s"]
+    assert isinstance(speeds, list) and len(speeds) == len(plan["turning_points"])  # type: ignore[arg-type]
+    warnings = plan["warnings"]
+    assert isinstance(warnings, list) and any("slower than cruise" in w for w in warnings)

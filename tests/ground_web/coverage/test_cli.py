@@ -145,5 +145,7 @@ def test_plan_stop_free_with_a_turn_margin() -> None:
     assert free["metrics"]["cruise_fraction"] == pytest.approx(1.0)
     assert rest["metrics"]["cruise_fraction"] < 0.95
     assert free["metrics"]["flight_time_s"] < rest["metrics"]["flight_time_s"]
-    refused = _run(*field, "--flight", "stop-free")
-    assert refused.returncode == 1 and "allow turn_margin_m of at least" in refused.stderr
+    tight = _run(*field, "--flight", "stop-free")
+    assert tight.returncode == 0, tight.stderr
+    assert "flown slower than cruise" in tight.stderr
+    assert json.loads(tight.stdout)["metrics"]["cruise_fraction"] < 1.0

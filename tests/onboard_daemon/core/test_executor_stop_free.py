@@ -11,10 +11,13 @@ import itertools
 import math
 
 import pytest
+from shapely.geometry import Point, Polygon
 
+from ground_web.turn_fit import fit_turns
 from onboard_daemon.core.executor import ExecutorConfig, MissionExecutor
 from onboard_daemon.core.phases import Phase
 from shared.messages import AckResult, CommandKind, Mission, MissionLimits
+from shared.trajectory import Limits
 from tests.support.executor_harness import ZIGZAG, Flight, PerfectVehicle, fly_to_coverage
 from tests.support.executor_harness import zigzag_mission as _zigzag
 
@@ -194,3 +197,34 @@ def test_rest_to_rest_stays_the_default_and_stops_at_every_turning_point() -> No
         and min(math.dist(o.reference.position_ned_m[:2], p) for p in ZIGZAG) < 1e-6
     ]
     assert at_points and all(math.hypot(*r.velocity_ned_m_s) < 1e-3 for r in at_points)
+
+
+def test_turns_slowed_by_the_station_fly_inside_a_field_without_margin() -> None:
+    tight = [(8.0, -2.0), (62.0, -2.0), (62.0, 14.0), (8.0, 14.0)]  # 2 m beyond the line ends
+    kinds = ["line" if i % 2 == 0 else "connection" for i in range(len(ZIGZAG) - 1)]
+    fitted = fit_turns(ZIGZAG, kinds, Limits(V, A), Polygon(tight))
+    assert fitted.slowed > 0
+    speeds = fitted.path.point_speeds_m_s
+    flight = _flight()
+    mission = _mission(
+        fence_ne=tight, fence_margin_m=0.0, turn_margin_m=0.0, point_speeds_m_s=speeds
+    )
+    fly_to_coverage(flight, mission)
+    start = len(flight.records)
+    flight.until_phase(Phase.DONE, max_s=300.0)
+    _within_limits_and_continuous(flight, start)
+    field = Polygon(tight)
+    coverage = [
+        o.reference.position_ned_m
+        for _, o in flight.references(start)
+        if o.reference is not None and o.phase is Phase.COVERAGE
+    ]
+    assert all(field.buffer(1e-6).contains(Point(p[:2])) for p in coverage)
+    on_lines = _on_lines(flight, start)
+    assert max(s for *_, s, _ in on_lines) == pytest.approx(V, abs=1e-6)
+    assert min(s for *_, s, _ in on_lines) < V  # the line ends are slowed
+    # The same mission without the station's speeds is refused: its turns leave the field.
+    refused = _flight().mission(
+        _mission(fence_ne=tight, fence_margin_m=0.0, turn_margin_m=0.0, version=2)
+    )
+    assert refused.acks[0].result is AckResult.REFUSED
