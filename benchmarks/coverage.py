@@ -34,13 +34,15 @@ from _repo import ROOT  # the repository on sys.path, for tests.support
 from paper_baseline import paper_plan
 from shapely.geometry import LineString, Polygon
 
-from ground_web.coverage import CoverageParams, Direction, plan_coverage
+from ground_web.coverage import CoverageError, CoverageParams, Direction, plan_coverage
 from ground_web.coverage.placement import (
     Placement,
     block_placement,
     grid_placement,
 )
 from ground_web.fences import load_fence
+from ground_web.flight_style import turn_area_enu
+from ground_web.turn_fit import FittedTurns, fit_turns
 from shared.geo import enu_from_bearing_deg
 from shared.trajectory import (
     Limits,
@@ -334,6 +336,11 @@ class StyleFigures:
     overshoot_m: float
     off_field_m: float
     build_ms: float
+    # Stop-free with no turn margin: line ends slowed until every turn stays in the field.
+    tight_s: float | None
+    tight_cruise: float | None
+    tight_slowed: int
+    tight_ms: float
 
 
 def style_figures(field: Polygon, params: CoverageParams) -> StyleFigures:
@@ -347,6 +354,12 @@ def style_figures(field: Polygon, params: CoverageParams) -> StyleFigures:
     build_ms = 1e3 * (time.thread_time() - start)
     rest = MissionTrajectory.from_waypoints(points, limits, kinds)
     assert plan.metrics.flight_time_s is not None
+    start = time.thread_time()
+    try:
+        tight: FittedTurns | None = fit_turns(points, kinds, limits, turn_area_enu(field, 0.0))
+    except CoverageError:
+        tight = None
+    tight_ms = 1e3 * (time.thread_time() - start)
     lines = [math.dist(points[i], points[i + 1]) for i, k in enumerate(kinds) if k == "line"]
     return StyleFigures(
         lines=len(lines),
@@ -361,6 +374,10 @@ def style_figures(field: Polygon, params: CoverageParams) -> StyleFigures:
         overshoot_m=path.max_overshoot_m,
         off_field_m=_off_field_m(field, path),
         build_ms=build_ms,
+        tight_s=None if tight is None else sum(tight.path.segment_durations_s),
+        tight_cruise=None if tight is None else tight.path.line_cruise_fraction,
+        tight_slowed=0 if tight is None else tight.slowed,
+        tight_ms=tight_ms,
     )
 
 
@@ -379,7 +396,8 @@ def stop_free_tables(width_m: float) -> None:
     print(
         f"{'width m':>7} {'ln':>3} {'bound s':>7} {'stop-free s':>11} {'run-up s':>8} "
         f"{'run-out s':>9} {'sf/bound':>8} {'rest s':>7} {'rest/bound':>10} {'cruise sf':>9} "
-        f"{'cruise rest':>11} {'overshoot m':>11} {'off field m':>11}"
+        f"{'cruise rest':>11} {'overshoot m':>11} {'off field m':>11} {'margin 0 s':>10} "
+        f"{'m0/rest':>7} {'cruise m0':>9}"
     )
     field = shapely.box(0.0, 0.0, PAPER_LENGTH_M, PAPER_WIDTH_M)
     for width in (4.0, 6.0):
@@ -389,20 +407,25 @@ def stop_free_tables(width_m: float) -> None:
             f"{width:7g} {f.lines:3d} {f.bound_s:7.1f} {f.coverage_s:11.1f} {f.run_up_s:8.2f} "
             f"{f.run_out_s:9.2f} {f.coverage_s / f.bound_s:8.3f} {f.rest_s:7.1f} "
             f"{f.rest_s / f.bound_s:10.3f} {f.stop_free_cruise:9.3f} {f.rest_cruise:11.3f} "
-            f"{f.overshoot_m:11.1f} {f.off_field_m:11.1f}"
+            f"{f.overshoot_m:11.1f} {f.off_field_m:11.1f} {_opt(f.tight_s, 10, 1)} "
+            f"{_opt(None if f.tight_s is None else f.tight_s / f.rest_s, 7, 3)} "
+            f"{_opt(f.tight_cruise, 9, 3)}"
         )
     print(
         f"\nreal fields, auto direction, width {width_m:g} m: time of every segment of the plan "
         "(stop-free: + run-up and run-out apart); overshoot: beyond the line ends along the lines "
         "(a link to a far block counts whole); off field: farthest a turn gets from the field; "
-        "build: CPU ms of the stop-free path"
+        "build: CPU ms of the stop-free path; margin 0: stop-free with no turn margin, the line "
+        "ends next to turns that leave the field slowed (slowed: turning points; fit: CPU ms)"
     )
     print(
         f"{'field':30} {'ln':>4} {'rest s':>7} {'stop-free s':>11} {'+ru/ro s':>8} {'sf/rest':>7} "
         f"{'cruise rest':>11} {'cruise sf':>9} {'overshoot m':>11} {'off field m':>11} "
-        f"{'build ms':>8}"
+        f"{'build ms':>8} {'margin 0 s':>10} {'m0/rest':>7} {'cruise m0':>9} {'slowed':>6} "
+        f"{'fit ms':>7}"
     )
     ratios, cruises, builds, failed = [], [], [], []
+    tight_ratios, tight_cruises, fits = [], [], []
     for name, polygon, _ in real_fields():
         params = CoverageParams(width_m, Direction.auto(), v_max_m_s=v, a_max_m_s2=a)
         try:
@@ -414,11 +437,17 @@ def stop_free_tables(width_m: float) -> None:
         ratios.append(f.stop_free_s / f.rest_s)
         cruises.append(f.stop_free_cruise)
         builds.append((f.build_ms, name))
+        fits.append((f.tight_ms, name))
+        if f.tight_s is not None and f.tight_cruise is not None:
+            tight_ratios.append(f.tight_s / f.rest_s)
+            tight_cruises.append(f.tight_cruise)
         print(
             f"{name[:30]:30} {f.lines:4d} {f.rest_s:7.0f} {f.stop_free_s:11.0f} "
             f"{f.run_up_s + f.run_out_s:8.1f} {f.stop_free_s / f.rest_s:7.3f} "
             f"{f.rest_cruise:11.3f} {f.stop_free_cruise:9.3f} {f.overshoot_m:11.1f} "
-            f"{f.off_field_m:11.1f} {f.build_ms:8.0f}"
+            f"{f.off_field_m:11.1f} {f.build_ms:8.0f} {_opt(f.tight_s, 10, 0)} "
+            f"{_opt(None if f.tight_s is None else f.tight_s / f.rest_s, 7, 3)} "
+            f"{_opt(f.tight_cruise, 9, 3)} {f.tight_slowed:6d} {f.tight_ms:7.0f}"
         )
     if ratios:
         slowest_ms, slowest = max(builds)
@@ -428,6 +457,20 @@ def stop_free_tables(width_m: float) -> None:
             f"{min(cruises):.3f}; build median {statistics.median(b for b, _ in builds):.0f} ms, "
             f"slowest {slowest_ms:.0f} ms ({slowest}); failed: {', '.join(failed) or 'none'}"
         )
+    if tight_ratios:
+        slowest_ms, slowest = max(fits)
+        print(
+            f"margin 0 / rest-to-rest: median {statistics.median(tight_ratios):.3f}, worst "
+            f"{max(tight_ratios):.3f}, best {min(tight_ratios):.3f}; cruise fraction median "
+            f"{statistics.median(tight_cruises):.3f}, min {min(tight_cruises):.3f}; fit median "
+            f"{statistics.median(b for b, _ in fits):.0f} ms, slowest {slowest_ms:.0f} ms "
+            f"({slowest}); refused: {len(ratios) - len(tight_ratios)}"
+        )
+
+
+def _opt(value: float | None, width: int, digits: int) -> str:
+    """A figure, or a dash where there is none (a plan refused)."""
+    return f"{'-':>{width}}" if value is None else f"{value:{width}.{digits}f}"
 
 
 def row(name: str, a: Figures, b: Figures) -> str:

@@ -1,12 +1,16 @@
 """The paper's Table 1, flown: a 24 m x 55 m field, v_max 8 m/s, a_max 3 m/s^2, widths 4 and 6 m.
 
 Runs the whole system (simulated PX4, onboard daemon, ground station, all over loopback) and
-flies four missions in one run: the paper's algorithm (Section 3 path, its rest-to-rest profile,
-its Fig. 4 tracker) and the project's default planner with the improved tracker, at both widths.
+flies eight missions in one run, at both widths: the paper's algorithm (Section 3 path, its
+rest-to-rest profile, its Fig. 4 tracker), the project's default planner with the improved
+tracker, and that path flown stop-free (every line at cruise, turns at speed) with a 15 m turn
+margin and with none (the line ends next to the turns slowed until the turns stay in the field).
 Prints flight time and working rate beside the paper's published table (3.3 / 5.0 ha/h; DJI MG-1
 2.7 / 4.0 ha/h), the bound d x v_max (11.5 / 17.3 ha/h), and the fraction of inspection-line
 length flown within 5 % of cruise speed (planned and measured on the simulator's ground truth).
-Writes Fig. 3 (the segment profile of the paper's example) and a Fig. 7 style map per flight.
+Also the path deviation (ground truth from the planned path, turns included) and how far the
+vehicle got outside the fence. Writes Fig. 3 (the segment profile of the paper's example) and a
+Fig. 7 style map per flight.
 
 Flight time is the coverage time, from the start of the first line to the end of the last, as
 the paper's working speed implies (flown: measured on ground truth, between the closest passes
@@ -45,12 +49,14 @@ from shared.geo import GeoPoint, LocalFrame
 V_MAX_M_S, A_MAX_M_S2, ALTITUDE_M = 8.0, 3.0, 10.0
 LENGTH_M, WIDTH_FIELD_M = 55.0, 24.0
 PUBLISHED = {4.0: (3.3, 2.7), 6.0: (5.0, 4.0)}  # width -> (paper's system, DJI MG-1) in ha/h
-CASES = [  # label, planner mode, tracker, flight style
-    ("paper algorithm", "paper", "paper", "rest-to-rest"),
-    ("project default", "default", "improved", "rest-to-rest"),
-    ("stop-free", "default", "improved", "stop-free"),
+CASES = [  # label, planner mode, tracker, flight style, turn margin (m)
+    ("paper algorithm", "paper", "paper", "rest-to-rest", 0.0),
+    ("project default", "default", "improved", "rest-to-rest", 0.0),
+    # The turns need some 12 m beyond the line ends at 8 m/s and 3 m/s^2: 15 m lets them all
+    # fly at cruise; with none, the line ends are slowed until the turns stay in the field.
+    ("stop-free, margin 15 m", "default", "improved", "stop-free", 15.0),
+    ("stop-free, margin 0", "default", "improved", "stop-free", 0.0),
 ]
-TURN_MARGIN_M = 15.0  # the stop-free turns need some 12 m beyond the line ends at 8 m/s, 3 m/s^2
 
 
 def paper_field(path: Path, origin: GeoPoint) -> Fence:
@@ -75,8 +81,9 @@ class Flown:
     total_s: float
     planned_cruise: float
     flown_cruise: float
-    deviation_mean_m: float
-    deviation_max_m: float
+    deviation_m: tuple[float, float]  # ground truth from the planned path: mean, max
+    estimate_deviation_m: tuple[float, float]  # the vehicle's estimate (what it tracks)
+    outside_fence_m: float
     plot: Path
 
 
@@ -120,24 +127,27 @@ def measured_cruise_fraction(
 
 
 def path_deviation_m(
-    fence: Fence, truth: TruthTrack, plan: dict[str, Any], t_range_s: tuple[float, float]
-) -> tuple[float, float]:
-    """Mean and max distance of the ground truth from the planned path, turns included.
+    truth_csv: Path, plan: dict[str, Any], t_range_s: tuple[float, float]
+) -> tuple[tuple[float, float], tuple[float, float]]:
+    """(mean, max) distance from the planned path of the ground truth, and of the estimate.
 
     The planned path is the stop-free trajectory (sampled every 20 ms) for a stop-free plan, the
-    polyline of the turning points for a rest-to-rest one; from the first line's start to the
-    last line's end.
+    polyline of the turning points for a rest-to-rest one. The vehicle tracks its estimate, so
+    the estimate's figure is the tracking; the truth's adds the estimator's error. Both in the
+    simulator's local frame (its home), over ``t_range_s``.
     """
     from shared.trajectory import Limits, stop_free_path
 
-    frame = fence.frame()
+    rows = np.genfromtxt(truth_csv, delimiter=",", names=True, dtype=None, encoding="utf-8")
+    frame = LocalFrame(GeoPoint(float(rows["lat_deg"][0]), float(rows["lon_deg"][0])))
     pts = plan["turning_points"]
     east, north = frame.to_enu([p["lat"] for p in pts], [p["lon"] for p in pts])
     points = list(zip(east.tolist(), north.tolist(), strict=True))
     if plan.get("flight_style") == "stop-free":
         path = stop_free_path(
-            points, [s["kind"] for s in plan["segments"]], Limits(V_MAX_M_S, A_MAX_M_S2)
-        )
+            points, [s["kind"] for s in plan["segments"]], Limits(V_MAX_M_S, A_MAX_M_S2),
+            point_speeds_m_s=plan.get("point_speeds_m_s") or None,
+        )  # fmt: skip
         start, end = path.run_up_s, path.duration_s - path.run_out_s
         steps = int((end - start) / 0.02)
         planned = [
@@ -146,11 +156,23 @@ def path_deviation_m(
     else:
         planned = points
     line = shapely.LineString(planned)
+    t = rows["t_s"]
+    keep = (t >= t_range_s[0]) & (t <= t_range_s[1])
+    figures = []
+    for north_col, east_col in (("north_m", "east_m"), ("est_north_m", "est_east_m")):
+        far = shapely.distance(line, shapely.points(rows[east_col][keep], rows[north_col][keep]))
+        figures.append((float(np.mean(far)), float(np.max(far))))
+    return figures[0], figures[1]
+
+
+def outside_fence_m(fence: Fence, truth: TruthTrack, t_range_s: tuple[float, float]) -> float:
+    """How far the ground truth got outside the fence during coverage (0.0: never)."""
+    frame = fence.frame()
     t = np.array(truth.t_s)
     keep = (t >= t_range_s[0]) & (t <= t_range_s[1])
     te, tn = frame.to_enu(np.array(truth.lat_deg)[keep], np.array(truth.lon_deg)[keep])
-    far = shapely.distance(line, shapely.points(te, tn))
-    return float(np.mean(far)), float(np.max(far))
+    field = fence.polygon_enu()
+    return float(np.max(shapely.distance(field, shapely.points(te, tn)), initial=0.0))
 
 
 def flown_coverage_s(
@@ -166,7 +188,7 @@ def flown_coverage_s(
 
 def fly(
     stack: Stack, fence: Fence, fence_id: str, *, width_m: float, mode: str, tracker: str,
-    label: str, out: Path, style: str = "rest-to-rest",
+    label: str, out: Path, style: str = "rest-to-rest", turn_margin_m: float = 0.0,
 ) -> Flown:  # fmt: skip
     plan = stack.request(
         "POST",
@@ -175,7 +197,7 @@ def fly(
             "fence_id": fence_id, "width_m": width_m, "bearing_deg": 90.0, "mode": mode,
             "v_max_m_s": V_MAX_M_S, "a_max_m_s2": A_MAX_M_S2, "altitude_m": ALTITUDE_M,
             "vehicle_id": stack.config.vehicle_id, "flight_style": style,
-            "turn_margin_m": TURN_MARGIN_M if style == "stop-free" else 0.0,
+            "turn_margin_m": turn_margin_m,
         },
     )  # fmt: skip
     from shared.trajectory import Limits, MissionTrajectory
@@ -200,7 +222,7 @@ def fly(
             break
         time.sleep(0.5)
     _wait(stack, lambda t: not t.get("in_air"), 120, "landing")
-    plot = out / f"fig7-{mode}-{style}-{width_m:g}m.png"
+    plot = out / f"fig7-{mode}-{style}-{turn_margin_m:g}-{width_m:g}m.png"
     plot.write_bytes(stack.client.get(f"/api/flights/{flight_id}/plot.png").content)
     truth = read_truth_log(stack.truth_log)
     coverage_s = flown_coverage_s(fence, truth, plan, (t0, t1))
@@ -212,7 +234,9 @@ def fly(
         planned_s = sum(float(seg["duration_s"]) for seg in plan["segments"])
         planned_cruise = float(plan["metrics"]["cruise_fraction"])
     first_line = arrival_s(fence, truth, plan["turning_points"][0], t0 - 3.0, t0 + 10.0)
-    deviation = path_deviation_m(fence, truth, plan, (first_line, first_line + coverage_s))
+    deviation, estimate = path_deviation_m(
+        stack.truth_log, plan, (first_line, first_line + coverage_s)
+    )
     return Flown(
         label=label,
         width_m=width_m,
@@ -222,8 +246,9 @@ def fly(
         total_s=time.monotonic() - started_wall,
         planned_cruise=planned_cruise,
         flown_cruise=measured_cruise_fraction(fence, truth, plan, (t0, t1)),
-        deviation_mean_m=deviation[0],
-        deviation_max_m=deviation[1],
+        deviation_m=deviation,
+        estimate_deviation_m=estimate,
+        outside_fence_m=outside_fence_m(fence, truth, (t0, t1)),
         plot=plot,
     )
 
@@ -254,11 +279,11 @@ def main(argv: list[str] | None = None) -> int:
         fence_id = stack.upload_fence(args.out / "paper_24x55.geojson", None)["id"]
         stack.wait_vehicle()
         for width in (4.0, 6.0):
-            for label, mode, tracker, style in CASES:
+            for label, mode, tracker, style, margin in CASES:
                 print(f"flying {label} at {width:g} m ...", flush=True)
                 results.append(
                     fly(stack, fence, fence_id, width_m=width, mode=mode, tracker=tracker,
-                        label=label, out=args.out, style=style)
+                        label=label, out=args.out, style=style, turn_margin_m=margin)
                 )  # fmt: skip
     area_ha = fence.area_ha()
     print()
@@ -273,7 +298,7 @@ def main(argv: list[str] | None = None) -> int:
 
     row("paper's system (published)", [f"{PUBLISHED[w][0]:.1f}" + " " * 8 for w in (4.0, 6.0)])
     row("DJI MG-1 (published)", [f"{PUBLISHED[w][1]:.1f}" + " " * 8 for w in (4.0, 6.0)])
-    for label, _, _, _ in CASES:
+    for label, *_ in CASES:
         for source in ("plan", "flown"):
             cells = []
             for width in (4.0, 6.0):
@@ -293,7 +318,7 @@ def main(argv: list[str] | None = None) -> int:
             f" max {r.deviation_max_m:.3f} m"
         )
     for r in results:
-        print(f"{r.label:16} {r.width_m:g} m: take-off to landing {r.total_s:.0f} s, map {r.plot}")
+        print(f"{r.label:24} {r.width_m:g} m: take-off to landing {r.total_s:.0f} s, map {r.plot}")
     print(f"Fig. 3: {args.out / 'fig3.png'}")
     return 0
 
