@@ -343,6 +343,14 @@ async def _measure(  # noqa: PLR0917 (the flight's description, in its natural o
         raise RuntimeError(f"mission refused: {ack.error}")
     await h.wait_phase(Phase.COVERAGE, timeout_s=180)
     path = h.path_ned_m(mission)
+    plan = h.daemon.executor.plan
+    if plan is not None and plan.flight is not None:  # stop-free: the trajectory, turns and all
+        flight = plan.flight
+        start, end = flight.run_up_s, flight.duration_s - flight.run_out_s
+        steps = max(int((end - start) / 0.05), 1)
+        path = [
+            flight.sample(start + (end - start) * k / steps).position_xy_m for k in range(steps + 1)
+        ]
     deviation: list[float] = []
     tracking: list[float] = []
     speeds: list[float] = []
@@ -414,13 +422,18 @@ async def _measure(  # noqa: PLR0917 (the flight's description, in its natural o
 
 def _mission(piece: FieldPiece, mission_id: str, tracker: str, args: argparse.Namespace) -> Mission:
     """The same mission for both vehicles: the field piece at the benchmark's limits."""
-    return piece.mission(
+    mission = piece.mission(
         mission_id=mission_id,
         tracker=tracker,
         v_max_m_s=args.v_max,
         a_max_m_s2=args.a_max,
         altitude_m=ALTITUDE_M,
     )
+    if args.flight == "stop-free":
+        body = mission.model_dump()
+        body.update(flight_style="stop-free", turn_margin_m=args.turn_margin_m)
+        mission = Mission.model_validate(body)
+    return mission
 
 
 async def fly_px4(
@@ -574,6 +587,18 @@ def main(argv: list[str] | None = None) -> int:
         "--trackers", nargs="+", default=["paper", "improved"], choices=["paper", "improved"]
     )
     parser.add_argument("--columns", nargs="+", default=["px4", "sim"], choices=["px4", "sim"])
+    parser.add_argument(
+        "--flight",
+        choices=["rest-to-rest", "stop-free"],
+        default="rest-to-rest",
+        help="flight style of the mission",
+    )
+    parser.add_argument(
+        "--turn-margin-m",
+        type=float,
+        default=10.0,
+        help="stop-free: how far beyond the field piece's fence the turns may reach",
+    )
     parser.add_argument("--v-max", type=float, default=5.0)
     parser.add_argument("--a-max", type=float, default=2.5)
     parser.add_argument("--width-m", type=float, default=5.0)

@@ -186,8 +186,8 @@ def _covered_fraction(store: Store, flight_id: str, versions: FlightVersions) ->
 def _cruise_fractions(
     store: Store, flight_id: str, versions: FlightVersions
 ) -> dict[str, float | None]:
-    """Share of the line length at cruise speed: as the first version's plan predicts it, and as
-    the stored track shows it (every version at its own cruise speed)."""
+    """Share of the line length at cruise speed: as the first version's plan predicts it (in its
+    flight style), and as the stored track shows it (every version at its own cruise speed)."""
     kinds: dict[int, list[str]] = {}
     cruise: dict[int, float] = {}
     planned = None
@@ -199,7 +199,10 @@ def _cruise_fractions(
         kinds[mission.version] = [str(k) for k in mission.body.get("segment_kinds", [])]
         cruise[mission.version] = float(v_max)
         plan = versions.plan_of(mission)
-        if planned is None and plan is not None:
+        stored = None if plan is None else plan.result.get("metrics", {}).get("cruise_fraction")
+        if planned is None and isinstance(stored, int | float):
+            planned = float(stored)  # the plan's own figure, in its flight style
+        elif planned is None and plan is not None:  # a plan stored before it had one
             lengths = [
                 float(seg["length_m"])
                 for seg in plan.result.get("segments", [])
