@@ -345,6 +345,7 @@ def plan_fence(fence: Fence, request: PlanRequest) -> GeoPlan:
         v_max_m_s=request.v_max_m_s,
         a_max_m_s2=request.a_max_m_s2,
         headland_passes=request.headland_passes,
+        stop_free=request.flight_style is FlightStyle.STOP_FREE,
     )
     field_enu = fence.polygon_enu()
     covered_enu = None

@@ -1,5 +1,8 @@
 """Direction ``auto``: the line direction with the least predicted flight time.
 
+The time model is the flight style's: the rest-to-rest profile, or for a stop-free flight
+(``CoverageParams.stop_free``) lines at cruise and a velocity reversal per turn.
+
 Candidates are the directions of the convex hull's edges (lines parallel to a hull edge give the
 fewest lines across a convex field) and a coarse sweep every 10 degrees. Each candidate is
 scored cheaply from its clipped, shortened line pieces: with limits, the paper's closed-form
@@ -28,7 +31,7 @@ from .model import COVERAGE_TARGET, CoverageParams, CoveragePlan
 from .placement import Placement, block_placement
 from .planner import Draft, draft_in_direction
 from .swaths import rings_of
-from .timing import estimate_durations_s
+from .timing import estimate_durations_s, estimate_stop_free_s
 
 __all__ = ["candidate_bearings_deg", "plan_auto"]
 
@@ -73,6 +76,11 @@ def _score(rings_xy: list[FloatArray], bearing_deg: float, params: CoverageParam
     if params.v_max_m_s is None or params.a_max_m_s2 is None:
         return float(lengths.size)
     v, a = params.v_max_m_s, params.a_max_m_s2
+    if params.stop_free:
+        hops = np.full(lengths.size - 1, family.spacing_m)
+        both = np.concatenate([lengths, hops])
+        is_line = np.concatenate([np.ones(lengths.size, bool), np.zeros(hops.size, bool)])
+        return estimate_stop_free_s(both, is_line, v, a)
     hop = estimate_durations_s(np.array([family.spacing_m]), v, a)[0]
     return float(estimate_durations_s(lengths, v, a).sum() + hop * (lengths.size - 1))
 

@@ -146,6 +146,9 @@ class CoverageParams:
     sliver_fraction
         With ``covered_enu``: uncovered strips thinner than this share of the width are not
         chased.
+    stop_free
+        Rank the directions of ``auto`` by a stop-free flight's time (lines at cruise, a
+        velocity reversal per turn) instead of the rest-to-rest profile's.
 
     Examples
     --------
@@ -163,6 +166,7 @@ class CoverageParams:
     headland_passes: int = 0
     covered_enu: BaseGeometry | None = None
     sliver_fraction: float = 0.25
+    stop_free: bool = False
 
     def __post_init__(self) -> None:
         if _finite("width_m", self.width_m) <= 0.0:

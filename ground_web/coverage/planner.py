@@ -24,7 +24,7 @@ from .placement import Placement, block_placement
 from .remainder import covered_fraction, to_line_frame, uncovered_laps, uncovered_pieces
 from .routing import Connector
 from .swaths import FieldGeometry, prepare_field
-from .timing import durations_s, estimate_durations_s
+from .timing import durations_s, estimate_durations_s, estimate_stop_free_s
 
 __all__ = ["Draft", "check_field", "draft_in_direction", "plan_in_direction"]
 
@@ -71,6 +71,9 @@ class Draft:
         if v is None or a is None:
             return None
         lengths = np.array([seg.length_m for seg in self.plan.segments], dtype=np.float64)
+        if self.params.stop_free:
+            is_line = np.array([seg.kind == "line" for seg in self.plan.segments], dtype=bool)
+            return estimate_stop_free_s(lengths, is_line, v, a)
         return float(estimate_durations_s(lengths, v, a).sum())
 
     def coverage(self) -> tuple[float, float]:

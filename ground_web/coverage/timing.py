@@ -15,7 +15,7 @@ import numpy.typing as npt
 
 from shared.trajectory import Limits, rest_to_rest_duration_s
 
-__all__ = ["durations_s", "estimate_durations_s"]
+__all__ = ["durations_s", "estimate_durations_s", "estimate_stop_free_s"]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -47,3 +47,27 @@ def estimate_durations_s(lengths_m: FloatArray, v_max_m_s: float, a_max_m_s2: fl
     s_th = _S_TH * v_max_m_s**2 / a_max_m_s2
     short = np.sqrt(_PEAK_ACC * np.minimum(lengths, s_th) / a_max_m_s2)
     return short + np.maximum(lengths - s_th, 0.0) / v_max_m_s
+
+
+def estimate_stop_free_s(
+    lengths_m: FloatArray, is_line: npt.NDArray[np.bool_], v_max_m_s: float, a_max_m_s2: float
+) -> float:
+    """A stop-free flight's time, for ranking directions: lines at cruise, and a connection as a
+    velocity reversal (``2 v / a``) or, when longer than a turn, flown at cruise after one.
+
+    Examples
+    --------
+    Six 51 m lines and five 4 m connections at 8 m/s and 3 m/s^2 (the paper's field): the
+    velocity-reversal bound.
+
+    >>> lengths = np.array([51.0, 4.0] * 5 + [51.0])
+    >>> round(estimate_stop_free_s(lengths, lengths > 10.0, 8.0, 3.0), 1)
+    64.9
+    """
+    lengths = np.maximum(np.asarray(lengths_m, dtype=np.float64), 0.0)
+    line = np.asarray(is_line, dtype=bool)
+    v, a = v_max_m_s, a_max_m_s2
+    reversal_s = 2.0 * v / a
+    links = lengths[~line]
+    link_s = np.maximum(reversal_s, links / v + v / a)
+    return float(lengths[line].sum() / v + link_s.sum())

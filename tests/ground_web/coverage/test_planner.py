@@ -192,3 +192,19 @@ def test_segment_kinds_are_the_messages_kinds() -> None:
     from shared.messages import SEGMENT_KINDS
 
     assert set(get_args(PlanKind)) == set(SEGMENT_KINDS)
+
+
+def test_auto_ranks_directions_by_the_flight_styles_time_model() -> None:
+    from dataclasses import replace
+
+    from ground_web.coverage.direction import _score
+    from ground_web.coverage.swaths import rings_of
+
+    field = Polygon([(0, 0), (55, 0), (55, 24), (0, 24)])
+    rest = CoverageParams(4.0, Direction.auto(), v_max_m_s=8.0, a_max_m_s2=3.0)
+    free = replace(rest, stop_free=True)
+    rings = rings_of(field)
+    # Lines along the long side: 6 lines of 51 m; stop-free is the velocity-reversal bound.
+    assert _score(rings, 90.0, free) < _score(rings, 90.0, rest)
+    assert _score(rings, 90.0, free) == pytest.approx(6 * 51.0 / 8.0 + 5 * 2 * 8.0 / 3.0, rel=0.01)
+    assert plan_coverage(field, free).direction_bearing_deg in (90.0, 270.0)
