@@ -42,7 +42,7 @@ from onboard_daemon.core.executor import (
     VehicleSnapshot,
 )
 from onboard_daemon.core.freshness import FreshnessLimits, SeenRequests, staleness
-from onboard_daemon.core.mission import MissionError, stop_free_flight
+from onboard_daemon.core.mission import MissionError, PreparedFlight, stop_free_flight
 from onboard_daemon.core.persist import PersistedMission, PersistError
 from onboard_daemon.core.tracker import TrackerGains, TrackerKind
 from onboard_daemon.settings import DaemonSettings, SettingsError, load_settings
@@ -61,7 +61,7 @@ from shared.messages import (
     Telemetry,
     clip_text,
 )
-from shared.trajectory import Limits, StopFreePath
+from shared.trajectory import Limits
 
 __all__ = ["SOFTWARE_VERSION", "Daemon", "main"]
 
@@ -239,7 +239,8 @@ class Daemon:
     ) -> Ack:
         # A stop-free path can take a second to plan on a large field: in a worker thread,
         # so the 50 Hz loop keeps streaming setpoints meanwhile.
-        flight = await asyncio.to_thread(_build_flight, *to_build)
+        tolerance_m = self.executor.config.fence_tolerance_m
+        flight = await asyncio.to_thread(_build_flight, *to_build, tolerance_m)
         now_s = asyncio.get_running_loop().time()
         snap = self.loop.snapshot(now_s)
         if snap is None:
@@ -251,7 +252,7 @@ class Daemon:
         body: Mission | Command,
         now_s: float,
         snap: VehicleSnapshot,
-        flight: StopFreePath | MissionError | None,
+        flight: PreparedFlight | MissionError | None,
     ) -> Ack:
         if isinstance(body, Mission):
             out = self.executor.handle_mission(body, now_s, snap, flight=flight)
@@ -503,12 +504,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _build_flight(
-    mission: Mission, origin: GeoPoint, limits: Limits | None
-) -> StopFreePath | MissionError:
-    """The stop-free path, or the error that says why there is none (for the executor's ack)."""
+    mission: Mission, origin: GeoPoint, limits: Limits | None, fence_tolerance_m: float
+) -> PreparedFlight | MissionError:
+    """The checked stop-free path, or the error that says why there is none (for the ack)."""
     try:
-        path = stop_free_flight(mission, origin, limits)
+        prepared = stop_free_flight(mission, origin, limits, fence_tolerance_m=fence_tolerance_m)
     except MissionError as exc:
         return exc
-    assert path is not None  # only stop-free missions are built
-    return path
+    assert prepared is not None  # only stop-free missions are built
+    return prepared

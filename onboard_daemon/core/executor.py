@@ -102,7 +102,12 @@ from onboard_daemon.core.executor_legs import flies_at_once
 from onboard_daemon.core.executor_state import estimate_sample
 from onboard_daemon.core.flight_modes import FlightMode
 from onboard_daemon.core.legs import Leg, LegKind
-from onboard_daemon.core.mission import MissionError, MissionPlan, limits_from_message
+from onboard_daemon.core.mission import (
+    MissionError,
+    MissionPlan,
+    PreparedFlight,
+    limits_from_message,
+)
 from onboard_daemon.core.offboard import Offboard, OffboardState
 from onboard_daemon.core.persist import PersistedMission
 from onboard_daemon.core.phases import AIRBORNE_COMMANDING, Phase, Trigger
@@ -127,7 +132,7 @@ from shared.messages import (
     FlightStyle,
     Mission,
 )
-from shared.trajectory import Limits, StopFreePath, TrajectoryError
+from shared.trajectory import Limits, TrajectoryError
 
 __all__ = [
     "EVENT_CODES",
@@ -224,7 +229,7 @@ class MissionExecutor(ExecutorCommands):
         now_s: float,
         vehicle: VehicleSnapshot,
         *,
-        flight: StopFreePath | MissionError | None = None,
+        flight: PreparedFlight | MissionError | None = None,
     ) -> ExecutorOutput:
         """Accept, ignore (duplicate) or refuse one mission version.
 
@@ -272,7 +277,7 @@ class MissionExecutor(ExecutorCommands):
         now_s: float,
         vehicle: VehicleSnapshot,
         *,
-        flight: StopFreePath | MissionError | None = None,
+        flight: PreparedFlight | MissionError | None = None,
     ) -> ExecutorOutput:
         """Execute or refuse one operator command; a repeated command_id is not run again.
 

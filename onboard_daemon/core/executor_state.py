@@ -30,7 +30,7 @@ from onboard_daemon.core.executor_io import (
     VehicleSnapshot,
 )
 from onboard_daemon.core.legs import Leg, LegKind, LegState, Vec3
-from onboard_daemon.core.mission import MissionError, MissionPlan
+from onboard_daemon.core.mission import MissionError, MissionPlan, PreparedFlight
 from onboard_daemon.core.offboard import Offboard
 from onboard_daemon.core.persist import PersistedMission
 from onboard_daemon.core.phases import AIRBORNE_COMMANDING, Phase, Trigger, next_phase
@@ -58,7 +58,7 @@ from shared.messages import (
     MissionLimits,
     clip_text,
 )
-from shared.trajectory import Limits, StopFreePath
+from shared.trajectory import Limits
 
 __all__ = ["ExecutorState", "estimate_sample"]
 
@@ -93,7 +93,7 @@ class ExecutorState:
         self._phase_since_s = 0.0
         self._plan: MissionPlan | None = None
         # A stop-free path built off the control loop for the mission or command in hand.
-        self._prepared: StopFreePath | MissionError | None = None
+        self._prepared: PreparedFlight | MissionError | None = None
         self._leg: Leg | None = None
         self._resume = ResumePoint()
         # The furthest place on the path the vehicle was measured at: resumes never start past it.

@@ -31,7 +31,13 @@ from shared.trajectory import (
     stop_free_path,
 )
 
-__all__ = ["MissionError", "MissionPlan", "limits_from_message", "stop_free_flight"]
+__all__ = [
+    "MissionError",
+    "MissionPlan",
+    "PreparedFlight",
+    "limits_from_message",
+    "stop_free_flight",
+]
 
 #: The stop-free path is checked against the guard's area at this time step.
 _CHECK_STEP_S = 0.1
@@ -103,13 +109,14 @@ class MissionPlan:
         limits: Limits | None = None,
         max_distance_m: float = 20_000.0,
         fence_tolerance_m: float = 1.0,
-        flight: StopFreePath | MissionError | None = None,
+        flight: PreparedFlight | MissionError | None = None,
     ) -> MissionPlan:
         """Project ``mission`` around ``origin`` and plan every segment.
 
-        ``flight`` is the stop-free path if the caller built it already, or the error building
-        it raised (:func:`stop_free_flight`, off the control loop: it can take a second on a
-        large field); a path is used only if it flies these points under these limits.
+        ``flight`` is the stop-free path if the caller built and checked it already, or the
+        error that raised (:func:`stop_free_flight`, off the control loop: it can take a second
+        on a large field); it is used only if it flies these points, speeds and limits and was
+        checked against this fence.
 
         Raises
         ------
@@ -143,26 +150,15 @@ class MissionPlan:
                     f"the home point is {distance / 1000.0:.1f} km from the vehicle's origin"
                     f" (more than {max_distance_m / 1000.0:.1f} km): wrong home or wrong origin"
                 )
-        fence = None
-        if mission.fence is not None:
-            f_east, f_north = frame.to_enu(
-                [p.lat for p in mission.fence], [p.lon for p in mission.fence]
-            )
-            ring = [(float(n), float(e)) for n, e in zip(f_north, f_east, strict=True)]
-            margin_m = mission.fence_margin_m
-            if mission.flight_style is FlightStyle.STOP_FREE:
-                margin_m = max(margin_m, mission.turn_margin_m)
-            try:
-                fence = FenceGuard.from_ring(ring, margin_m, fence_tolerance_m)
-            except SafetyError as exc:
-                raise MissionError(str(exc)) from exc
+        fence = _fence_guard(mission, frame, fence_tolerance_m)
+        if fence is not None:
             for i, point in enumerate(points):
                 if not fence.reference_ok(point):
                     where = mission.turning_points[i]
                     raise MissionError(
                         f"turning point {i} ({where.lat:.7f}, {where.lon:.7f}) is"
                         f" {fence.outside_by_m(point):.2f} m outside the fence"
-                        f" (margin {margin_m} m)"
+                        f" (margin {fence.margin_m} m)"
                     )
         use_limits = limits if limits is not None else limits_from_message(mission.limits)
         try:
@@ -199,7 +195,7 @@ class MissionPlan:
         )
 
     def with_limits(
-        self, limits: Limits, flight: StopFreePath | MissionError | None = None
+        self, limits: Limits, flight: PreparedFlight | MissionError | None = None
     ) -> MissionPlan:
         """The same path re-planned with other limits (the change_limits command)."""
         return MissionPlan.build(
@@ -259,37 +255,61 @@ class MissionPlan:
         return self.points_xy_m == other.points_xy_m and self.kinds == other.kinds
 
 
-def stop_free_flight(
-    mission: Mission, origin: GeoPoint, limits: Limits | None = None
-) -> StopFreePath | None:
-    """The stop-free path of ``mission`` around ``origin`` (None for the rest-to-rest style).
+@dataclass(frozen=True)
+class PreparedFlight:
+    """A stop-free path built off the control loop, and the fence it was checked to stay in."""
 
-    For :meth:`MissionPlan.build`'s ``flight``: pure, and safe to run in a worker thread.
+    path: StopFreePath
+    checked_fence: FenceGuard | None
+
+
+def stop_free_flight(
+    mission: Mission,
+    origin: GeoPoint,
+    limits: Limits | None = None,
+    *,
+    fence_tolerance_m: float = 1.0,
+) -> PreparedFlight | None:
+    """The stop-free path of ``mission`` around ``origin``, checked against its turn area (None
+    for the rest-to-rest style).
+
+    For :meth:`MissionPlan.build`'s ``flight``: pure, and safe to run in a worker thread (on a
+    large field, building and checking the path takes a second or more).
 
     Raises
     ------
     MissionError
-        The points cannot be projected, or no stop-free path flies them.
+        The points or fence cannot be projected, no stop-free path flies them, or it leaves the
+        turn area.
     """
     if mission.flight_style is not FlightStyle.STOP_FREE:
         return None
     try:
-        east, north = LocalFrame(origin).to_enu(
+        frame = LocalFrame(origin)
+        east, north = frame.to_enu(
             [p.lat for p in mission.turning_points], [p.lon for p in mission.turning_points]
         )
     except GeoError as exc:
         raise MissionError(f"cannot project the turning points: {exc}") from exc
-    points = [(float(n), float(e)) for n, e in zip(north, east, strict=True)]
+    points = tuple((float(n), float(e)) for n, e in zip(north, east, strict=True))
     use_limits = limits if limits is not None else limits_from_message(mission.limits)
+    fence = _fence_guard(mission, frame, fence_tolerance_m)
+    return PreparedFlight(_checked_flight(mission, points, use_limits, fence, None), fence)
+
+
+def _fence_guard(mission: Mission, frame: LocalFrame, tolerance_m: float) -> FenceGuard | None:
+    """The geofence guard of ``mission`` in ``frame`` (stop-free: the turn margin if larger)."""
+    if mission.fence is None:
+        return None
+    f_east, f_north = frame.to_enu([p.lat for p in mission.fence], [p.lon for p in mission.fence])
+    ring = [(float(n), float(e)) for n, e in zip(f_north, f_east, strict=True)]
+    margin_m = mission.fence_margin_m
+    if mission.flight_style is FlightStyle.STOP_FREE:
+        margin_m = max(margin_m, mission.turn_margin_m)
     try:
-        return stop_free_path(
-            points,
-            [k.value for k in mission.segment_kinds],
-            use_limits,
-            point_speeds_m_s=_speeds(mission),
-        )
-    except TrajectoryError as exc:
-        raise MissionError(f"cannot plan the stop-free flight: {exc}") from exc
+        return FenceGuard.from_ring(ring, margin_m, tolerance_m)
+    except SafetyError as exc:
+        raise MissionError(str(exc)) from exc
 
 
 def _checked_flight(
@@ -297,22 +317,24 @@ def _checked_flight(
     points: tuple[Vec2, ...],
     limits: Limits,
     fence: FenceGuard | None,
-    given: StopFreePath | MissionError | None,
+    given: PreparedFlight | MissionError | None,
 ) -> StopFreePath:
-    """The stop-free path of ``points`` (``given`` if it is theirs), inside the turn area."""
+    """The stop-free path of ``points`` inside the turn area: ``given``'s if it flies them and
+    was checked against this fence, else built and checked here."""
     if isinstance(given, MissionError):
         raise MissionError(str(given))
-    flight = given
-    if flight is None or not _flies(flight, points, limits, mission):
-        try:
-            flight = stop_free_path(
-                points,
-                [k.value for k in mission.segment_kinds],
-                limits,
-                point_speeds_m_s=_speeds(mission),
-            )
-        except TrajectoryError as exc:
-            raise MissionError(f"cannot plan the stop-free flight: {exc}") from exc
+    checked = given is not None and given.checked_fence == fence
+    if given is not None and checked and _flies(given.path, points, limits, mission):
+        return given.path
+    try:
+        flight = stop_free_path(
+            points,
+            [k.value for k in mission.segment_kinds],
+            limits,
+            point_speeds_m_s=_speeds(mission),
+        )
+    except TrajectoryError as exc:
+        raise MissionError(f"cannot plan the stop-free flight: {exc}") from exc
     if fence is None:
         return flight
     steps = max(math.ceil(flight.duration_s / _CHECK_STEP_S), 1)

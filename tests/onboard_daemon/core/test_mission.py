@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from onboard_daemon.core.mission import MissionError, MissionPlan
+from onboard_daemon.core.mission import MissionError, MissionPlan, stop_free_flight
 from shared.geo import GeoPoint, LocalFrame
 from shared.messages import LatLon, Mission, MissionLimits
 from shared.trajectory import Limits, rest_to_rest_duration_s
@@ -123,3 +123,45 @@ def test_point_at_and_offset_of_are_inverse(n: float, e: float, u: float, latera
         assert math.hypot(x - seg.start_xy_m[0], y - seg.start_xy_m[1]) == pytest.approx(
             offset, abs=1e-6
         )
+
+
+_ZIGZAG = [(10.0, 0.0), (60.0, 0.0), (60.0, 6.0), (10.0, 6.0)]
+_FENCE = [(10.0, -1.0), (60.0, -1.0), (60.0, 7.0), (10.0, 7.0)]
+
+
+def _stop_free(**kw: object) -> Mission:
+    kw = {
+        "v_max": 8.0,
+        "fence_ne": _FENCE,
+        "flight_style": "stop-free",
+        "turn_margin_m": 15.0,
+        **kw,
+    }
+    return mission_from_ned(_ZIGZAG, **kw)  # type: ignore[arg-type]
+
+
+def test_a_stop_free_path_built_off_the_loop_is_used_as_it_is() -> None:
+    mission = _stop_free()
+    prepared = stop_free_flight(mission, ORIGIN)
+    assert prepared is not None and prepared.checked_fence is not None
+    plan = MissionPlan.build(mission, ORIGIN, flight=prepared)
+    assert plan.flight is prepared.path  # not built (nor checked) again
+    # Another mission's path, or one checked against another fence, is not trusted.
+    other = stop_free_flight(_stop_free(turn_margin_m=20.0), ORIGIN)
+    assert other is not None
+    rebuilt = MissionPlan.build(mission, ORIGIN, flight=other)
+    assert rebuilt.flight is not other.path and rebuilt.flight == prepared.path
+    assert stop_free_flight(mission_from_ned(_ZIGZAG), ORIGIN) is None  # rest to rest
+
+
+def test_a_stop_free_path_that_leaves_the_turn_area_is_refused_with_its_reason() -> None:
+    tight = _stop_free(turn_margin_m=3.0)
+    with pytest.raises(MissionError, match=r"leaves the turn area by .* turn margin 3\.0 m") as err:
+        stop_free_flight(tight, ORIGIN)
+    # The error raised off the loop is the ack's, without planning again.
+    with pytest.raises(MissionError, match="leaves the turn area"):
+        MissionPlan.build(tight, ORIGIN, flight=err.value)
+    plan = MissionPlan.build(_stop_free(), ORIGIN)
+    assert (
+        plan.fence is not None and plan.fence.margin_m == 15.0
+    )  # the guard's area is the turn area
