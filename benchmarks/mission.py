@@ -221,7 +221,8 @@ def fly(
         if flight.get("ended_at") is not None:
             break
         time.sleep(0.5)
-    _wait(stack, lambda t: not t.get("in_air"), 120, "landing")
+    # Landed and disarmed: a takeoff asked for before the auto-disarm would be lost to it.
+    _wait(stack, lambda t: not t.get("in_air") and not t.get("armed"), 120, "landing")
     plot = out / f"fig7-{mode}-{style}-{turn_margin_m:g}-{width_m:g}m.png"
     plot.write_bytes(stack.client.get(f"/api/flights/{flight_id}/plot.png").content)
     truth = read_truth_log(stack.truth_log)
