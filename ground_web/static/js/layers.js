@@ -33,6 +33,27 @@ function polygonRings(obj) {
   return [];
 }
 
+/**
+ * Fill a GeoJSON Polygon / MultiPolygon, holes unfilled whatever their winding; the path stays
+ * set for a stroke. False (and nothing drawn) for no polygon.
+ */
+function fillPolygon(ctx, map, obj, color) {
+  const rings = polygonRings(obj);
+  if (!rings.length) return false;
+  ctx.beginPath();
+  for (const ring of rings) {
+    ring.forEach(([lon, lat], i) => {
+      const [x, y] = map.toScreen(lat, lon);
+      if (i === 0) ctx.moveTo(x, y);
+      else ctx.lineTo(x, y);
+    });
+    ctx.closePath();
+  }
+  ctx.fillStyle = color;
+  ctx.fill("evenodd");
+  return true;
+}
+
 /** LineStrings of a FeatureCollection as {kind, coords: [[lon, lat], ...]}. */
 export function pathLines(fc) {
   const out = [];
@@ -108,19 +129,7 @@ export function fenceLayer() {
     feature: null,
     visible: true,
     draw(ctx, map) {
-      const rings = polygonRings(this.feature);
-      if (!rings.length) return;
-      ctx.beginPath();
-      for (const ring of rings) {
-        ring.forEach(([lon, lat], i) => {
-          const [x, y] = map.toScreen(lat, lon);
-          if (i === 0) ctx.moveTo(x, y);
-          else ctx.lineTo(x, y);
-        });
-        ctx.closePath();
-      }
-      ctx.fillStyle = COLORS.fenceFill;
-      ctx.fill("evenodd"); // holes stay unfilled whatever their winding
+      if (!fillPolygon(ctx, map, this.feature, COLORS.fenceFill)) return;
       ctx.lineWidth = 2;
       ctx.strokeStyle = COLORS.fenceStroke;
       ctx.lineJoin = "round";
@@ -140,20 +149,7 @@ export function planLayer() {
       ctx.lineJoin = "round";
       ctx.lineCap = "round";
       // Stop-free: the area the turns may use (fence + turn margin, holes cut out), the turns.
-      const area = polygonRings(this.plan.turn_area);
-      if (area.length) {
-        ctx.beginPath();
-        for (const ring of area) {
-          ring.forEach(([lon, lat], i) => {
-            const [x, y] = map.toScreen(lat, lon);
-            if (i === 0) ctx.moveTo(x, y);
-            else ctx.lineTo(x, y);
-          });
-          ctx.closePath();
-        }
-        ctx.fillStyle = COLORS.turnArea;
-        ctx.fill("evenodd");
-      }
+      fillPolygon(ctx, map, this.plan.turn_area, COLORS.turnArea);
       const turns = this.plan.turns && this.plan.turns.type === "MultiLineString" ? this.plan.turns.coordinates : [];
       for (const coords of turns) {
         ctx.setLineDash([]);
@@ -252,20 +248,7 @@ export function coveredLayer(store) {
       const widthM = v && v.plan && v.plan.params && v.plan.params.width_m;
       if (!Number.isFinite(widthM)) return;
       // A plan of what is left carries the ground covered before it (earlier versions).
-      const before = polygonRings(v.plan.covered);
-      if (before.length) {
-        ctx.beginPath();
-        for (const ring of before) {
-          ring.forEach(([lon, lat], i) => {
-            const [x, y] = map.toScreen(lat, lon);
-            if (i === 0) ctx.moveTo(x, y);
-            else ctx.lineTo(x, y);
-          });
-          ctx.closePath();
-        }
-        ctx.fillStyle = COLORS.covered;
-        ctx.fill("evenodd");
-      }
+      fillPolygon(ctx, map, v.plan.covered, COLORS.covered);
       const pieces = this.covered();
       if (!pieces.length) return;
       ctx.save();
