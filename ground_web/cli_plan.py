@@ -26,6 +26,7 @@ from ground_web.planning import (
     DEFAULT_V_MAX_M_S,
     GeoPlan,
     PlanRequest,
+    flight_warnings,
     plan_camera_fence,
     plan_fence,
 )
@@ -178,10 +179,9 @@ def summary_lines(fence: Fence, plan: GeoPlan, camera: dict[str, Any] | None = N
     if plan.flight is not None:
         turns = plan.flight.style.value
         if plan.flight.style is FlightStyle.STOP_FREE:
-            turns += (
-                f", turns reach {plan.flight.max_overshoot_m:.1f} m beyond the line ends"
-                f" (turn margin {plan.flight.turn_margin_m:g} m)"
-            )
+            turns += f", turns inside the fence + {plan.flight.turn_margin_m:g} m"
+            if plan.flight.slowed_points:
+                turns += f" ({plan.flight.slowed_points} line ends slowed to fit)"
         lines.append(
             f"flight     {turns}; {100 * plan.flight.cruise_fraction:.0f} % of the lines at"
             " cruise speed"
@@ -251,7 +251,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         message = " ".join(str(exc).split())
         print(f"error: {message}", file=sys.stderr)
         return 1
-    for warning in (*fence.warnings, *plan.plan.warnings):
+    for warning in (*fence.warnings, *plan.plan.warnings, *flight_warnings(plan.flight)):
         print(f"warning: {' '.join(warning.split())}", file=sys.stderr)
     text = None
     if args.json:

@@ -23,7 +23,7 @@ from shapely.geometry.base import BaseGeometry
 from ground_web.coverage import CoverageError
 from ground_web.turn_fit import fit_turns
 from shared.messages import FlightStyle
-from shared.trajectory import Limits, LineSegment, StopFreePath, TrajectoryError
+from shared.trajectory import Limits, LineSegment, Segment, StopFreePath, TrajectoryError
 
 __all__ = ["CRUISE_TOLERANCE", "FlightFigures", "flight_figures", "turn_area_enu"]
 
@@ -39,12 +39,14 @@ class FlightFigures:
 
     ``segment_durations_s`` are the mission segments' flight times; ``flight_time_s`` their sum
     (stop-free: with the run-up before the first line and the run-out after the last);
-    ``cruise_fraction`` the share of line length flown within 5 % of the cruise speed;
+    ``cruise_fraction`` the share of line length flown within 5 % of the cruise speed, and
+    ``line_cruise_fractions`` that share for each segment (None for a connection);
     ``max_overshoot_m`` how far the motion reaches beyond the line ends (0.0 rest to rest).
     Stop-free only: ``turn_area_enu`` is the area the turns must stay in, ``turns_enu`` the
     flown path of each turn, run-up and run-out (ENU metres, every 0.25 s), for the map;
     ``point_speeds_m_s`` the speed each turning point is passed at where some turns had to be
-    slowed to fit (:mod:`ground_web.turn_fit`), ``slowed_points`` how many, and
+    slowed to fit (:mod:`ground_web.turn_fit`), ``slowed_points`` how many (``stops`` of them
+    at rest), and
     ``full_speed_excess_m`` how far the turns at cruise would have left the turn area.
     """
 
@@ -54,10 +56,12 @@ class FlightFigures:
     flight_time_s: float
     cruise_fraction: float
     max_overshoot_m: float
+    line_cruise_fractions: tuple[float | None, ...] = ()
     turn_area_enu: BaseGeometry | None = field(default=None, repr=False, compare=False)
     turns_enu: tuple[tuple[Vec2, ...], ...] = field(default=(), repr=False, compare=False)
     point_speeds_m_s: tuple[float, ...] = ()  # () : every line end at cruise
     slowed_points: int = 0
+    stops: int = 0
     full_speed_excess_m: float = 0.0
 
 
@@ -131,10 +135,14 @@ def flight_figures(
         flight_time_s=path.duration_s,
         cruise_fraction=path.line_cruise_fraction,
         max_overshoot_m=path.max_overshoot_m,
+        line_cruise_fractions=tuple(
+            None if piece is None else _at_cruise(piece, limits) for piece in path.line_pieces
+        ),
         turn_area_enu=area,
         turns_enu=_turns(path),
         point_speeds_m_s=path.point_speeds_m_s if fitted.slowed else (),
         slowed_points=fitted.slowed,
+        stops=fitted.stops,
         full_speed_excess_m=fitted.full_speed_excess_m,
     )
 
@@ -172,4 +180,13 @@ def _rest_to_rest(
         flight_time_s=sum(durations),
         cruise_fraction=cruise_m / line_m if line_m > 0.0 else 0.0,
         max_overshoot_m=0.0,
+        line_cruise_fractions=tuple(
+            _at_cruise(seg, limits) if seg.kind == "line" else None for seg in segments
+        ),
     )
+
+
+def _at_cruise(piece: Segment, limits: Limits) -> float:
+    """The share of a line piece's length flown within 5 % of the cruise speed."""
+    floor = (1.0 - CRUISE_TOLERANCE) * limits.v_max_m_s
+    return piece.distance_above_speed_m(floor) / piece.length_m if piece.length_m > 0.0 else 0.0

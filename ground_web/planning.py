@@ -69,6 +69,7 @@ __all__ = [
     "PlanRequest",
     "boundary_crossings",
     "check_complexity",
+    "flight_warnings",
     "mission_from_plan",
     "plan_camera_fence",
     "plan_fence",
@@ -187,8 +188,8 @@ class GeoPlan:
         return {
             "turning_points": [{"lat": p.lat_deg, "lon": p.lon_deg} for p in self.turning_points],
             "segments": [
-                {"kind": s.kind, "length_m": s.length_m, "duration_s": d}
-                for s, d in zip(self.plan.segments, durations, strict=True)
+                {"kind": s.kind, "length_m": s.length_m, "duration_s": d, "cruise_fraction": c}
+                for s, d, c in zip(self.plan.segments, durations, self._line_cruise(), strict=True)
             ],
             "metrics": {
                 "lines": m.lines,
@@ -208,13 +209,21 @@ class GeoPlan:
             "point_speeds_m_s": list(flight.point_speeds_m_s) if flight else [],
             "direction_bearing_deg": self.plan.direction_bearing_deg,
             "spacing_m": self.plan.spacing_m,
-            "warnings": [*self.plan.warnings, *_flight_warnings(flight)],
+            "warnings": [*self.plan.warnings, *flight_warnings(flight)],
             "covered": self._covered_geojson(),
             "turn_area": self._geojson(None if flight is None else flight.turn_area_enu, 0.1),
             "turns": self._geojson(
                 MultiLineString(flight.turns_enu) if flight and flight.turns_enu else None, 0.02
             ),
         }
+
+    def _line_cruise(self) -> list[float | None]:
+        """Per segment, the share of a line flown at cruise in the flight style (None: not a
+        line, or no figures)."""
+        shares = self.flight.line_cruise_fractions if self.flight else ()
+        if len(shares) != len(self.plan.segments):
+            return [None] * len(self.plan.segments)
+        return list(shares)
 
     def _covered_geojson(self) -> dict[str, Any] | None:
         """The ground covered before, as GeoJSON in WGS84 (None for a plan of a whole field)."""
@@ -249,13 +258,14 @@ class GeoPlan:
         return {"type": "FeatureCollection", "features": features}
 
 
-def _flight_warnings(flight: FlightFigures | None) -> list[str]:
+def flight_warnings(flight: FlightFigures | None) -> list[str]:
     """What the flight style had to give up: turns slowed to fit the turn area."""
     if flight is None or not flight.slowed_points:
         return []
+    stops = f", {flight.stops} of them stops" if flight.stops else ""
     return [
-        f"stop-free: {flight.slowed_points} line ends are flown slower than cruise so that the"
-        f" turns stay in the turn area ({100 * flight.cruise_fraction:.0f} % of the lines at"
+        f"stop-free: {flight.slowed_points} line ends are flown slower than cruise{stops} so that"
+        f" the turns stay in the turn area ({100 * flight.cruise_fraction:.0f} % of the lines at"
         f" cruise); a turn margin of about {flight.turn_margin_m + flight.full_speed_excess_m:.0f}"
         " m would let every turn fly at cruise"
     ]

@@ -27,8 +27,9 @@ from shared.trajectory.stop_free import run_up_length_m
 __all__ = ["MIN_TURN_SPEED_M_S", "FittedTurns", "excursions_m", "fit_turns"]
 
 MIN_TURN_SPEED_M_S = 0.5
-"""Line ends are not passed slower than this: a turn that needs less is refused."""
-_ROUNDS = 12
+"""Line ends are not passed slower than this: a turn that needs less stops there instead (the
+connection between two stops is flown along its chord, as rest to rest)."""
+_ROUNDS = 16
 _CHECK_STEP_S = 0.1  # the path is checked against the turn area at this time step
 _INSIDE_M = 1e-6
 _SAFETY = 0.9  # of the room a turn has: the reach is only close to a straight brake's
@@ -40,13 +41,15 @@ Vec2 = tuple[float, float]
 class FittedTurns:
     """The stop-free path that stays in the turn area, and what fitting it cost.
 
-    ``slowed`` is the number of turning points passed slower than cruise; ``full_speed_excess_m``
-    how far the path at cruise everywhere went outside the area (0.0: it fitted as it was).
+    ``slowed`` is the number of turning points passed slower than cruise (``stops`` of them at
+    rest); ``full_speed_excess_m`` how far the path at cruise everywhere went outside the area
+    (0.0: it fitted as it was).
     """
 
     path: StopFreePath
     slowed: int
     full_speed_excess_m: float
+    stops: int = 0
 
 
 def excursions_m(
@@ -70,8 +73,10 @@ def _points_to_slow(kinds: Sequence[str], index: int) -> list[int]:
         return [index + 1]
     before = [i for i in range(index - 1, -1, -1) if kinds[i] == "line"][:1]
     after = [i for i in range(index + 1, n) if kinds[i] == "line"][:1]
-    # The end of the line before the link, the start of the line after it.
-    return [i + 1 for i in before] + after
+    # The end of the line before the link, the start of the line after it, and the vertices
+    # of the link the connection touches.
+    vertices = [p for p in (index, index + 1) if 0 < p < n and kinds[p - 1] == kinds[p]]
+    return sorted({*(i + 1 for i in before), *after, *vertices})
 
 
 def _speed_for_reach(reach_m: float, limits: Limits, jerk_max_m_s3: float) -> float:
@@ -91,12 +96,14 @@ def fit_turns(
 ) -> FittedTurns:
     """The stop-free path of the points that stays within ``area``, line ends slowed where needed.
 
+    A stretch that does not fit even with its line ends at :data:`MIN_TURN_SPEED_M_S` stops
+    at them: the link between the stops is then flown along its chord, as rest to rest.
+
     Raises
     ------
     CoverageError
-        Where a stretch leaves the area even with its line ends at
-        :data:`MIN_TURN_SPEED_M_S` (or has no line end to slow: a link from the start), or the
-        speeds do not settle.
+        Where a stretch leaves the area even with stops at its ends (or has no line end to slow:
+        a link from the start), or the speeds do not settle.
 
     Examples
     --------
@@ -135,16 +142,20 @@ def fit_turns(
                 worst[point] = max(worst.get(point, 0.0), excess)
         if not worst:
             slowed = sum(1 for s in speeds if s < v)
-            return FittedTurns(path, slowed, first_excess)
+            return FittedTurns(path, slowed, first_excess, sum(1 for s in speeds if s == 0.0))
         for point, excess in worst.items():
             now = speeds[point]
-            room_m = max(run_up_length_m(now, limits, jerk) - excess, 0.0) * _SAFETY
-            slower = min(_speed_for_reach(room_m, limits, jerk), 0.85 * now)
-            if slower < MIN_TURN_SPEED_M_S:
+            if now == 0.0:
                 raise CoverageError(
-                    f"stop-free: the turn at turning point {point} leaves the turn area by"
-                    f" {excess:.1f} m even slowed to {now:.1f} m/s: allow a turn margin"
-                    " where the fence is in the way (turn_margin_m), or fly rest-to-rest"
+                    f"stop-free: the motion at turning point {point} leaves the turn area by"
+                    f" {excess:.1f} m even with a stop there: fly rest-to-rest"
                 )
-            speeds[point] = slower
+            if now <= MIN_TURN_SPEED_M_S * (1.0 + 1e-9):
+                speeds[point] = 0.0  # stop there: the link between stops follows its chord
+                continue
+            # The room the turn has, if a straight brake's reach tells it; halve the speed
+            # where the turn reaches further than that (a turn onto a line at an angle).
+            room_m = (run_up_length_m(now, limits, jerk) - excess) * _SAFETY
+            guess = _speed_for_reach(room_m, limits, jerk) if room_m > 0.0 else 0.5 * now
+            speeds[point] = max(min(guess, 0.85 * now), MIN_TURN_SPEED_M_S)
     raise CoverageError(f"stop-free: the turn speeds did not settle in {_ROUNDS} rounds")

@@ -424,7 +424,7 @@ class Mission(_Lifetime):
     turns beyond the line ends; ``turn_margin_m`` is how far beyond the fence it may, and the
     geofence guard then allows the larger of the two margins. ``point_speeds_m_s`` (empty, or
     one per turning point) is the speed a stop-free flight passes each point at, where the
-    ground station slowed turns to fit them in (cruise where it is higher).
+    ground station slowed turns to fit them in (cruise where it is higher; 0: it stops there).
 
     Battery sorties: ``sortie_starts`` are the segment indices where the second, third...
     sortie begins. The vehicle flies up to the next one, returns to ``home`` (its take-off point
@@ -456,7 +456,7 @@ class Mission(_Lifetime):
         0.0
     )
     point_speeds_m_s: Annotated[
-        tuple[Annotated[float, Field(allow_inf_nan=False, gt=0.0, le=100.0)], ...],
+        tuple[Annotated[float, Field(allow_inf_nan=False, ge=0.0, le=100.0)], ...],
         Field(max_length=MAX_TURNING_POINTS),
     ] = ()
     home: LatLon | None = None

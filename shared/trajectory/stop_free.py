@@ -292,8 +292,8 @@ def _point_speeds(given: Sequence[float] | None, count: int, v_max_m_s: float) -
             f"point_speeds_m_s must have one entry per turning point ({count}), got {len(speeds)}"
         )
     for i, speed in enumerate(speeds):
-        if not (math.isfinite(speed) and speed > 0.0):
-            raise TrajectoryError(f"point_speeds_m_s[{i}] must be a speed > 0, got {speed!r}")
+        if not (math.isfinite(speed) and speed >= 0.0):
+            raise TrajectoryError(f"point_speeds_m_s[{i}] must be a speed >= 0, got {speed!r}")
     return tuple(min(float(speed), v_max_m_s) for speed in speeds)
 
 
@@ -349,13 +349,15 @@ def _through_link(
     *,
     limits: Limits,
     jerk_max_m_s3: float,
+    vertex_speed_m_s: float,
 ) -> Segment:
     """Connection ``index``, followed by another connection: through their shared vertex moving.
 
     A link routed as several connections (round a concave corner) would otherwise stop at every
     vertex. The vertex is passed along the bisector of the two chords, at a speed chosen from a
     few (rest included) for the shortest of this connection and a first plan of the next one
-    (to ``ahead[1]``, arriving with ``after_velocity_xy_m_s``): greedy, one vertex at a time.
+    (to ``ahead[1]``, arriving with ``after_velocity_xy_m_s``): greedy, one vertex at a time;
+    never faster than ``vertex_speed_m_s`` (0: the vertex is passed at rest).
     """
     (p0, _), (p1, p2) = start, ahead
     c_in = (p1[0] - p0[0], p1[1] - p0[1])
@@ -367,8 +369,9 @@ def _through_link(
     if half_cos > _THROUGH_MIN_COS:
         b = math.hypot(bx, by)
         for fraction in _THROUGH_SPEEDS:
-            speed = fraction * half_cos * limits.v_max_m_s
-            candidates.append((speed * bx / b, speed * by / b))
+            speed = min(fraction * half_cos * limits.v_max_m_s, vertex_speed_m_s)
+            if speed > 0.0:
+                candidates.append((speed * bx / b, speed * by / b))
     best: tuple[float, Segment] | None = None
     failure: TrajectoryError | None = None
     for velocity in candidates:
@@ -403,9 +406,11 @@ def stop_free_path(
     the kind of each segment between them (``"line"`` or ``"connection"``). The limits are norms
     in the plane; ``jerk_max_m_s3`` bounds the jerk of turns, run-up and run-out per axis of each
     turn's frame. ``point_speeds_m_s`` (one per turning point, default ``v_max`` everywhere;
-    above ``v_max`` counts as ``v_max``) is the speed a line passes its end points at: a turn in
-    a tight turn area is flown slower, the line slowing down before its end and speeding up
-    after its start. See the module notes for the edge cases.
+    above ``v_max`` counts as ``v_max``) is the speed a line passes its end points at, and the
+    most a vertex between two connections is passed at: a turn in a tight turn area is flown
+    slower, the line slowing down before its end and speeding up after its start; at 0 the
+    vehicle stops there, and a connection between two stops is flown straight along its chord.
+    See the module notes for the edge cases.
 
     Raises
     ------
@@ -480,7 +485,7 @@ def stop_free_path(
             if i + 1 < n and cruises[i + 1] is None:
                 seg = _through_link(
                     i, start, points[i + 1 : i + 3], entry_velocity(i + 2),
-                    limits=limits, jerk_max_m_s3=jerk_max_m_s3,
+                    limits=limits, jerk_max_m_s3=jerk_max_m_s3, vertex_speed_m_s=speeds[i + 1],
                 )  # fmt: skip
             else:
                 end = (points[i + 1], entry_velocity(i + 1))
@@ -510,7 +515,7 @@ def stop_free_path(
 
     run_up = run_out = None
     first, last = cruises[0], cruises[-1]
-    if first is not None:
+    if first is not None and math.hypot(*first.start_velocity_xy_m_s) > 0.0:
         lead_m = run_up_length_m(math.hypot(*first.start_velocity_xy_m_s), limits, jerk_max_m_s3)
         (x, y), (ux, uy) = first.start_xy_m, line_direction(first)
         run_up = plan_turn(
@@ -518,7 +523,7 @@ def stop_free_path(
             limits, jerk_max_m_s3=jerk_max_m_s3,
         )  # fmt: skip
         motions.insert(0, _Motion(run_up, None, 0))
-    if last is not None:
+    if last is not None and math.hypot(*last.end_velocity_xy_m_s) > 0.0:
         lead_m = run_up_length_m(math.hypot(*last.end_velocity_xy_m_s), limits, jerk_max_m_s3)
         (x, y), (ux, uy) = last.end_xy_m, line_direction(last)
         run_out = plan_turn(

@@ -98,21 +98,31 @@ def _line_entry(path: StopFreePath, index: int, offset_m: float) -> Entry:
     state = line.sample(t_s)
     joining = state.position_xy_m
     ux, uy = line_direction(line)
-    lead_m = run_up_length_m(state.speed_m_s, path.limits, path.jerk_max_m_s3)
-    rest = (joining[0] - lead_m * ux, joining[1] - lead_m * uy)
-    try:
-        run_up = plan_turn(
-            rest, _ZERO, joining, state.velocity_xy_m_s, path.limits,
-            jerk_max_m_s3=path.jerk_max_m_s3,
-        )  # fmt: skip
-    except TrajectoryError as error:
-        raise TrajectoryError(f"segment {index} (line): the run-up: {error}") from error
-    pieces: list[Segment] = [run_up]
+    pieces: list[Segment] = []
+    rest = joining
+    if state.speed_m_s > 0.0:  # (the line may start at rest: a stop the station chose)
+        lead_m = run_up_length_m(state.speed_m_s, path.limits, path.jerk_max_m_s3)
+        rest = (joining[0] - lead_m * ux, joining[1] - lead_m * uy)
+        try:
+            pieces.append(
+                plan_turn(
+                    rest,
+                    _ZERO,
+                    joining,
+                    state.velocity_xy_m_s,
+                    path.limits,
+                    jerk_max_m_s3=path.jerk_max_m_s3,
+                )
+            )
+        except TrajectoryError as error:
+            raise TrajectoryError(f"segment {index} (line): the run-up: {error}") from error
     if line.length_m - offset > _AT_END_M:
         pieces.append(LaterPart(line, t_s))
     flown = path.segments[index]
     if isinstance(flown, ChainedSegment):  # the line's end loops back onto the next line
         pieces.extend(flown.pieces[1:])
+    if not pieces:  # joined at the very end of a line that ends at rest
+        pieces.append(_at_rest(joining, path))
     return Entry(index, offset, rest, _with_run_out(path, index, pieces, LINE))
 
 
@@ -135,3 +145,10 @@ def _connection_entry(path: StopFreePath, index: int, offset_m: float) -> Entry:
         )
     seg = _connection(index, (joining, _ZERO), end, path.limits, path.jerk_max_m_s3)
     return Entry(index, offset, joining, _with_run_out(path, index, [seg], CONNECTION))
+
+
+def _at_rest(point: Vec2, path: StopFreePath) -> Segment:
+    """Nothing to fly: a segment that stays at rest at ``point``."""
+    from shared.trajectory.segments import LineSegment  # noqa: PLC0415 (a rare case)
+
+    return LineSegment.rest_to_rest(point, point, path.limits)

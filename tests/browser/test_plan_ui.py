@@ -132,7 +132,7 @@ def test_stop_free_plan_asks_for_a_turn_margin_and_draws_the_turns(
     expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
     assert metric(page, "Flight") == "stop-free"
     assert metric(page, "Lines at cruise speed") == "100.0 %"
-    assert metric(page, "Turns reach").startswith(f"{round(expected['turn_overshoot_m'])} m")
+    assert metric(page, "Turn area") == "fence + 40 m"
     assert expected["metrics"]["cruise_fraction"] == 1.0
     # The turns are drawn (in the connections' orange): longer than the straight connections
     # they replace, with the run-up and run-out besides.

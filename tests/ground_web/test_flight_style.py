@@ -83,7 +83,7 @@ def test_without_a_turn_margin_the_turns_are_slowed_to_stay_inside_the_field(
     assert any("flown slower than cruise" in w for w in doc["warnings"])
 
 
-def test_a_hole_in_the_way_slows_the_turn_and_a_turn_with_no_room_is_refused() -> None:
+def test_a_hole_in_the_way_slows_the_turn_or_stops_at_it() -> None:
     field = Polygon(
         [(0, 0), (100, 0), (100, 20), (0, 20)], [[(45, 5), (55, 5), (55, 15), (45, 15)]]
     )
@@ -94,19 +94,29 @@ def test_a_hole_in_the_way_slows_the_turn_and_a_turn_with_no_room_is_refused() -
     )  # fmt: skip
     # The turn by the hole is slowed (2 m of room); the run-up and run-out have 30 m of margin.
     speeds = near.point_speeds_m_s
-    assert speeds[1] == speeds[2] < 4.0 and speeds[0] == speeds[3] == V
-    with pytest.raises(CoverageError, match=r"even slowed to .* or fly rest-to-rest"):
-        flight_figures(
-            [(3, 8), (45, 8), (45, 12), (3, 12)], kinds, Limits(V, A), FlightStyle.STOP_FREE,
-            field_enu=field, turn_margin_m=30.0,
-        )  # fmt: skip
+    assert 0.0 < speeds[1] == speeds[2] < 4.0 and speeds[0] == speeds[3] == V
+    # Lines that end on the hole: the vehicle stops there and flies the connection straight.
+    on_edge = flight_figures(
+        [(3, 8), (45, 8), (45, 12), (3, 12)], kinds, Limits(V, A), FlightStyle.STOP_FREE,
+        field_enu=field, turn_margin_m=30.0,
+    )  # fmt: skip
+    assert on_edge.point_speeds_m_s[1:3] == (0.0, 0.0) and on_edge.stops == 2
     rest = flight_figures(
         [(3, 8), (45, 8), (45, 12), (3, 12)], kinds, Limits(V, A), FlightStyle.REST_TO_REST,
         field_enu=field,
     )  # fmt: skip
     assert rest.max_overshoot_m == 0.0
+    assert sum(on_edge.segment_durations_s) < rest.flight_time_s  # the lines still at cruise
     area = turn_area_enu(field, 30.0)
     assert not area.contains(Polygon([(46, 6), (54, 6), (54, 14), (46, 14)]))
+
+
+def test_a_link_that_leaves_the_turn_area_even_between_stops_is_refused() -> None:
+    field = Polygon([(0, 0), (100, 0), (100, 20), (0, 20)])
+    # A link from a point outside the field onto the first line: stopping cannot fix it.
+    points, kinds = [(-20, 8), (3, 8), (90, 8)], ["connection", "line"]
+    with pytest.raises(CoverageError, match="even with a stop there: fly rest-to-rest"):
+        flight_figures(points, kinds, Limits(V, A), FlightStyle.STOP_FREE, field_enu=field)
 
 
 def test_the_mission_carries_the_flight_style_and_turn_margin() -> None:

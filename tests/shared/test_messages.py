@@ -498,7 +498,7 @@ def test_flight_style_turn_margin_and_point_speeds() -> None:
     assert Mission.model_validate(_mission_dict()).flight_style.value == "rest-to-rest"
     for bad, fragment in (
         ({"point_speeds_m_s": [8.0]}, "1 entries but there are 2 turning points"),
-        ({"point_speeds_m_s": [8.0, 0.0]}, "point_speeds_m_s"),
+        ({"point_speeds_m_s": [8.0, -1.0]}, "point_speeds_m_s"),
         ({"flight_style": "zigzag"}, "flight_style"),
         ({"turn_margin_m": -1.0}, "turn_margin_m"),
     ):

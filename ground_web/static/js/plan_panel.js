@@ -202,7 +202,7 @@ export class PlanPanel {
       ["Flight", plan.flight_style === "stop-free" ? "stop-free" : "rest to rest"],
       ["Lines at cruise speed", percent(m.cruise_fraction)],
       ...(plan.flight_style === "stop-free"
-        ? [["Turns reach", `${metres(plan.turn_overshoot_m)} beyond the line ends (margin ${metres(plan.turn_margin_m)})`]]
+        ? [["Turn area", `fence + ${metres(plan.turn_margin_m)}${slowedText(plan.point_speeds_m_s)}`]]
         : []),
       ...sortieRows(plan),
       ...photoRows(plan.camera),
@@ -336,4 +336,14 @@ export function photoRows(camera) {
     ["Photos", `${camera.trigger_count}, every ${metres(camera.trigger_distance_m)} on a line`],
     ["Image coverage", percent(camera.footprint_coverage)],
   ];
+}
+
+/** How many line ends a stop-free plan slows (or stops) to keep its turns in the turn area. */
+function slowedText(speeds) {
+  if (!Array.isArray(speeds) || !speeds.length) return "";
+  const top = Math.max(...speeds);
+  const slowed = speeds.filter((v) => v < top).length;
+  const stops = speeds.filter((v) => v === 0).length;
+  if (!slowed) return "";
+  return `; ${slowed} line ends slowed to fit${stops ? `, ${stops} of them stops` : ""}`;
 }
