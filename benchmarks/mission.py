@@ -311,12 +311,15 @@ def main(argv: list[str] | None = None) -> int:
     row("bound d x v_max", [f"{w * V_MAX_M_S * 0.36:.1f}" + " " * 8 for w in (4.0, 6.0)])
     print()
     print(
-        "Path deviation (ground truth from the planned path, first line to last, turns included):"
+        "Path deviation from the planned path, first line to last, turns included (mean / max m):"
+        " of the vehicle's estimate (what it tracks) and of the ground truth (the estimator's"
+        " error added); and the farthest the ground truth got outside the fence in coverage:"
     )
     for r in results:
+        (em, ex), (tm, tx) = r.estimate_deviation_m, r.deviation_m
         print(
-            f"  {r.label:16} {r.width_m:g} m: mean {r.deviation_mean_m:.3f} m,"
-            f" max {r.deviation_max_m:.3f} m"
+            f"  {r.label:24} {r.width_m:g} m: estimate {em:.3f} / {ex:.3f}, truth {tm:.3f} /"
+            f" {tx:.3f}; outside the fence {r.outside_fence_m:.2f} m"
         )
     for r in results:
         print(f"{r.label:24} {r.width_m:g} m: take-off to landing {r.total_s:.0f} s, map {r.plot}")
