@@ -42,7 +42,12 @@ from onboard_daemon.core.executor import (
     VehicleSnapshot,
 )
 from onboard_daemon.core.freshness import FreshnessLimits, SeenRequests, staleness
-from onboard_daemon.core.mission import MissionError, PreparedFlight, stop_free_flight
+from onboard_daemon.core.mission import (
+    MissionError,
+    PreparedFlight,
+    limits_from_message,
+    stop_free_flight,
+)
 from onboard_daemon.core.persist import PersistedMission, PersistError
 from onboard_daemon.core.tracker import TrackerGains, TrackerKind
 from onboard_daemon.settings import DaemonSettings, SettingsError, load_settings
@@ -56,6 +61,7 @@ from shared.messages import (
     Command,
     Event,
     EventLevel,
+    FlightStyle,
     Hello,
     Mission,
     Telemetry,
@@ -320,8 +326,17 @@ class Daemon:
             self.restored.set()
             return
         snap = await self._wait_for_snapshot()
+        flight = None
+        stored_mission = persisted.mission
+        if stored_mission.flight_style is FlightStyle.STOP_FREE:  # planned off the loop
+            limits = None if persisted.limits is None else limits_from_message(persisted.limits)
+            tolerance_m = self.executor.config.fence_tolerance_m
+            flight = await asyncio.to_thread(
+                _build_flight, stored_mission, snap.origin, limits, tolerance_m
+            )
+            snap = await self._wait_for_snapshot()
         now_s = asyncio.get_running_loop().time()
-        out = self.executor.restore(persisted, now_s, snap)
+        out = self.executor.restore(persisted, now_s, snap, flight=flight)
         self.loop.apply(out)
         log.warning(
             "restored mission %s v%s from %s",

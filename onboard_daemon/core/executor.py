@@ -187,10 +187,19 @@ class MissionExecutor(ExecutorCommands):
     # --- entry points ----------------------------------------------------------------------
 
     def restore(
-        self, stored: PersistedMission, now_s: float, vehicle: VehicleSnapshot
+        self,
+        stored: PersistedMission,
+        now_s: float,
+        vehicle: VehicleSnapshot,
+        *,
+        flight: PreparedFlight | MissionError | None = None,
     ) -> ExecutorOutput:
-        """Load a mission saved before a restart; it waits in idle for a ``resume`` command."""
+        """Load a mission saved before a restart; it waits in idle for a ``resume`` command.
+
+        ``flight``: its stop-free path if the caller built it already, off the control loop.
+        """
         self._begin(now_s, vehicle)
+        self._prepared = flight
         limits = None if stored.limits is None else limits_from_message(stored.limits)
         try:
             plan = self._build(stored.mission, vehicle, limits)
