@@ -14,18 +14,33 @@ right down is refused, with what to change.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
 from ground_web.coverage import CoverageError
 from ground_web.turn_fit import fit_turns
+from shared.geo import GeoError, GeoPoint, LocalFrame
 from shared.messages import FlightStyle
-from shared.trajectory import Limits, LineSegment, Segment, StopFreePath, TrajectoryError
+from shared.trajectory import (
+    Limits,
+    LineSegment,
+    Segment,
+    StopFreePath,
+    TrajectoryError,
+    stop_free_path,
+)
 
-__all__ = ["CRUISE_TOLERANCE", "FlightFigures", "flight_figures", "turn_area_enu"]
+__all__ = [
+    "CRUISE_TOLERANCE",
+    "FlightFigures",
+    "flight_figures",
+    "flown_path_latlon",
+    "turn_area_enu",
+]
 
 CRUISE_TOLERANCE = 0.05
 """A line counts as cruised where the speed is within 5 % of the cruise speed."""
@@ -190,3 +205,41 @@ def _at_cruise(piece: Segment, limits: Limits) -> float:
     """The share of a line piece's length flown within 5 % of the cruise speed."""
     floor = (1.0 - CRUISE_TOLERANCE) * limits.v_max_m_s
     return piece.distance_above_speed_m(floor) / piece.length_m if piece.length_m > 0.0 else 0.0
+
+
+def flown_path_latlon(body: Mapping[str, Any], step_s: float = 0.1) -> list[tuple[float, float]]:
+    """The path a mission body is flown along, as (lat, lon): its turning points rest to rest,
+    the stop-free trajectory from the first line's start to the last line's end (every
+    ``step_s``) for a stop-free body. A body the trajectory cannot be built for gives its points.
+
+    Examples
+    --------
+    >>> body = {"turning_points": [{"lat": 52.0, "lon": 5.0}, {"lat": 52.0005, "lon": 5.0}],
+    ...         "segment_kinds": ["line"], "limits": {"v_max_m_s": 5.0, "a_max_m_s2": 3.0}}
+    >>> flown_path_latlon(body)
+    [(52.0, 5.0), (52.0005, 5.0)]
+    >>> len(flown_path_latlon({**body, "flight_style": "stop-free"}))
+    113
+    """
+    points = [(float(p["lat"]), float(p["lon"])) for p in body.get("turning_points", [])]
+    if body.get("flight_style") != FlightStyle.STOP_FREE.value or len(points) < 2:
+        return points
+    try:
+        frame = LocalFrame(GeoPoint(*points[0]))
+        east, north = frame.to_enu([p[0] for p in points], [p[1] for p in points])
+        limits = Limits(float(body["limits"]["v_max_m_s"]), float(body["limits"]["a_max_m_s2"]))
+        path = stop_free_path(
+            list(zip(east.tolist(), north.tolist(), strict=True)),
+            [str(k) for k in body["segment_kinds"]],
+            limits,
+            point_speeds_m_s=[float(v) for v in body.get("point_speeds_m_s") or ()] or None,
+        )
+    except (GeoError, TrajectoryError, KeyError, TypeError, ValueError):
+        return points
+    start_s, end_s = path.run_up_s, path.duration_s - path.run_out_s
+    steps = max(math.ceil((end_s - start_s) / step_s), 1)
+    xy = [
+        path.sample(start_s + (end_s - start_s) * k / steps).position_xy_m for k in range(steps + 1)
+    ]
+    lat, lon = frame.to_geo([p[0] for p in xy], [p[1] for p in xy])
+    return list(zip(lat.tolist(), lon.tolist(), strict=True))

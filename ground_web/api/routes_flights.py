@@ -31,6 +31,7 @@ from ground_web.flight_report import (
     track_csv,
     track_geojson,
 )
+from ground_web.flight_style import flown_path_latlon
 from ground_web.flight_versions import FlightVersions
 from ground_web.planning import covered_area_enu
 from ground_web.remainder_plan import flown_runs
@@ -107,10 +108,8 @@ def _summary(
 
 
 def _planned(versions: FlightVersions) -> Planned:
-    return {
-        m.version: [(p["lat"], p["lon"]) for p in m.body["turning_points"]]
-        for m in versions.flown()
-    }
+    # What each version flies: stop-free, the trajectory with its turns, not the chords.
+    return {m.version: flown_path_latlon(m.body) for m in versions.flown()}
 
 
 def _points(store: Store, flight_id: str) -> list[TrackPoint]:
@@ -270,9 +269,22 @@ def _planned_features(versions: FlightVersions) -> list[dict[str, Any]]:
     for mission in versions.flown():
         plan = versions.plan_of(mission)
         path = (plan.result.get("path") if plan else None) or {"features": []}
+        turns = (plan.result.get("turns") if plan else None) or {}
         for feature in path.get("features", []):
             props = {**feature.get("properties", {}), "version": mission.version}
+            if turns and props.get("kind") == "connection":
+                continue  # stop-free: the turns as flown instead of the straight connections
             features.append({**feature, "properties": props})
+        for coords in (
+            turns.get("coordinates", []) if turns.get("type") == "MultiLineString" else []
+        ):
+            features.append(
+                {
+                    "type": "Feature",
+                    "geometry": {"type": "LineString", "coordinates": coords},
+                    "properties": {"kind": "connection", "version": mission.version},
+                }
+            )
     return features
 
 
