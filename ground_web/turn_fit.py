@@ -21,18 +21,21 @@ import shapely
 from shapely.geometry.base import BaseGeometry
 
 from ground_web.coverage import CoverageError
-from shared.trajectory import Limits, MissionSample, StopFreePath, stop_free_path
+from shared.trajectory import CruiseSegment, Limits, Segment, StopFreePath, stop_free_path
 from shared.trajectory.stop_free import run_up_length_m
 
-__all__ = ["MIN_TURN_SPEED_M_S", "FittedTurns", "excursions_m", "fit_turns"]
+__all__ = ["AREA_TOLERANCE_M", "MIN_TURN_SPEED_M_S", "FittedTurns", "excursions_m", "fit_turns"]
 
 MIN_TURN_SPEED_M_S = 0.5
 """Line ends are not passed slower than this: a turn that needs less stops there instead (the
 connection between two stops is flown along its chord, as rest to rest)."""
 _ROUNDS = 16
 _CHECK_STEP_S = 0.1  # the path is checked against the turn area at this time step
-_INSIDE_M = 1e-6
+AREA_TOLERANCE_M = 0.05
+"""A planned path may graze the turn area's edge by this much (round-off of turns along an
+edge; the vehicle's tracking error is larger)."""
 _SAFETY = 0.9  # of the room a turn has: the reach is only close to a straight brake's
+_STEP = 0.75  # a slowed point is at least this much slower each round: few rounds
 
 Vec2 = tuple[float, float]
 
@@ -54,12 +57,28 @@ class FittedTurns:
 
 def excursions_m(
     path: StopFreePath, area: BaseGeometry
-) -> tuple[list[MissionSample], npt.NDArray[np.float64]]:
-    """The path sampled every 0.1 s, and how far each sample lies outside ``area``."""
-    steps = max(math.ceil(path.duration_s / _CHECK_STEP_S), 1)
-    samples = [path.sample(path.duration_s * k / steps) for k in range(steps + 1)]
-    points = shapely.points([s.position_xy_m for s in samples])
-    return samples, np.asarray(shapely.distance(area, points), dtype=np.float64)
+) -> tuple[list[int], npt.NDArray[np.float64]]:
+    """How far the path gets outside ``area``: samples every 0.1 s of everything but the plain
+    cruises (straight lines between two points of the field), as the segment index of each
+    (-1: the run-up, ``len(segments)``: the run-out) and its distance outside."""
+    pieces: list[tuple[int, Segment]] = []
+    if path.run_up is not None:
+        pieces.append((-1, path.run_up))
+    pieces += [
+        (i, seg) for i, seg in enumerate(path.segments) if not isinstance(seg, CruiseSegment)
+    ]
+    if path.run_out is not None:
+        pieces.append((len(path.segments), path.run_out))
+    indices: list[int] = []
+    xy: list[tuple[float, float]] = []
+    for index, piece in pieces:
+        steps = max(math.ceil(piece.duration_s / _CHECK_STEP_S), 1)
+        for k in range(steps + 1):
+            xy.append(piece.sample(piece.duration_s * k / steps).position_xy_m)
+            indices.append(index)
+    if not xy:
+        return [], np.zeros(0)
+    return indices, np.asarray(shapely.distance(area, shapely.points(xy)), dtype=np.float64)
 
 
 def _points_to_slow(kinds: Sequence[str], index: int) -> list[int]:
@@ -114,7 +133,7 @@ def fit_turns(
     >>> fitted = fit_turns([(0, 0), (50, 0), (50, 6), (0, 6)], ["line", "connection", "line"],
     ...                    Limits(8.0, 3.0), area)
     >>> [round(s, 1) for s in fitted.path.point_speeds_m_s], fitted.slowed
-    ([2.9, 2.2, 2.2, 2.9], 4)
+    ([2.9, 2.0, 2.0, 2.9], 4)
     >>> round(fitted.full_speed_excess_m, 1), round(fitted.path.line_cruise_fraction, 2)
     (10.2, 0.64)
     """
@@ -125,19 +144,18 @@ def fit_turns(
     for round_ in range(_ROUNDS):
         path = stop_free_path(points_xy_m, kinds, limits, point_speeds_m_s=speeds)
         jerk = path.jerk_max_m_s3
-        samples, outside = excursions_m(path, area)
+        indices, outside = excursions_m(path, area)
         if round_ == 0:
-            first_excess = float(outside.max())
+            first_excess = float(outside.max(initial=0.0))
         worst: dict[int, float] = {}
-        for sample, excess in zip(samples, outside.tolist(), strict=True):
-            if excess <= _INSIDE_M:
+        for index, excess in zip(indices, outside.tolist(), strict=True):
+            if excess <= AREA_TOLERANCE_M:
                 continue
-            to_slow = _points_to_slow(path.kinds, sample.segment_index)
+            to_slow = [p for p in _points_to_slow(path.kinds, index) if speeds[p]]
             if not to_slow:
-                raise CoverageError(
-                    f"stop-free: segment {sample.segment_index} (a link with no line end to"
-                    f" slow) leaves the turn area by {excess:.1f} m: fly rest-to-rest"
-                )
+                # Stops at every point that shapes it: the motion is the straight chord the
+                # planner drew, which rest-to-rest flies too.
+                continue
             for point in to_slow:
                 worst[point] = max(worst.get(point, 0.0), excess)
         if not worst:
@@ -145,11 +163,6 @@ def fit_turns(
             return FittedTurns(path, slowed, first_excess, sum(1 for s in speeds if s == 0.0))
         for point, excess in worst.items():
             now = speeds[point]
-            if now == 0.0:
-                raise CoverageError(
-                    f"stop-free: the motion at turning point {point} leaves the turn area by"
-                    f" {excess:.1f} m even with a stop there: fly rest-to-rest"
-                )
             if now <= MIN_TURN_SPEED_M_S * (1.0 + 1e-9):
                 speeds[point] = 0.0  # stop there: the link between stops follows its chord
                 continue
@@ -157,5 +170,5 @@ def fit_turns(
             # where the turn reaches further than that (a turn onto a line at an angle).
             room_m = (run_up_length_m(now, limits, jerk) - excess) * _SAFETY
             guess = _speed_for_reach(room_m, limits, jerk) if room_m > 0.0 else 0.5 * now
-            speeds[point] = max(min(guess, 0.85 * now), MIN_TURN_SPEED_M_S)
+            speeds[point] = max(min(guess, _STEP * now), MIN_TURN_SPEED_M_S)
     raise CoverageError(f"stop-free: the turn speeds did not settle in {_ROUNDS} rounds")

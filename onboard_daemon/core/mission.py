@@ -41,6 +41,9 @@ __all__ = [
 
 #: The stop-free path is checked against the guard's area at this time step.
 _CHECK_STEP_S = 0.1
+#: How far a planned stop-free path may graze the edge of that area (the ground station's
+#: turn fitting allows as much: round-off of turns along an edge).
+_AREA_TOLERANCE_M = 0.05
 
 Vec2 = tuple[float, float]
 
@@ -342,7 +345,7 @@ def _checked_flight(
     samples = [flight.sample(t) for t in times]
     over = fence.excursions_m([s.position_xy_m for s in samples])
     worst = max(range(len(over)), key=over.__getitem__)
-    if over[worst] > 0.0:
+    if over[worst] > _AREA_TOLERANCE_M:
         index = min(max(samples[worst].segment_index, 0), len(points) - 2)
         raise MissionError(
             f"the stop-free flight leaves the turn area by {over[worst]:.1f} m near segment"

@@ -23,6 +23,7 @@ outside that indexing. Edge cases:
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -44,6 +45,25 @@ _LONG_CHORD_TURNS = 2.0
 _LEAD_TURNS = (0.5, 1.0, 2.0)  # lead-in distances (in v^2 / a) of the turns onto the chord tried
 _THROUGH_SPEEDS = (1.0, 0.4)  # of v_max cos(half the turn angle): vertex speeds tried
 _THROUGH_MIN_COS = 0.1  # sharper vertices than some 170 degrees are passed at rest
+
+
+@functools.lru_cache(maxsize=16_384)
+def _turn(
+    start_xy_m: Vec2,
+    start_velocity_xy_m_s: Vec2,
+    end_xy_m: Vec2,
+    end_velocity_xy_m_s: Vec2,
+    limits: Limits,
+    *,
+    jerk_max_m_s3: float,
+) -> TurnSegment:
+    """:func:`~shared.trajectory.turn.plan_turn`, remembered: a path planned again with a few
+    line-end speeds changed (:mod:`ground_web.turn_fit`) plans only the turns that changed.
+    Turns are immutable values, so sharing them is safe."""
+    return plan_turn(
+        start_xy_m, start_velocity_xy_m_s, end_xy_m, end_velocity_xy_m_s, limits,
+        jerk_max_m_s3=jerk_max_m_s3,
+    )  # fmt: skip
 
 
 def velocity_reversal_bound_s(
@@ -261,7 +281,7 @@ def _line_piece(
     length = math.hypot(dx, dy)
     ux, uy = dx / length, dy / length
     try:
-        return plan_turn(
+        return _turn(
             start, (speeds[0] * ux, speeds[0] * uy), end, (speeds[1] * ux, speeds[1] * uy),
             limits, jerk_max_m_s3=jerk,
         )  # fmt: skip
@@ -312,7 +332,7 @@ def _connection(
     candidates: list[Segment] = []
     failure: TrajectoryError | None = None
     try:
-        candidates.append(plan_turn(p0, v0, p1, v1, limits, jerk_max_m_s3=jerk_max_m_s3))
+        candidates.append(_turn(p0, v0, p1, v1, limits, jerk_max_m_s3=jerk_max_m_s3))
     except TrajectoryError as error:
         failure = error
     v, a = limits.v_max_m_s, limits.a_max_m_s2
@@ -329,8 +349,8 @@ def _connection(
             q0 = (p0[0] + lead_m * c[0], p0[1] + lead_m * c[1])
             q1 = (p1[0] - lead_m * c[0], p1[1] - lead_m * c[1])
             try:
-                onto = plan_turn(p0, v0, q0, vc, limits, jerk_max_m_s3=jerk_max_m_s3)
-                off = plan_turn(q1, vc, p1, v1, limits, jerk_max_m_s3=jerk_max_m_s3)
+                onto = _turn(p0, v0, q0, vc, limits, jerk_max_m_s3=jerk_max_m_s3)
+                off = _turn(q1, vc, p1, v1, limits, jerk_max_m_s3=jerk_max_m_s3)
             except TrajectoryError as error:
                 failure = error
                 continue
@@ -503,7 +523,7 @@ def stop_free_path(
             continue
         # A corner between two lines: fly this line to its end, then loop back onto the next.
         try:
-            loop = plan_turn(
+            loop = _turn(
                 points[i + 1], v_here, points[i + 1], v_next, limits, jerk_max_m_s3=jerk_max_m_s3
             )
         except TrajectoryError as error:
@@ -518,7 +538,7 @@ def stop_free_path(
     if first is not None and math.hypot(*first.start_velocity_xy_m_s) > 0.0:
         lead_m = run_up_length_m(math.hypot(*first.start_velocity_xy_m_s), limits, jerk_max_m_s3)
         (x, y), (ux, uy) = first.start_xy_m, line_direction(first)
-        run_up = plan_turn(
+        run_up = _turn(
             (x - lead_m * ux, y - lead_m * uy), _ZERO, (x, y), first.start_velocity_xy_m_s,
             limits, jerk_max_m_s3=jerk_max_m_s3,
         )  # fmt: skip
@@ -526,7 +546,7 @@ def stop_free_path(
     if last is not None and math.hypot(*last.end_velocity_xy_m_s) > 0.0:
         lead_m = run_up_length_m(math.hypot(*last.end_velocity_xy_m_s), limits, jerk_max_m_s3)
         (x, y), (ux, uy) = last.end_xy_m, line_direction(last)
-        run_out = plan_turn(
+        run_out = _turn(
             (x, y), last.end_velocity_xy_m_s, (x + lead_m * ux, y + lead_m * uy), _ZERO,
             limits, jerk_max_m_s3=jerk_max_m_s3,
         )  # fmt: skip

@@ -11,7 +11,7 @@ from ground_web.coverage import CoverageError
 from ground_web.fences import Fence
 from ground_web.flight_style import flight_figures, turn_area_enu
 from ground_web.planning import MissionOptions, PlanRequest, mission_from_plan, plan_fence
-from ground_web.turn_fit import MIN_TURN_SPEED_M_S, excursions_m
+from ground_web.turn_fit import AREA_TOLERANCE_M, MIN_TURN_SPEED_M_S, excursions_m
 from shared.geo import GeoPoint, LocalFrame
 from shared.messages import FlightStyle
 from shared.trajectory import Limits, stop_free_path, velocity_reversal_bound_s
@@ -75,7 +75,7 @@ def test_without_a_turn_margin_the_turns_are_slowed_to_stay_inside_the_field(
         point_speeds_m_s=flight.point_speeds_m_s,
     )
     _, outside = excursions_m(path, fence.polygon_enu())
-    assert float(outside.max()) <= 1e-6
+    assert float(outside.max()) <= AREA_TOLERANCE_M
     # At least 10 % faster than rest-to-rest, line ends slowed and all.
     assert sum(flight.segment_durations_s) <= 0.9 * rest.flight.flight_time_s
     doc = tight.to_json_dict()
@@ -115,7 +115,7 @@ def test_a_link_that_leaves_the_turn_area_even_between_stops_is_refused() -> Non
     field = Polygon([(0, 0), (100, 0), (100, 20), (0, 20)])
     # A link from a point outside the field onto the first line: stopping cannot fix it.
     points, kinds = [(-20, 8), (3, 8), (90, 8)], ["connection", "line"]
-    with pytest.raises(CoverageError, match="even with a stop there: fly rest-to-rest"):
+    with pytest.raises(CoverageError, match="even with stops at its ends: fly rest-to-rest"):
         flight_figures(points, kinds, Limits(V, A), FlightStyle.STOP_FREE, field_enu=field)
 
 
