@@ -116,13 +116,13 @@ def fit_turns(
     """The stop-free path of the points that stays within ``area``, line ends slowed where needed.
 
     A stretch that does not fit even with its line ends at :data:`MIN_TURN_SPEED_M_S` stops
-    at them: the link between the stops is then flown along its chord, as rest to rest.
+    at them: the link between the stops is then flown along its chord, as rest to rest (and
+    accepted as the planner drew it).
 
     Raises
     ------
     CoverageError
-        Where a stretch leaves the area even with stops at its ends (or has no line end to slow:
-        a link from the start), or the speeds do not settle.
+        If the speeds do not settle.
 
     Examples
     --------

@@ -111,12 +111,13 @@ def test_a_hole_in_the_way_slows_the_turn_or_stops_at_it() -> None:
     assert not area.contains(Polygon([(46, 6), (54, 6), (54, 14), (46, 14)]))
 
 
-def test_a_link_that_leaves_the_turn_area_even_between_stops_is_refused() -> None:
+def test_a_link_the_planner_drew_outside_the_area_is_flown_straight_between_stops() -> None:
     field = Polygon([(0, 0), (100, 0), (100, 20), (0, 20)])
-    # A link from a point outside the field onto the first line: stopping cannot fix it.
+    # A link from a point outside the field onto the first line: no turn fits; as rest-to-rest
+    # would, the vehicle flies that chord straight and stops where it meets the line.
     points, kinds = [(-20, 8), (3, 8), (90, 8)], ["connection", "line"]
-    with pytest.raises(CoverageError, match="even with stops at its ends: fly rest-to-rest"):
-        flight_figures(points, kinds, Limits(V, A), FlightStyle.STOP_FREE, field_enu=field)
+    fig = flight_figures(points, kinds, Limits(V, A), FlightStyle.STOP_FREE, field_enu=field)
+    assert fig.point_speeds_m_s[1] == 0.0 and fig.stops == 1
 
 
 def test_the_mission_carries_the_flight_style_and_turn_margin() -> None:
