@@ -47,23 +47,10 @@ _THROUGH_SPEEDS = (1.0, 0.4)  # of v_max cos(half the turn angle): vertex speeds
 _THROUGH_MIN_COS = 0.1  # sharper vertices than some 170 degrees are passed at rest
 
 
-@functools.lru_cache(maxsize=16_384)
-def _turn(
-    start_xy_m: Vec2,
-    start_velocity_xy_m_s: Vec2,
-    end_xy_m: Vec2,
-    end_velocity_xy_m_s: Vec2,
-    limits: Limits,
-    *,
-    jerk_max_m_s3: float,
-) -> TurnSegment:
-    """:func:`~shared.trajectory.turn.plan_turn`, remembered: a path planned again with a few
-    line-end speeds changed (:mod:`ground_web.turn_fit`) plans only the turns that changed.
-    Turns are immutable values, so sharing them is safe."""
-    return plan_turn(
-        start_xy_m, start_velocity_xy_m_s, end_xy_m, end_velocity_xy_m_s, limits,
-        jerk_max_m_s3=jerk_max_m_s3,
-    )  # fmt: skip
+#: :func:`~shared.trajectory.turn.plan_turn`, remembered: a path planned again with a few
+#: line-end speeds changed (:mod:`ground_web.turn_fit`) plans only the turns that changed.
+#: Turns are immutable values, so sharing them is safe.
+_turn = functools.lru_cache(maxsize=16_384)(plan_turn)
 
 
 def velocity_reversal_bound_s(
