@@ -7,7 +7,6 @@ from dataclasses import replace
 import pytest
 from shapely.geometry import Polygon
 
-from ground_web.coverage import CoverageError
 from ground_web.fences import Fence
 from ground_web.flight_style import flight_figures, turn_area_enu
 from ground_web.planning import MissionOptions, PlanRequest, mission_from_plan, plan_fence
