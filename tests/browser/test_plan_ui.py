@@ -129,7 +129,11 @@ def test_stop_free_plan_asks_for_a_turn_margin_and_draws_the_turns(
     margin.fill("40")
     body = _default_plan_body(fence["id"], flight_style="stop-free", turn_margin_m=40.0)
     expected = plan_via_api(ground, body)
-    expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
+    # The re-plan has arrived when the turn area row names the new margin.
+    area = page.get_by_role("table", name="Plan metrics").get_by_role(
+        "rowheader", name="Turn area", exact=True
+    )
+    expect(area.locator("xpath=following-sibling::td[1]")).to_have_text("fence + 40 m")
     assert metric(page, "Flight") == "stop-free"
     assert metric(page, "Lines at cruise speed") == "100.0 %"
     assert metric(page, "Turn area") == "fence + 40 m"
