@@ -20,10 +20,10 @@ from shared.trajectory.stop_free import (
     LINE,
     StopFreePath,
     _connection,
+    _turn,
     line_direction,
     run_up_length_m,
 )
-from shared.trajectory.turn import plan_turn
 
 __all__ = ["Entry", "entry"]
 
@@ -104,8 +104,8 @@ def _line_entry(path: StopFreePath, index: int, offset_m: float) -> Entry:
         lead_m = run_up_length_m(state.speed_m_s, path.limits, path.jerk_max_m_s3)
         rest = (joining[0] - lead_m * ux, joining[1] - lead_m * uy)
         try:
-            pieces.append(
-                plan_turn(
+            pieces.append(  # remembered: the transit plans it, its arrival asks again
+                _turn(
                     rest,
                     _ZERO,
                     joining,
