@@ -345,8 +345,8 @@ async def _measure(  # noqa: PLR0917 (the flight's description, in its natural o
     path = h.path_ned_m(mission)
     plan = h.daemon.executor.plan
     if plan is not None and plan.flight is not None:  # stop-free: the trajectory, turns and all
-        flight = plan.flight
-        start, end = flight.run_up_s, flight.duration_s - flight.run_out_s
+        flight = plan.flight  # run-up and run-out included: coverage flies them too
+        start, end = 0.0, flight.duration_s
         steps = max(int((end - start) / 0.05), 1)
         path = [
             flight.sample(start + (end - start) * k / steps).position_xy_m for k in range(steps + 1)
