@@ -170,6 +170,7 @@ EVENT_CODES: dict[str, str] = {
     "link.lost_return": "the link stayed down for the timeout: return",
     "arm.timeout": "the vehicle did not arm in time",
     "takeoff.timeout": "the takeoff did not reach the mission altitude in time",
+    "takeoff.disarmed": "PX4 disarmed on the ground before taking off: armed again (bounded)",
     Guard.NON_FINITE.value: "the position or velocity estimate is not finite: hold",
     Guard.ESTIMATE_JUMP.value: "the estimate jumped beyond what velocity and time explain: hold",
     Guard.FAR_FROM_MISSION.value: "the estimate is farther from the field than allowed: hold",
@@ -179,6 +180,8 @@ EVENT_CODES: dict[str, str] = {
 }
 """Every event code the executor emits, with its meaning."""
 _MAX_SEEN_COMMANDS = 256
+#: How often a start arms again after PX4 disarmed on the ground before the takeoff.
+MAX_REARMS = 2
 
 
 class MissionExecutor(ExecutorCommands):
@@ -471,6 +474,9 @@ class MissionExecutor(ExecutorCommands):
     def _tick_taking_off(self, vehicle: VehicleSnapshot) -> None:
         plan = self._plan
         assert plan is not None
+        if not vehicle.armed and not vehicle.in_air:
+            self._disarmed_before_takeoff()
+            return
         if vehicle.flight_mode is FlightMode.TAKEOFF:
             self._takeoff_seen = True
         elif vehicle.pilot_flying and self._takeoff_seen:
@@ -490,6 +496,27 @@ class MissionExecutor(ExecutorCommands):
                 f"takeoff did not reach {plan.mission.altitude_m:.1f} m within"
                 f" {self.config.takeoff_timeout_s:.0f} s (at {height:.1f} m)",
             )
+
+    def _disarmed_before_takeoff(self) -> None:
+        """PX4 disarmed on the ground after the takeoff request: its auto-disarm (a few seconds
+        after a landing, or armed too long on the ground) raced the takeoff, which it then drops.
+        Arm again, a few times; then stop trying and leave the mission to the operator."""
+        if self._rearms >= MAX_REARMS:
+            self._failsafe(
+                "takeoff.disarmed",
+                f"the vehicle disarmed on the ground {self._rearms + 1} times before taking off;"
+                " mission kept, send resume",
+            )
+            return
+        self._rearms += 1
+        self._event(
+            EventLevel.WARNING,
+            "takeoff.disarmed",
+            "the vehicle disarmed on the ground before taking off (PX4's auto-disarm); arming"
+            f" again ({self._rearms} of {MAX_REARMS})",
+        )
+        self._request(RequestKind.ARM, "disarmed before the takeoff")
+        self._go(Trigger.DISARMED, "disarmed before the takeoff: arming again")
 
     def _landed(self) -> None:
         plan = self._plan

@@ -134,6 +134,7 @@ class ExecutorLegs(ExecutorState):
         if flies_at_once(plan, vehicle):
             self._start_transit(vehicle, Trigger.OFFBOARD, reason, transit)
         elif behaviour is StartBehaviour.ARM_AND_TAKEOFF and not vehicle.in_air:
+            self._rearms = 0
             self._request(RequestKind.ARM, reason)
             self._go(Trigger.ARM, reason)
         else:

@@ -56,6 +56,7 @@ class Trigger(StrEnum):
     ARM = "arm"  # start: arm and take off
     WAIT_FOR_PILOT = "wait_for_pilot"  # start: wait for the pilot's takeoff
     ARMED = "armed"
+    DISARMED = "disarmed"  # PX4 disarmed on the ground before it took off: arm again
     AT_ALTITUDE = "at_altitude"
     OFFBOARD = "offboard"  # offboard control begins (pilot switch or own request)
     ARRIVED = "arrived"  # transit reached the first point to fly
@@ -98,6 +99,7 @@ TRANSITIONS.update(
         (P.ARMING, T.TIMEOUT): P.IDLE,
         (P.ARMING, T.ABORT): P.IDLE,
         (P.TAKING_OFF, T.AT_ALTITUDE): P.TRANSIT,
+        (P.TAKING_OFF, T.DISARMED): P.ARMING,
         (P.TAKING_OFF, T.ABORT): P.DONE,
         (P.TAKING_OFF, T.PILOT): P.PILOT_CONTROL,
         (P.TAKING_OFF, T.END_ACTION): P.ENDING,

@@ -4,16 +4,19 @@ from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import dataclass, replace
 from typing import Any
 
 import pytest
 
 from onboard_daemon.core.executor import (
     EVENT_CODES,
+    MAX_REARMS,
     ExecutorConfig,
     MissionExecutor,
     RequestKind,
 )
+from onboard_daemon.core.executor_io import ExecutorOutput
 from onboard_daemon.core.phases import (
     TRANSITIONS,
     IllegalTransitionError,
@@ -422,3 +425,57 @@ def test_completion_is_a_field_of_the_output_set_once_with_its_event() -> None:
     assert len(completed) == 1
     assert "mission.completed" in [e.code for e in completed[0].events]
     assert flight.event_codes().count("mission.completed") == 1
+
+
+@dataclass
+class _AutoDisarmingVehicle(PerfectVehicle):
+    """PX4 a moment after a landing: still armed, and its auto-disarm drops the next takeoffs."""
+
+    takeoffs_dropped: int = 1
+
+    def apply(self, out: ExecutorOutput, dt_s: float) -> None:
+        takeoff = [r for r in out.requests if r.kind is RequestKind.TAKEOFF]
+        if takeoff and self.takeoffs_dropped > 0:
+            self.takeoffs_dropped -= 1
+            self.armed = False
+            kept = tuple(r for r in out.requests if r.kind is not RequestKind.TAKEOFF)
+            out = replace(out, requests=kept)
+        super().apply(out, dt_s)
+
+
+def _auto_disarming_flight(takeoffs_dropped: int) -> Flight:
+    vehicle = _AutoDisarmingVehicle(armed=True, takeoffs_dropped=takeoffs_dropped)
+    return Flight(MissionExecutor(ExecutorConfig(vehicle_id="uav-1")), vehicle, dt_s=DT)
+
+
+def test_a_takeoff_lost_to_px4_s_auto_disarm_arms_again_and_flies() -> None:
+    flight = _auto_disarming_flight(1)
+    flight.mission(mission_from_ned(ZIGZAG, start_behaviour="arm_and_takeoff"))
+    # Well inside the 60 s takeoff timeout: the disarm is seen on the next tick.
+    flight.until_phase(Phase.COVERAGE, max_s=30.0)
+    assert flight.phases()[:5] == [
+        Phase.ARMING,
+        Phase.TAKING_OFF,
+        Phase.ARMING,
+        Phase.TAKING_OFF,
+        Phase.TRANSIT,
+    ]
+    assert flight.event_codes().count("takeoff.disarmed") == 1
+    # The vehicle keeps the requests it acted on (the dropped takeoff is not one).
+    kinds = [r.kind for r in flight.vehicle.requests]
+    assert kinds[:3] == [RequestKind.ARM, RequestKind.ARM, RequestKind.TAKEOFF]
+
+
+def test_a_vehicle_that_keeps_disarming_before_takeoff_is_left_to_the_operator() -> None:
+    flight = _auto_disarming_flight(100)
+    flight.mission(mission_from_ned(ZIGZAG, start_behaviour="arm_and_takeoff"))
+    out = flight.run(lambda o: o.phase is Phase.IDLE, max_s=30.0)
+    arms = [r for r in flight.vehicle.requests if r.kind is RequestKind.ARM]
+    assert len(arms) == 1 + MAX_REARMS
+    given_up = [e for e in flight.events() if e.level is EventLevel.ERROR]
+    assert [e.code for e in given_up] == ["takeoff.disarmed"], given_up
+    assert "send resume" in given_up[0].text
+    assert out.phase is Phase.IDLE and not flight.vehicle.in_air
+    flight.run_for(5.0)
+    later = [r for r in flight.vehicle.requests if r.kind is RequestKind.ARM]
+    assert len(later) == 1 + MAX_REARMS  # no more tries of its own
