@@ -137,6 +137,12 @@ class ManagedProcess:
 #: there is 0.08 + 0.015 x 5 = 0.155 /s).
 SIM_VEHICLE_DRAG_PER_S = 0.153
 SIM_VEHICLE_RESPONSE_LAG_S = 0.15
+#: The tracker's gains for the simulated vehicle: stiffer than the defaults (which PX4 SITL's SIH
+#: quad, 0.1 s slower to respond, flies best). A stop-free turn at 8 m/s reverses the velocity in
+#: five seconds through Beaufort 3 gusts; on the simulator's closed loop these left the path by at
+#: most 0.09-0.14 m where the defaults left it by 0.15-0.23 m (at the turns' slowest point). On
+#: PX4 SITL they overshoot v_max by 9 % and leave the path farther (1.24 m against 0.84 m).
+SIM_VEHICLE_TRACKER_GAINS = {"kp_per_s2": 2.5, "kv_per_s": 3.5, "observer_rad_s": 4.0}
 
 
 @dataclass(frozen=True)
@@ -249,6 +255,10 @@ class Stack:
             "FIELD_DAEMON_TELEMETRY_TIMEOUT_S": "0.6",
             "FIELD_DAEMON_VEHICLE_DRAG_PER_S": str(SIM_VEHICLE_DRAG_PER_S),
             "FIELD_DAEMON_VEHICLE_RESPONSE_LAG_S": str(SIM_VEHICLE_RESPONSE_LAG_S),
+            **{
+                f"FIELD_DAEMON_TRACKER_{name.upper()}": str(value)
+                for name, value in SIM_VEHICLE_TRACKER_GAINS.items()
+            },
             **self.config.extra_daemon_env,
         }
         self._spawn("daemon", ["-m", "onboard_daemon", "run"], env, realtime=True)

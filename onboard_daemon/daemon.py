@@ -149,7 +149,10 @@ class Daemon:
                 thrust_weight=settings.thrust_weight,
                 default_tracker=TrackerKind(settings.tracker),
                 tracker_gains=TrackerGains(
+                    kp_per_s2=settings.tracker_kp_per_s2,
+                    kv_per_s=settings.tracker_kv_per_s,
                     drag_per_s=settings.vehicle_drag_per_s,
+                    observer_rad_s=settings.tracker_observer_rad_s,
                     response_lag_s=settings.vehicle_response_lag_s,
                 ),
             ),

@@ -21,11 +21,13 @@ from pydantic_settings import (
 
 from onboard_daemon.core.energy_guard import EnergyPolicy
 from onboard_daemon.core.safety import LinkLossAction, PlausibilityLimits
+from onboard_daemon.core.tracker import TrackerGains
 from shared.messages import EndBehaviour
 
 __all__ = ["DaemonSettings", "EndAction", "LinkLossAction", "SettingsError", "load_settings"]
 
 ENV_PREFIX = "FIELD_DAEMON_"
+_GAINS = TrackerGains()
 
 
 class SettingsError(ValueError):
@@ -88,6 +90,11 @@ class DaemonSettings(BaseSettings):
         le=1,
         description="first-order lag (s) of the vehicle's acceleration response to a setpoint",
     )
+    # The trackers' feedback gains and the improved tracker's observer (TrackerGains says what
+    # the defaults were chosen on); an airframe that responds faster can take stiffer ones.
+    tracker_kp_per_s2: float = Field(_GAINS.kp_per_s2, gt=0, le=20)
+    tracker_kv_per_s: float = Field(_GAINS.kv_per_s, gt=0, le=20)
+    tracker_observer_rad_s: float = Field(_GAINS.observer_rad_s, ge=0, le=20)
 
     # Safety
     setpoint_timeout_s: float = Field(0.2, gt=0, le=5)

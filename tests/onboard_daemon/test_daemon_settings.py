@@ -8,6 +8,7 @@ import pytest
 
 from onboard_daemon.adapters.fake_vehicle import FakeVehicle
 from onboard_daemon.core.energy_guard import EnergyPolicy
+from onboard_daemon.core.tracker import TrackerGains
 from onboard_daemon.daemon import Daemon
 from onboard_daemon.settings import DaemonSettings, LinkLossAction, SettingsError, load_settings
 
@@ -102,3 +103,25 @@ def test_the_camera_settings_reach_the_executor(tmp_path: Path) -> None:
     assert DaemonSettings().camera_timeout_s == 2.0
     with pytest.raises(SettingsError, match="camera_timeout_s"):
         load_settings(camera_timeout_s=0.0)
+
+
+def test_the_tracker_gains_default_to_the_tracker_s_and_reach_the_control_loop(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    defaults = TrackerGains()
+    s = DaemonSettings()
+    assert (s.tracker_kp_per_s2, s.tracker_kv_per_s, s.tracker_observer_rad_s) == (
+        defaults.kp_per_s2,
+        defaults.kv_per_s,
+        defaults.observer_rad_s,
+    )
+    monkeypatch.setenv("FIELD_DAEMON_TRACKER_KP_PER_S2", "2.5")
+    monkeypatch.setenv("FIELD_DAEMON_TRACKER_OBSERVER_RAD_S", "4")
+    settings = load_settings(
+        vehicle_drag_per_s=0.2, tracker_kv_per_s=3.5, state_dir=tmp_path / "state"
+    )
+    gains = Daemon(settings, FakeVehicle()).loop.config.tracker_gains
+    assert (gains.kp_per_s2, gains.kv_per_s, gains.observer_rad_s) == (2.5, 3.5, 4.0)
+    assert gains.drag_per_s == 0.2
+    with pytest.raises(SettingsError, match="tracker_kp_per_s2"):
+        load_settings(tracker_kp_per_s2=0.0)
