@@ -16,7 +16,7 @@ Flight time is the coverage time, from the start of the first line to the end of
 the paper's working speed implies (flown: measured on ground truth, between the closest passes
 of the first and last turning points); take-off, transit and landing are printed apart.
 
-    .venv/bin/python benchmarks/mission.py [--out artifacts/mission] [--beaufort 3]
+    .venv/bin/python benchmarks/mission.py [--out artifacts/mission] [--beaufort 3] [--gnss rtk]
 """
 
 from __future__ import annotations
@@ -131,8 +131,8 @@ def path_deviation_m(
 ) -> tuple[tuple[float, float], tuple[float, float]]:
     """(mean, max) distance from the planned path of the ground truth, and of the estimate.
 
-    The planned path is the stop-free trajectory (sampled every 20 ms) for a stop-free plan, the
-    polyline of the turning points for a rest-to-rest one. The vehicle tracks its estimate, so
+    The planned path is the stop-free trajectory (sampled every 20 ms, run-up and run-out
+    included) for a stop-free plan, the polyline of the turning points for a rest-to-rest one. The vehicle tracks its estimate, so
     the estimate's figure is the tracking; the truth's adds the estimator's error. Both in the
     simulator's local frame (its home), over ``t_range_s``.
     """
@@ -148,11 +148,11 @@ def path_deviation_m(
             points, [s["kind"] for s in plan["segments"]], Limits(V_MAX_M_S, A_MAX_M_S2),
             point_speeds_m_s=plan.get("point_speeds_m_s") or None,
         )  # fmt: skip
-        start, end = path.run_up_s, path.duration_s - path.run_out_s
-        steps = int((end - start) / 0.02)
-        planned = [
-            path.sample(start + (end - start) * k / steps).position_xy_m for k in range(steps + 1)
-        ]
+        # The whole trajectory, run-up and run-out included: the time window's ends reach a
+        # little into them, and there the vehicle flies on straight beyond the first and last
+        # turning point, which is on the path, not off it.
+        steps = int(path.duration_s / 0.02)
+        planned = [path.sample(path.duration_s * k / steps).position_xy_m for k in range(steps + 1)]
     else:
         planned = points
     line = shapely.LineString(planned)
@@ -259,6 +259,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "artifacts" / "mission")
     parser.add_argument("--beaufort", type=int, default=3)
     parser.add_argument("--seed", type=int, default=3)
+    parser.add_argument(
+        "--gnss",
+        choices=("standard", "rtk"),
+        default="standard",
+        help="the simulated estimate: a plain GNSS fix (0.3 m slow bias, so the ground truth is"
+        " that far from what the vehicle tracks) or an RTK fix (2 cm); default %(default)s",
+    )
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     cli_profile.main(
@@ -272,7 +279,7 @@ def main(argv: list[str] | None = None) -> int:
     stack = Stack(
         StackConfig(
             data_dir=args.out / "stack", http_port=free_port(), beaufort=args.beaufort,
-            seed=args.seed,
+            seed=args.seed, extra_sim_args=("--gnss", args.gnss),
         )
     )  # fmt: skip
     results: list[Flown] = []
@@ -289,7 +296,8 @@ def main(argv: list[str] | None = None) -> int:
     area_ha = fence.area_ha()
     print()
     print(f"Table 1: {WIDTH_FIELD_M:g} m x {LENGTH_M:g} m field ({area_ha:.3f} ha), "
-          f"v_max {V_MAX_M_S:g} m/s, a_max {A_MAX_M_S2:g} m/s^2, Beaufort {args.beaufort}")  # fmt: skip
+          f"v_max {V_MAX_M_S:g} m/s, a_max {A_MAX_M_S2:g} m/s^2, Beaufort {args.beaufort}, "
+          f"{args.gnss} GNSS")  # fmt: skip
     header = f"{'':34}" + "".join(f"{f'width {w:g} m':>30}" for w in (4.0, 6.0))
     print(header)
     print(f"{'':34}" + f"{'lines  time s   ha/h  cruise':>30}" * 2)
