@@ -11,104 +11,11 @@ from __future__ import annotations
 
 import bisect
 from collections.abc import Sequence
-from dataclasses import dataclass
-
 from shared.trajectory.base import Limits, Segment, TrajectoryError, TrajectorySample, Vec2
 from shared.trajectory.minjerk import ProfileKind
 from shared.trajectory.segments import LineSegment
 
 __all__ = ["ChainedSegment", "LaterPart", "TailSegment", "time_at_distance_s"]
-
-
-@dataclass(frozen=True, slots=True)
-class TailSegment:
-    """A piecewise :class:`LineSegment` flown from the start of its cruise (``T_s / 2``) onwards.
-
-    Starts at ``v_max`` along the line, ``s_th / 2`` after the line's nominal start, and ends at
-    rest at the line's end.
-
-    Examples
-    --------
-    >>> line = LineSegment.rest_to_rest((0.0, 0.0), (50.0, 0.0), Limits(10.0, 5.0))
-    >>> tail = TailSegment(line)
-    >>> tail.start_velocity_xy_m_s, round(tail.length_m, 3), round(tail.duration_s, 3)
-    ((10.0, 0.0), 33.578, 4.795)
-    """
-
-    line: LineSegment
-
-    def __post_init__(self) -> None:
-        if self.line.profile.kind is not ProfileKind.PIECEWISE:
-            raise TrajectoryError(
-                f"a tail needs a piecewise profile, got {self.line.profile.kind.value} "
-                f"over {self.line.length_m} m"
-            )
-
-    @property
-    def _offset_s(self) -> float:
-        return self.line.profile.t_s_s / 2.0
-
-    @property
-    def _offset_m(self) -> float:
-        return self.line.profile.s_th_m / 2.0
-
-    @property
-    def kind(self) -> str:
-        return self.line.kind
-
-    @property
-    def limits(self) -> Limits:
-        return self.line.limits
-
-    @property
-    def duration_s(self) -> float:
-        return self.line.duration_s - self._offset_s
-
-    @property
-    def length_m(self) -> float:
-        return self.line.length_m - self._offset_m
-
-    @property
-    def start_xy_m(self) -> Vec2:
-        return self.line.sample(self._offset_s).position_xy_m
-
-    @property
-    def end_xy_m(self) -> Vec2:
-        return self.line.end_xy_m
-
-    @property
-    def start_velocity_xy_m_s(self) -> Vec2:
-        return self.line.sample(self._offset_s).velocity_xy_m_s
-
-    @property
-    def end_velocity_xy_m_s(self) -> Vec2:
-        return (0.0, 0.0)
-
-    @property
-    def peak_velocity_m_s(self) -> float:
-        return self.line.peak_velocity_m_s
-
-    @property
-    def peak_acceleration_m_s2(self) -> float:
-        return self.line.peak_acceleration_m_s2
-
-    def sample(self, t_s: float) -> TrajectorySample:
-        if t_s >= self.duration_s:  # exactly the end, whatever the rounding of the offset
-            return self.line.sample(self.line.duration_s)
-        return self.line.sample(max(t_s, 0.0) + self._offset_s)
-
-    def distance_at_m(self, t_s: float) -> float:
-        return self.line.distance_at_m(max(t_s, 0.0) + self._offset_s) - self._offset_m
-
-    def distance_above_speed_m(self, speed_m_s: float) -> float:
-        # The accelerating and braking halves are mirror images: the tail holds one of them.
-        full = self.line.distance_above_speed_m(speed_m_s)
-        if speed_m_s <= 0.0:
-            return self.length_m
-        cruise_m = self.line.limits.v_max_m_s * self.line.profile.cruise_s
-        if speed_m_s > self.line.limits.v_max_m_s:
-            return 0.0
-        return cruise_m + (full - cruise_m) / 2.0
 
 
 class ChainedSegment:
@@ -260,7 +167,9 @@ class LaterPart:
         return self.segment.peak_acceleration_m_s2
 
     def sample(self, t_s: float) -> TrajectorySample:
-        return self.segment.sample(self.t0_s + min(max(t_s, 0.0), self.duration_s))
+        if t_s >= self.duration_s:  # exactly the end, whatever the rounding of the offset
+            return self.segment.sample(self.segment.duration_s)
+        return self.segment.sample(self.t0_s + max(t_s, 0.0))
 
     def distance_at_m(self, t_s: float) -> float:
         t = self.t0_s + min(max(t_s, 0.0), self.duration_s)
@@ -275,6 +184,42 @@ class LaterPart:
             if self.sample((a + b) / 2.0).speed_m_s >= speed_m_s:
                 total += self.distance_at_m(b) - self.distance_at_m(a)
         return total
+
+
+class TailSegment(LaterPart):
+    """A piecewise :class:`LineSegment` flown from the start of its cruise (``T_s / 2``) onwards.
+
+    Starts at ``v_max`` along the line, ``s_th / 2`` after the line's nominal start, and ends at
+    rest at the line's end: the :class:`LaterPart` of the line from ``T_s / 2``.
+
+    Examples
+    --------
+    >>> line = LineSegment.rest_to_rest((0.0, 0.0), (50.0, 0.0), Limits(10.0, 5.0))
+    >>> tail = TailSegment(line)
+    >>> tail.start_velocity_xy_m_s, round(tail.length_m, 3), round(tail.duration_s, 3)
+    ((10.0, 0.0), 33.578, 4.795)
+    """
+
+    __slots__ = ("line",)
+
+    def __init__(self, line: LineSegment) -> None:
+        if line.profile.kind is not ProfileKind.PIECEWISE:
+            raise TrajectoryError(
+                f"a tail needs a piecewise profile, got {line.profile.kind.value} "
+                f"over {line.length_m} m"
+            )
+        super().__init__(line, line.profile.t_s_s / 2.0)
+        self.line = line
+
+    def distance_above_speed_m(self, speed_m_s: float) -> float:
+        # The accelerating and braking halves are mirror images: the tail holds one of them.
+        full = self.line.distance_above_speed_m(speed_m_s)
+        if speed_m_s <= 0.0:
+            return self.length_m
+        cruise_m = self.line.limits.v_max_m_s * self.line.profile.cruise_s
+        if speed_m_s > self.line.limits.v_max_m_s:
+            return 0.0
+        return cruise_m + (full - cruise_m) / 2.0
 
 
 def time_at_distance_s(segment: Segment, distance_m: float) -> float:
