@@ -27,6 +27,7 @@ from onboard_daemon.core.phases import (
 from shared.geo import GeoPoint
 from shared.messages import AckResult, CommandKind, EventLevel, MissionLimits
 from tests.support.executor_harness import (
+    ZIGZAG,
     Flight,
     PerfectVehicle,
     fly_to_coverage,
@@ -42,7 +43,6 @@ def _flight(origin: GeoPoint | None = None, **config: Any) -> Flight:
     return Flight(MissionExecutor(ExecutorConfig(vehicle_id="uav-1", **config)), vehicle, dt_s=DT)
 
 
-ZIGZAG = [(10.0, 0.0), (60.0, 0.0), (60.0, 6.0), (10.0, 6.0), (10.0, 12.0), (60.0, 12.0)]
 FENCE = [(5.0, -5.0), (65.0, -5.0), (65.0, 17.0), (5.0, 17.0)]
 
 

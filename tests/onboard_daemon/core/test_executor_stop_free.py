@@ -18,7 +18,12 @@ from onboard_daemon.core.executor import ExecutorConfig, MissionExecutor
 from onboard_daemon.core.phases import Phase
 from shared.messages import AckResult, CommandKind, Mission, MissionLimits
 from shared.trajectory import Limits
-from tests.support.executor_harness import ZIGZAG, Flight, PerfectVehicle, fly_to_coverage
+from tests.support.executor_harness import (
+    ZIGZAG,
+    Flight,
+    fly_to_coverage,
+    zigzag_flight,
+)
 from tests.support.executor_harness import zigzag_mission as _zigzag
 
 DT = 0.02
@@ -38,11 +43,6 @@ def _mission(**kw: object) -> Mission:
         **kw,
     }
     return _zigzag(**kw)
-
-
-def _flight(**config: object) -> Flight:
-    executor = MissionExecutor(ExecutorConfig(vehicle_id="uav-1", **config))  # type: ignore[arg-type]
-    return Flight(executor, PerfectVehicle(), dt_s=DT)
 
 
 def _on_lines(flight: Flight, since: int = 0) -> list[tuple[float, float, float, float]]:
@@ -69,7 +69,7 @@ def _within_limits_and_continuous(flight: Flight, since: int = 0) -> None:
 
 
 def test_lines_are_flown_at_cruise_and_turns_never_stop() -> None:
-    flight = _flight()
+    flight = zigzag_flight()
     fly_to_coverage(flight, _mission())
     start = len(flight.records)
     flight.until_phase(Phase.DONE, max_s=300.0)
@@ -92,7 +92,7 @@ def test_lines_are_flown_at_cruise_and_turns_never_stop() -> None:
 
 
 def test_the_turns_stay_in_the_turn_area_and_a_margin_too_small_is_refused() -> None:
-    flight = _flight()
+    flight = zigzag_flight()
     out = flight.mission(_mission(turn_margin_m=5.0))
     assert out.acks[0].result is AckResult.REFUSED
     error = out.acks[0].error or ""
@@ -105,7 +105,7 @@ def test_the_turns_stay_in_the_turn_area_and_a_margin_too_small_is_refused() -> 
 
 
 def test_pause_on_a_line_then_resume_rejoins_at_cruise_where_it_stopped() -> None:
-    flight = _flight()
+    flight = zigzag_flight()
     fly_to_coverage(flight, _mission())
     flight.run_for(3.0)  # on line 0, at cruise
     out = flight.command(CommandKind.PAUSE, "c-pause")
@@ -129,7 +129,7 @@ def test_pause_on_a_line_then_resume_rejoins_at_cruise_where_it_stopped() -> Non
 
 
 def test_pause_in_a_turn_brakes_ahead_and_resume_joins_the_next_line() -> None:
-    flight = _flight()
+    flight = zigzag_flight()
     fly_to_coverage(flight, _mission())
     flight.run(
         lambda o: o.reference is not None and o.reference.position_ned_m[0] > 62.0, max_s=60.0
@@ -149,7 +149,7 @@ def test_pause_in_a_turn_brakes_ahead_and_resume_joins_the_next_line() -> None:
 
 
 def test_change_limits_mid_line_rejoins_at_the_new_cruise_speed() -> None:
-    flight = _flight()
+    flight = zigzag_flight()
     fly_to_coverage(flight, _mission())
     flight.run_for(2.0)
     limits = MissionLimits(v_max_m_s=5.0, a_max_m_s2=A)
@@ -164,7 +164,7 @@ def test_change_limits_mid_line_rejoins_at_the_new_cruise_speed() -> None:
 
 
 def test_a_restart_mid_line_resumes_by_running_up_to_the_stored_point() -> None:
-    flight = _flight()
+    flight = zigzag_flight()
     fly_to_coverage(flight, _mission())
     flight.run_for(5.5)  # the run-up (3 s) and some 20 m of line 0: saved every 10 m
     stored = next(r.out.persist for r in reversed(flight.records) if r.out.persist is not None)
@@ -184,7 +184,7 @@ def test_a_restart_mid_line_resumes_by_running_up_to_the_stored_point() -> None:
 
 
 def test_rest_to_rest_stays_the_default_and_stops_at_every_turning_point() -> None:
-    flight = _flight()
+    flight = zigzag_flight()
     mission = _zigzag(v_max=V, a_max=A)
     assert mission.flight_style.value == "rest-to-rest"
     fly_to_coverage(flight, mission)
@@ -205,7 +205,7 @@ def test_turns_slowed_by_the_station_fly_inside_a_field_without_margin() -> None
     fitted = fit_turns(ZIGZAG, kinds, Limits(V, A), Polygon(tight))
     assert fitted.slowed > 0
     speeds = fitted.path.point_speeds_m_s
-    flight = _flight()
+    flight = zigzag_flight()
     mission = _mission(
         fence_ne=tight, fence_margin_m=0.0, turn_margin_m=0.0, point_speeds_m_s=speeds
     )
@@ -224,7 +224,7 @@ def test_turns_slowed_by_the_station_fly_inside_a_field_without_margin() -> None
     assert max(s for *_, s, _ in on_lines) == pytest.approx(V, abs=1e-6)
     assert min(s for *_, s, _ in on_lines) < V  # the line ends are slowed
     # The same mission without the station's speeds is refused: its turns leave the field.
-    refused = _flight().mission(
+    refused = zigzag_flight().mission(
         _mission(fence_ne=tight, fence_margin_m=0.0, turn_margin_m=0.0, version=2)
     )
     assert refused.acks[0].result is AckResult.REFUSED

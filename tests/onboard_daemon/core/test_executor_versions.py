@@ -8,26 +8,20 @@ from typing import Any
 
 import pytest
 
-from onboard_daemon.core.executor import ExecutorConfig, MissionExecutor
 from onboard_daemon.core.legs import Leg
 from onboard_daemon.core.phases import Phase
 from shared.messages import AckResult, CommandKind, MissionLimits
 from shared.trajectory import TrajectoryError
 from tests.support.executor_harness import (
+    ZIGZAG,
     Flight,
-    PerfectVehicle,
     fly_to_coverage,
     mission_from_ned,
+    zigzag_flight,
 )
 
 DT = 0.02
-ZIGZAG = [(10.0, 0.0), (60.0, 0.0), (60.0, 6.0), (10.0, 6.0), (10.0, 12.0), (60.0, 12.0)]
 OTHER = [(20.0, 30.0), (70.0, 30.0), (70.0, 36.0), (20.0, 36.0)]
-
-
-def _flight(**config: Any) -> Flight:
-    executor = MissionExecutor(ExecutorConfig(vehicle_id="uav-1", **config))
-    return Flight(executor, PerfectVehicle(), dt_s=DT)
 
 
 def _m(points: list[tuple[float, float]] = ZIGZAG, **kw: Any) -> Any:
@@ -44,7 +38,7 @@ def _assert_smooth(flight: Flight, since: int, v_max: float, a_max: float) -> No
 
 
 def test_same_version_again_is_a_duplicate_and_changes_nothing() -> None:
-    flight = _flight()
+    flight = zigzag_flight()
     fly_to_coverage(flight, _m())
     flight.run_for(3.0)
     before = flight.records[-1].out
@@ -56,7 +50,7 @@ def test_same_version_again_is_a_duplicate_and_changes_nothing() -> None:
 
 
 def test_older_version_is_refused_with_a_reason() -> None:
-    flight = _flight()
+    flight = zigzag_flight()
     fly_to_coverage(flight, _m(version=3))
     out = flight.mission(_m(version=2))
     ack = out.acks[0]
@@ -66,7 +60,7 @@ def test_older_version_is_refused_with_a_reason() -> None:
 
 
 def test_new_version_mid_flight_switches_smoothly_to_the_new_path_start() -> None:
-    flight = _flight()
+    flight = zigzag_flight()
     fly_to_coverage(flight, _m())
     flight.run_for(5.0)  # at cruise speed on segment 0
     speed = math.hypot(*flight.records[-1].out.reference.velocity_ned_m_s[:2])  # type: ignore[union-attr]
@@ -86,7 +80,7 @@ def test_new_version_mid_flight_switches_smoothly_to_the_new_path_start() -> Non
 
 
 def test_new_version_with_the_same_path_continues_the_current_segment() -> None:
-    flight = _flight()
+    flight = zigzag_flight()
     fly_to_coverage(flight, _m(v_max=3.0))
     flight.run_for(6.0)
     here = flight.records[-1].out.progress
@@ -103,7 +97,7 @@ def test_new_version_with_the_same_path_continues_the_current_segment() -> None:
 
 
 def test_change_limits_command_mid_segment_keeps_segment_and_version() -> None:
-    flight = _flight()
+    flight = zigzag_flight()
     fly_to_coverage(flight, _m())
     flight.run_for(5.0)
     here = flight.records[-1].out.progress
@@ -123,7 +117,7 @@ def test_change_limits_command_mid_segment_keeps_segment_and_version() -> None:
 
 
 def test_a_mission_that_cannot_be_flown_is_refused_and_nothing_changes() -> None:
-    flight = _flight()
+    flight = zigzag_flight()
     fly_to_coverage(flight, _m())
     far = _m([(30_000.0, 0.0), (30_050.0, 0.0)], version=2)
     out = flight.mission(far)
@@ -136,7 +130,7 @@ def test_a_mission_that_cannot_be_flown_is_refused_and_nothing_changes() -> None
 
 
 def test_turning_point_outside_the_fence_is_refused_naming_it() -> None:
-    flight = _flight()
+    flight = zigzag_flight()
     fence = [(0.0, -5.0), (50.0, -5.0), (50.0, 20.0), (0.0, 20.0)]
     out = flight.mission(_m(fence_ne=fence, fence_margin_m=1.0))  # ZIGZAG reaches north 60
     ack = out.acks[0]
@@ -146,7 +140,7 @@ def test_turning_point_outside_the_fence_is_refused_naming_it() -> None:
 
 
 def test_another_mission_id_replaces_the_current_one() -> None:
-    flight = _flight()
+    flight = zigzag_flight()
     fly_to_coverage(flight, _m())
     out = flight.mission(_m(OTHER, mission_id="m-2"))
     assert out.acks[0].result is AckResult.ACCEPTED and out.phase is Phase.TRANSIT
@@ -158,7 +152,7 @@ def test_another_mission_id_replaces_the_current_one() -> None:
 
 
 def test_new_version_while_paused_stays_paused_and_resume_flies_it() -> None:
-    flight = _flight()
+    flight = zigzag_flight()
     fly_to_coverage(flight, _m())
     flight.run_for(3.0)
     flight.command(CommandKind.PAUSE, "p")
@@ -172,7 +166,7 @@ def test_new_version_while_paused_stays_paused_and_resume_flies_it() -> None:
 
 
 def test_new_mission_after_done_starts_from_the_hover() -> None:
-    flight = _flight()
+    flight = zigzag_flight()
     fly_to_coverage(flight, _m([(10.0, 0.0), (30.0, 0.0)], kinds=["line"]))
     flight.until_phase(Phase.DONE, max_s=60.0)
     assert flight.vehicle.in_air  # end behaviour hold
@@ -186,7 +180,7 @@ def test_new_mission_after_done_starts_from_the_hover() -> None:
 def test_a_switch_that_fails_half_way_leaves_the_old_mission_flying(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    flight = _flight()
+    flight = zigzag_flight()
     fly_to_coverage(flight, _m())
     flight.run_for(3.0)
     before = flight.records[-1].out

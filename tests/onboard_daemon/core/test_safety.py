@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from onboard_daemon.core.executor import ExecutorConfig, MissionExecutor, RequestKind
+from onboard_daemon.core.executor import RequestKind
 from onboard_daemon.core.phases import Phase
 from onboard_daemon.core.safety import (
     FailsafePolicy,
@@ -24,32 +24,24 @@ from onboard_daemon.core.safety import (
 )
 from shared.messages import AckResult, CommandKind, EndBehaviour, EventLevel, MissionLimits
 from tests.support.executor_harness import (
-    Flight,
-    PerfectVehicle,
     fly_to_coverage,
-    mission_from_ned,
+    zigzag_flight,
+    zigzag_mission,
 )
 
 DT = 0.02
-ZIGZAG = [(10.0, 0.0), (60.0, 0.0), (60.0, 6.0), (10.0, 6.0), (10.0, 12.0), (60.0, 12.0)]
 FENCE = [(5.0, -5.0), (65.0, -5.0), (65.0, 17.0), (5.0, 17.0)]
 
 
-def _flight(**config: Any) -> Flight:
-    executor = MissionExecutor(ExecutorConfig(vehicle_id="uav-1", **config))
-    return Flight(executor, PerfectVehicle(), dt_s=DT)
-
-
 def _m(**kw: Any) -> Any:
-    kw.setdefault("start_behaviour", "arm_and_takeoff")
-    return mission_from_ned(ZIGZAG, fence_ne=FENCE, **kw)
+    return zigzag_mission(fence_ne=FENCE, **kw)
 
 
 # --- pilot takeover ----------------------------------------------------------------------
 
 
 def test_pilot_takeover_stops_commanding_and_never_fights() -> None:
-    flight = _flight()
+    flight = zigzag_flight()
     fly_to_coverage(flight, _m())
     flight.run_for(4.0)
     interrupted = flight.records[-1].out.progress
@@ -81,7 +73,7 @@ def test_pilot_takeover_stops_commanding_and_never_fights() -> None:
 
 @pytest.mark.parametrize("mode", ["hold", "return", "land", "unknown"])
 def test_px4_leaving_offboard_by_itself_is_not_overridden(mode: str) -> None:
-    flight = _flight()
+    flight = zigzag_flight()
     fly_to_coverage(flight, _m())
     flight.vehicle.flight_mode = mode  # a PX4 failsafe or the watchdog's hold
     out = flight.step()
@@ -92,7 +84,7 @@ def test_px4_leaving_offboard_by_itself_is_not_overridden(mode: str) -> None:
 
 
 def test_pilot_takeover_during_takeoff() -> None:
-    flight = _flight()
+    flight = zigzag_flight()
     flight.mission(_m())
     flight.until_phase(Phase.TAKING_OFF)
     flight.step()  # PX4 reports its takeoff mode
@@ -104,7 +96,7 @@ def test_pilot_takeover_during_takeoff() -> None:
 def test_position_mode_on_the_ground_is_not_a_takeover() -> None:
     """With an RC switch in position mode, PX4 reports posctl on the ground and until its
     takeoff mode begins; arm-and-takeoff must not mistake that for the pilot."""
-    flight = _flight()
+    flight = zigzag_flight()
     flight.vehicle.flight_mode = "posctl"
     real_apply = flight.vehicle.apply
     delayed: list[Any] = []
@@ -133,7 +125,7 @@ def test_position_mode_on_the_ground_is_not_a_takeover() -> None:
 
 
 def test_landing_under_pilot_control_keeps_the_mission_resumable() -> None:
-    flight = _flight()
+    flight = zigzag_flight()
     fly_to_coverage(flight, _m())
     flight.vehicle.flight_mode = "posctl"
     flight.step()
@@ -158,7 +150,7 @@ def test_landing_under_pilot_control_keeps_the_mission_resumable() -> None:
 def test_low_battery_runs_the_configured_action_once(
     action: EndBehaviour, phase: Phase, request_kind: RequestKind
 ) -> None:
-    flight = _flight(low_battery_fraction=0.25, low_battery_action=action)
+    flight = zigzag_flight(low_battery_fraction=0.25, low_battery_action=action)
     fly_to_coverage(flight, _m())
     flight.run_for(2.0)
     flight.vehicle.battery_fraction = 0.24
@@ -171,7 +163,7 @@ def test_low_battery_runs_the_configured_action_once(
 
 
 def test_low_battery_return_then_resume_after_a_battery_swap() -> None:
-    flight = _flight(low_battery_fraction=0.25)
+    flight = zigzag_flight(low_battery_fraction=0.25)
     fly_to_coverage(flight, _m())
     flight.run(lambda o: o.progress.segment_index == 2, max_s=120.0)
     flight.run_for(3.0)
@@ -192,7 +184,7 @@ def test_low_battery_return_then_resume_after_a_battery_swap() -> None:
 
 
 def test_link_loss_with_continue_keeps_flying_the_stored_mission() -> None:
-    flight = _flight(link_loss_action=LinkLossAction.CONTINUE, link_loss_timeout_s=5.0)
+    flight = zigzag_flight(link_loss_action=LinkLossAction.CONTINUE, link_loss_timeout_s=5.0)
     fly_to_coverage(flight, _m())
     flight.vehicle.link_up = False
     out = flight.until_phase(Phase.DONE, max_s=300.0)
@@ -205,7 +197,7 @@ def test_link_loss_with_continue_keeps_flying_the_stored_mission() -> None:
 
 
 def test_link_loss_hold_after_the_timeout() -> None:
-    flight = _flight(link_loss_action=LinkLossAction.HOLD, link_loss_timeout_s=5.0)
+    flight = zigzag_flight(link_loss_action=LinkLossAction.HOLD, link_loss_timeout_s=5.0)
     fly_to_coverage(flight, _m())
     flight.vehicle.link_up = False
     lost_at = flight.t_s
@@ -219,7 +211,7 @@ def test_link_loss_hold_after_the_timeout() -> None:
 
 
 def test_link_loss_shorter_than_the_timeout_changes_nothing() -> None:
-    flight = _flight(link_loss_action=LinkLossAction.RETURN, link_loss_timeout_s=5.0)
+    flight = zigzag_flight(link_loss_action=LinkLossAction.RETURN, link_loss_timeout_s=5.0)
     fly_to_coverage(flight, _m())
     flight.vehicle.link_up = False
     flight.run_for(4.0)
@@ -231,7 +223,7 @@ def test_link_loss_shorter_than_the_timeout_changes_nothing() -> None:
 
 
 def test_link_loss_return_after_the_timeout() -> None:
-    flight = _flight(link_loss_action=LinkLossAction.RETURN, link_loss_timeout_s=3.0)
+    flight = zigzag_flight(link_loss_action=LinkLossAction.RETURN, link_loss_timeout_s=3.0)
     fly_to_coverage(flight, _m())
     flight.vehicle.link_up = False
     out = flight.until_phase(Phase.ENDING, max_s=10.0)
@@ -242,7 +234,7 @@ def test_link_loss_return_after_the_timeout() -> None:
 
 
 def test_measured_breach_holds() -> None:
-    flight = _flight(fence_tolerance_m=1.0)
+    flight = zigzag_flight(fence_tolerance_m=1.0)
     fly_to_coverage(flight, _m(fence_margin_m=2.0))
     flight.run_for(2.0)
     n, _, d = flight.vehicle.position_ned_m
@@ -255,7 +247,7 @@ def test_measured_breach_holds() -> None:
 
 
 def test_small_excursions_within_margin_and_tolerance_are_fine() -> None:
-    flight = _flight(fence_tolerance_m=1.0)
+    flight = zigzag_flight(fence_tolerance_m=1.0)
     fly_to_coverage(flight, _m(fence_margin_m=2.0))
     n, _, d = flight.vehicle.position_ned_m
     flight.vehicle.position_ned_m = (n, -7.5, d)  # 2.5 m outside, allowed 3.0
@@ -263,7 +255,7 @@ def test_small_excursions_within_margin_and_tolerance_are_fine() -> None:
 
 
 def test_the_fence_is_not_checked_on_the_transit_from_outside() -> None:
-    flight = _flight()
+    flight = zigzag_flight()
     flight.vehicle.position_ned_m = (-40.0, -40.0, 0.0)  # takes off outside the field
     fly_to_coverage(flight, _m())
     assert "fence.breach" not in flight.event_codes()
@@ -334,7 +326,7 @@ def test_link_loss_due_boundaries() -> None:
 
 
 def test_a_limit_change_that_would_overshoot_the_fence_is_refused() -> None:
-    flight = _flight()
+    flight = zigzag_flight()
     fly_to_coverage(flight, _m(fence_margin_m=2.0))
     flight.run(lambda o: o.progress.distance_along_m > 25.0, max_s=30.0)  # cruising, 25 m to go
     gentle = MissionLimits(v_max_m_s=5.0, a_max_m_s2=0.3)  # would need ~68 m to stop
