@@ -39,6 +39,17 @@ def _lawn() -> MissionTrajectory:
     return MissionTrajectory.from_waypoints(LAWN, Limits(5.0, 3.0))
 
 
+def _paper_and_improved(
+    params: PlantParams, gains: TrackerGains, extra_s: float
+) -> tuple[TrackingRun, TrackingRun]:
+    """The lawnmower flown by the paper's tracker and by the improved one in the same plant."""
+    paper = fly(_lawn(), make_tracker("paper", gains), Plant(params), dt_s=DT, extra_s=extra_s)
+    improved = fly(
+        _lawn(), make_tracker("improved", gains), Plant(params), dt_s=DT, extra_s=extra_s
+    )
+    return paper, improved
+
+
 def test_paper_form_with_exact_gains() -> None:
     gains = TrackerGains(kp_per_s2=2.0, kv_per_s=3.0, ka=0.5, kp_z_per_s2=1.0, kv_z_per_s=1.5)
     tracker = make_tracker(TrackerKind.PAPER, gains)
@@ -122,8 +133,7 @@ def test_constant_wind_paper_steady_error_and_improved_removes_it(drag: float, w
 def test_constant_wind_along_the_mission() -> None:
     params = PlantParams(drag_per_s=1.0, wind_ned_m_s=(0.0, 3.6, 0.0), response_lag_s=0.15)
     gains = TrackerGains(drag_per_s=1.0)
-    paper = fly(_lawn(), make_tracker("paper", gains), Plant(params), dt_s=DT, extra_s=10.0)
-    improved = fly(_lawn(), make_tracker("improved", gains), Plant(params), dt_s=DT, extra_s=10.0)
+    paper, improved = _paper_and_improved(params, gains, extra_s=10.0)
     assert paper.error_m[-1] == pytest.approx(3.6 / 1.5, rel=1e-2)
     assert improved.error_m[-1] < 1e-2
     assert improved.rms_error_m < paper.rms_error_m / 3
@@ -138,8 +148,7 @@ def test_gusts_improved_beats_paper() -> None:
         seed=7,
     )
     gains = TrackerGains(drag_per_s=0.5)
-    paper = fly(_lawn(), make_tracker("paper", gains), Plant(params), dt_s=DT, extra_s=5.0)
-    improved = fly(_lawn(), make_tracker("improved", gains), Plant(params), dt_s=DT, extra_s=5.0)
+    paper, improved = _paper_and_improved(params, gains, extra_s=5.0)
     assert improved.rms_error_m < paper.rms_error_m / 2
     assert improved.max_error_m < paper.max_error_m
 
@@ -163,8 +172,7 @@ def test_improved_stays_ahead_with_noisy_measurements() -> None:
         velocity_noise_m_s=0.1,
     )
     gains = TrackerGains(drag_per_s=0.3)
-    paper = fly(_lawn(), make_tracker("paper", gains), Plant(params), dt_s=DT, extra_s=5.0)
-    improved = fly(_lawn(), make_tracker("improved", gains), Plant(params), dt_s=DT, extra_s=5.0)
+    paper, improved = _paper_and_improved(params, gains, extra_s=5.0)
     assert improved.rms_error_m < paper.rms_error_m / 3
     assert improved.max_error_m < 0.6
 
@@ -382,8 +390,7 @@ def test_improved_is_robust_to_a_wrong_response_lag(true_lag_s: float) -> None:
     # The observer assumes 0.1 s; the vehicle responds faster or much slower.
     params = PlantParams(drag_per_s=0.3, wind_ned_m_s=(3.0, 0.0, 0.0), response_lag_s=true_lag_s)
     gains = TrackerGains(drag_per_s=0.3, response_lag_s=0.1)
-    improved = fly(_lawn(), make_tracker("improved", gains), Plant(params), dt_s=DT, extra_s=20.0)
-    paper = fly(_lawn(), make_tracker("paper", gains), Plant(params), dt_s=DT, extra_s=20.0)
+    paper, improved = _paper_and_improved(params, gains, extra_s=20.0)
     assert improved.error_m[-1] < 1e-3
     assert improved.max_error_m < paper.max_error_m
 
