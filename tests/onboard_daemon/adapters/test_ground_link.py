@@ -94,6 +94,16 @@ async def running(link: GroundLink) -> AsyncIterator[asyncio.Task[None]]:
             await task
 
 
+@contextlib.asynccontextmanager
+async def connected(vehicle: Vehicle) -> AsyncIterator[tuple[TestGround, GroundLink]]:
+    """A test ground and the running link of ``vehicle`` to it, once connected."""
+    async with TestGround() as ground:
+        link = _link(ground, vehicle)
+        async with running(link):
+            await ground.wait_for(lambda: link.connected)
+            yield ground, link
+
+
 def _link(ground: TestGround, vehicle: Vehicle, **kw: object) -> GroundLink:
     return GroundLink(
         ground.url,
@@ -130,16 +140,13 @@ async def test_hello_welcome_and_exact_acks() -> None:
 
 
 async def test_handler_failure_becomes_an_error_ack_and_the_link_survives() -> None:
-    async with TestGround() as ground:
-        vehicle = Vehicle()
-        link = _link(ground, vehicle)
-        async with running(link):
-            await ground.wait_for(lambda: link.connected)
-            seq = await ground.send(Command(command_id="c-1", kind=CommandKind.LAND))
-            ack = await ground.wait_ack(seq)
-            assert ack.result is AckResult.ERROR and "boom" in (ack.error or "")
-            seq = await ground.send(Command(command_id="c-2", kind=CommandKind.PAUSE))
-            assert (await ground.wait_ack(seq)).result is AckResult.ACCEPTED
+    vehicle = Vehicle()
+    async with connected(vehicle) as (ground, _):
+        seq = await ground.send(Command(command_id="c-1", kind=CommandKind.LAND))
+        ack = await ground.wait_ack(seq)
+        assert ack.result is AckResult.ERROR and "boom" in (ack.error or "")
+        seq = await ground.send(Command(command_id="c-2", kind=CommandKind.PAUSE))
+        assert (await ground.wait_ack(seq)).result is AckResult.ACCEPTED
 
 
 class SlowPlanner(Vehicle):
@@ -159,23 +166,20 @@ class SlowPlanner(Vehicle):
 
 
 async def test_a_slow_ack_is_awaited_in_order_and_its_failure_is_an_error_ack() -> None:
-    async with TestGround() as ground:
-        vehicle = SlowPlanner()
-        link = _link(ground, vehicle)
-        async with running(link):
-            await ground.wait_for(lambda: link.connected)
-            first = await ground.send(_mission(1))
-            failing = await ground.send(_mission(2))
-            command = await ground.send(Command(command_id="c-1", kind=CommandKind.PAUSE))
-            acks = [await ground.wait_ack(seq) for seq in (first, failing, command)]
-            assert [a.result for a in acks] == [
-                AckResult.ACCEPTED,
-                AckResult.ERROR,
-                AckResult.ACCEPTED,
-            ]
-            assert "planner bug" in (acks[1].error or "")
-            # The command was handed over only after the missions before it were answered.
-            assert [type(b).__name__ for b in vehicle.handled] == ["Mission", "Command"]
+    vehicle = SlowPlanner()
+    async with connected(vehicle) as (ground, _):
+        first = await ground.send(_mission(1))
+        failing = await ground.send(_mission(2))
+        command = await ground.send(Command(command_id="c-1", kind=CommandKind.PAUSE))
+        acks = [await ground.wait_ack(seq) for seq in (first, failing, command)]
+        assert [a.result for a in acks] == [
+            AckResult.ACCEPTED,
+            AckResult.ERROR,
+            AckResult.ACCEPTED,
+        ]
+        assert "planner bug" in (acks[1].error or "")
+        # The command was handed over only after the missions before it were answered.
+        assert [type(b).__name__ for b in vehicle.handled] == ["Mission", "Command"]
 
 
 @pytest.mark.parametrize(
@@ -190,30 +194,24 @@ async def test_a_slow_ack_is_awaited_in_order_and_its_failure_is_an_error_ack() 
     ],
 )
 async def test_bad_frames_get_an_error_back_never_a_crash(frame: str) -> None:
-    async with TestGround() as ground:
-        vehicle = Vehicle()
-        link = _link(ground, vehicle)
-        async with running(link):
-            await ground.wait_for(lambda: link.connected)
-            await ground.send_raw(frame)
-            errors = await ground.wait_for(lambda: ground.bodies(ErrorMessage))
-            expected_seq = json.loads(frame).get("seq") if frame.startswith("{") else None
-            assert errors[0].ref_seq == expected_seq
-            assert errors[0].error
-            # Still alive and answering.
-            seq = await ground.send(Command(command_id="after", kind=CommandKind.PAUSE))
-            assert (await ground.wait_ack(seq)).ref_id == "after"
-            assert vehicle.handled[-1].command_id == "after"  # type: ignore[union-attr]
+    vehicle = Vehicle()
+    async with connected(vehicle) as (ground, _):
+        await ground.send_raw(frame)
+        errors = await ground.wait_for(lambda: ground.bodies(ErrorMessage))
+        expected_seq = json.loads(frame).get("seq") if frame.startswith("{") else None
+        assert errors[0].ref_seq == expected_seq
+        assert errors[0].error
+        # Still alive and answering.
+        seq = await ground.send(Command(command_id="after", kind=CommandKind.PAUSE))
+        assert (await ground.wait_ack(seq)).ref_id == "after"
+        assert vehicle.handled[-1].command_id == "after"  # type: ignore[union-attr]
 
 
 async def test_a_ground_that_sends_vehicle_messages_gets_an_error() -> None:
-    async with TestGround() as ground:
-        link = _link(ground, Vehicle())
-        async with running(link):
-            await ground.wait_for(lambda: link.connected)
-            seq = await ground.send(_telemetry(0))
-            errors = await ground.wait_for(lambda: ground.bodies(ErrorMessage))
-            assert errors[0].ref_seq == seq and "telemetry" in errors[0].error
+    async with connected(Vehicle()) as (ground, _):
+        seq = await ground.send(_telemetry(0))
+        errors = await ground.wait_for(lambda: ground.bodies(ErrorMessage))
+        assert errors[0].ref_seq == seq and "telemetry" in errors[0].error
 
 
 async def test_bad_token_is_refused_and_retried_with_backoff() -> None:
@@ -227,24 +225,21 @@ async def test_bad_token_is_refused_and_retried_with_backoff() -> None:
 
 
 async def test_reconnects_after_an_abrupt_drop_and_keeps_acks_and_events() -> None:
-    async with TestGround() as ground:
-        vehicle = Vehicle()
-        link = _link(ground, vehicle)
-        async with running(link):
-            await ground.wait_for(lambda: link.connected)
-            await ground.drop()
-            await ground.wait_for(lambda: not link.connected, timeout_s=20)
-            assert link.down_for_s() >= 0.0
-            # Queued while down: events must arrive after the reconnect, none lost.
-            for i in range(5):
-                link.send_event(event_body("uav-1", "test", str(i)))
-            await ground.wait_for(lambda: ground.connections >= 2 and link.connected, timeout_s=20)
-            events = await ground.wait_for(
-                lambda: len(ground.bodies(Event)) >= 5 and ground.bodies(Event)
-            )
-            assert [e.text for e in events] == ["0", "1", "2", "3", "4"]
-            assert len(ground.hellos) == 2
-            assert vehicle.states[:3] == [True, False, True]
+    vehicle = Vehicle()
+    async with connected(vehicle) as (ground, link):
+        await ground.drop()
+        await ground.wait_for(lambda: not link.connected, timeout_s=20)
+        assert link.down_for_s() >= 0.0
+        # Queued while down: events must arrive after the reconnect, none lost.
+        for i in range(5):
+            link.send_event(event_body("uav-1", "test", str(i)))
+        await ground.wait_for(lambda: ground.connections >= 2 and link.connected, timeout_s=20)
+        events = await ground.wait_for(
+            lambda: len(ground.bodies(Event)) >= 5 and ground.bodies(Event)
+        )
+        assert [e.text for e in events] == ["0", "1", "2", "3", "4"]
+        assert len(ground.hellos) == 2
+        assert vehicle.states[:3] == [True, False, True]
 
 
 async def test_telemetry_queue_drops_oldest_while_down() -> None:
