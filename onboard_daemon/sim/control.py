@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from onboard_daemon.sim.params import px4_field
 from onboard_daemon.sim.physics import ZERO3, Vec3
 
 __all__ = ["ControlLimits", "ControllerState", "Setpoint", "control"]
@@ -19,18 +20,19 @@ __all__ = ["ControlLimits", "ControllerState", "Setpoint", "control"]
 
 @dataclass(frozen=True, slots=True)
 class ControlLimits:
-    """PX4 ``MPC_*`` limits and gains (names follow the parameters)."""
+    """PX4 ``MPC_*`` limits and gains (names follow the parameters; defaults are PX4's)."""
 
-    xy_vel_max_m_s: float = 12.0
-    z_vel_max_up_m_s: float = 3.0
-    z_vel_max_dn_m_s: float = 1.5
-    acc_hor_m_s2: float = 3.0
-    acc_up_m_s2: float = 4.0
-    acc_down_m_s2: float = 3.0
-    xy_p: float = 0.95
-    z_p: float = 1.0
-    xy_vel_p: float = 1.8
-    z_vel_p: float = 4.0
+    xy_vel_max_m_s: float = px4_field("MPC_XY_VEL_MAX")
+    z_vel_max_up_m_s: float = px4_field("MPC_Z_VEL_MAX_UP")
+    z_vel_max_dn_m_s: float = px4_field("MPC_Z_VEL_MAX_DN")
+    acc_hor_m_s2: float = px4_field("MPC_ACC_HOR")
+    acc_up_m_s2: float = px4_field("MPC_ACC_UP_MAX")
+    acc_down_m_s2: float = px4_field("MPC_ACC_DOWN_MAX")
+    xy_p: float = px4_field("MPC_XY_P")
+    z_p: float = px4_field("MPC_Z_P")
+    xy_vel_p: float = px4_field("MPC_XY_VEL_P_ACC")
+    z_vel_p: float = px4_field("MPC_Z_VEL_P_ACC")
+    # The integral gains are not parameters of the simulated autopilot.
     xy_vel_i: float = 0.4
     z_vel_i: float = 2.0
 

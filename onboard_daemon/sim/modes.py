@@ -19,6 +19,7 @@ import math
 from dataclasses import dataclass, replace
 
 from onboard_daemon.sim.control import Setpoint
+from onboard_daemon.sim.params import px4_field
 from onboard_daemon.sim.physics import Vec3
 
 __all__ = [
@@ -153,19 +154,20 @@ def mode_from_custom(main_mode: int, sub_mode: int) -> FlightMode | None:
 
 @dataclass(frozen=True, slots=True)
 class ModeParams:
-    """Parameters the mode logic reads (PX4 names in the comments)."""
+    """Parameters the mode logic reads (defaults are PX4's)."""
 
-    takeoff_alt_m: float = 2.5  # MIS_TAKEOFF_ALT
-    offboard_loss_timeout_s: float = 1.0  # COM_OF_LOSS_T
+    takeoff_alt_m: float = px4_field("MIS_TAKEOFF_ALT")
+    offboard_loss_timeout_s: float = px4_field("COM_OF_LOSS_T")
     offboard_loss_action: OffboardLossAction = OffboardLossAction.POSITION  # COM_OBL_RC_ACT
-    disarm_land_s: float = 2.0  # COM_DISARM_LAND
-    disarm_preflight_s: float = 10.0  # COM_DISARM_PRFLT
-    rtl_return_alt_m: float = 30.0  # RTL_RETURN_ALT
-    takeoff_speed_m_s: float = 1.5  # MPC_TKO_SPEED
-    land_speed_m_s: float = 0.7  # MPC_LAND_SPEED
-    cruise_speed_m_s: float = 5.0  # MPC_XY_CRUISE
-    hold_brake_m_s2: float = 3.0  # MPC_ACC_HOR: used for the stopping point of Hold
-    battery_emergency_fraction: float = 0.05  # BAT_EMERGEN_THR
+    disarm_land_s: float = px4_field("COM_DISARM_LAND")
+    disarm_preflight_s: float = px4_field("COM_DISARM_PRFLT")
+    rtl_return_alt_m: float = px4_field("RTL_RETURN_ALT")
+    takeoff_speed_m_s: float = px4_field("MPC_TKO_SPEED")
+    land_speed_m_s: float = px4_field("MPC_LAND_SPEED")
+    cruise_speed_m_s: float = px4_field("MPC_XY_CRUISE")
+    # The stopping point of Hold.
+    hold_brake_m_s2: float = px4_field("MPC_ACC_HOR")
+    battery_emergency_fraction: float = px4_field("BAT_EMERGEN_THR")
 
 
 @dataclass(frozen=True, slots=True)

@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import math
 import struct
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from typing import Any, TypeVar
 
 __all__ = [
     "DEFAULTS",
@@ -17,6 +19,8 @@ __all__ = [
     "ParamType",
     "decode_bytewise",
     "encode_bytewise",
+    "px4_field",
+    "px4_values",
 ]
 
 REAL32 = 9  # MAV_PARAM_TYPE_REAL32
@@ -58,6 +62,42 @@ DEFAULTS: dict[str, tuple[ParamType, float]] = {
 
 class ParamError(ValueError):
     """Unknown parameter, wrong type or a value out of range."""
+
+
+T = TypeVar("T")
+
+
+def px4_field(name: str) -> Any:
+    """A dataclass field that stands for PX4 parameter ``name``, with its default from DEFAULTS.
+
+    The parameter's default is written once, in :data:`DEFAULTS`; the field names the parameter
+    so that :func:`px4_values` can read it from a parameter table.
+
+    Examples
+    --------
+    >>> from dataclasses import dataclass
+    >>> @dataclass(frozen=True)
+    ... class Cruise:
+    ...     cruise_speed_m_s: float = px4_field("MPC_XY_CRUISE")
+    >>> Cruise().cruise_speed_m_s
+    5.0
+    """
+    if name not in DEFAULTS:
+        raise ParamError(f"unknown parameter {name!r}")
+    return field(default=float(DEFAULTS[name][1]), metadata={"px4": name})
+
+
+def px4_values(cls: type[T], values: Mapping[str, float]) -> dict[str, float]:
+    """The keyword arguments of ``cls``'s :func:`px4_field` fields, read from ``values``.
+
+    Examples
+    --------
+    >>> from onboard_daemon.sim.control import ControlLimits
+    >>> values = ParamTable.defaults().values | {"MPC_XY_VEL_MAX": 8.0}
+    >>> px4_values(ControlLimits, values)["xy_vel_max_m_s"]
+    8.0
+    """
+    return {f.name: values[f.metadata["px4"]] for f in fields(cls) if "px4" in f.metadata}  # type: ignore[arg-type]
 
 
 def encode_bytewise(param_type: ParamType, value: float) -> float:

@@ -20,7 +20,7 @@ from onboard_daemon.sim import battery, modes, physics, sensors, telemetry, wind
 from onboard_daemon.sim.control import ControllerState, ControlLimits, Setpoint, control
 from onboard_daemon.sim.faults import Action, FaultError, Faults, apply_request
 from onboard_daemon.sim.modes import CommandResult, FlightMode, Inputs, ModeParams, ModeState
-from onboard_daemon.sim.params import ParamError, ParamTable, encode_bytewise
+from onboard_daemon.sim.params import ParamError, ParamTable, encode_bytewise, px4_values
 from onboard_daemon.sim.physics import GRAVITY_M_S2, Vec3, VehicleParams, VehicleState
 from onboard_daemon.sim.telemetry import (
     ACC_BITS,
@@ -118,33 +118,14 @@ class SimVehicle:
     # ------------------------------------------------------------------ parameters
     def _apply_params(self) -> None:
         p = self.params.values
+        action = int(p["COM_OBL_RC_ACT"])
         self.mode_params = ModeParams(
-            takeoff_alt_m=p["MIS_TAKEOFF_ALT"],
-            offboard_loss_timeout_s=p["COM_OF_LOSS_T"],
-            offboard_loss_action=modes.OffboardLossAction(int(p["COM_OBL_RC_ACT"]))
-            if 0 <= int(p["COM_OBL_RC_ACT"]) <= 7
+            **px4_values(ModeParams, p),
+            offboard_loss_action=modes.OffboardLossAction(action)
+            if 0 <= action <= 7
             else modes.OffboardLossAction.POSITION,
-            disarm_land_s=p["COM_DISARM_LAND"],
-            disarm_preflight_s=p["COM_DISARM_PRFLT"],
-            rtl_return_alt_m=p["RTL_RETURN_ALT"],
-            takeoff_speed_m_s=p["MPC_TKO_SPEED"],
-            land_speed_m_s=p["MPC_LAND_SPEED"],
-            cruise_speed_m_s=p["MPC_XY_CRUISE"],
-            hold_brake_m_s2=p["MPC_ACC_HOR"],
-            battery_emergency_fraction=p["BAT_EMERGEN_THR"],
         )
-        self.limits = ControlLimits(
-            xy_vel_max_m_s=p["MPC_XY_VEL_MAX"],
-            z_vel_max_up_m_s=p["MPC_Z_VEL_MAX_UP"],
-            z_vel_max_dn_m_s=p["MPC_Z_VEL_MAX_DN"],
-            acc_hor_m_s2=p["MPC_ACC_HOR"],
-            acc_up_m_s2=p["MPC_ACC_UP_MAX"],
-            acc_down_m_s2=p["MPC_ACC_DOWN_MAX"],
-            xy_p=p["MPC_XY_P"],
-            z_p=p["MPC_Z_P"],
-            xy_vel_p=p["MPC_XY_VEL_P_ACC"],
-            z_vel_p=p["MPC_Z_VEL_P_ACC"],
-        )
+        self.limits = ControlLimits(**px4_values(ControlLimits, p))
         tilt = min(max(p["MPC_TILTMAX_AIR"], 1.0), 89.0)
         self.vehicle_params = replace(self.vehicle_params, tilt_max_deg=tilt)
 
