@@ -8,7 +8,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from .model import FenceError, RawPolygon, RawRing
-from .parsed import Parsed, feature_name, to_float
+from .parsed import Parsed, feature_name, parse_ring
 from .text import quoted
 
 __all__ = ["parse_geojson"]
@@ -25,15 +25,7 @@ _WGS84_CRS_NAMES = {
 
 
 def _ring(value: object, where: str) -> RawRing:
-    if not isinstance(value, list):
-        raise FenceError(f"{where}: expected a list of [lon, lat] positions, got {value!r:.60}")
-    ring: RawRing = []
-    for i, position in enumerate(value, start=1):
-        at = f"{where}, vertex {i} of {len(value)}"
-        if not isinstance(position, list) or len(position) < 2:
-            raise FenceError(f"{at}: expected a [lon, lat] position, got {position!r:.60}")
-        ring.append((to_float(position[1], at), to_float(position[0], at)))
-    return ring
+    return parse_ring(value, where, lon_first=True)
 
 
 def _polygon(

@@ -6,7 +6,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from .model import FenceError, RawPolygon
+from .model import FenceError, RawPolygon, RawRing
 
 __all__ = ["Parsed", "feature_name", "to_float"]
 
@@ -62,3 +62,30 @@ def to_float(value: object, where: str) -> float:
         return float(value)  # NaN and inf pass here; validation reports them with their ring
     except ValueError:
         raise FenceError(f"{where}: expected a number, got {value!r}") from None
+
+
+def parse_ring(value: object, where: str, *, lon_first: bool) -> RawRing:
+    """A list of vertices as (lat, lon) pairs; ``lon_first`` for ``[lon, lat]`` (GeoJSON) order.
+
+    Extra members of a vertex (an altitude) are ignored.
+
+    Examples
+    --------
+    >>> parse_ring([[5.0, 52.0, 3.0], [5.1, 52.0]], "ring", lon_first=True)
+    [(52.0, 5.0), (52.0, 5.1)]
+    >>> parse_ring([[52]], "plan", lon_first=False)
+    Traceback (most recent call last):
+    ...
+    ground_web.fences.model.FenceError: plan, vertex 1 of 1: expected a [lat, lon] vertex, got [52]
+    """
+    order = "[lon, lat]" if lon_first else "[lat, lon]"
+    if not isinstance(value, list):
+        raise FenceError(f"{where}: expected a list of {order} vertices, got {value!r:.60}")
+    lat_index, lon_index = (1, 0) if lon_first else (0, 1)
+    ring: RawRing = []
+    for i, vertex in enumerate(value, start=1):
+        at = f"{where}, vertex {i} of {len(value)}"
+        if not isinstance(vertex, list) or len(vertex) < 2:
+            raise FenceError(f"{at}: expected a {order} vertex, got {vertex!r:.60}")
+        ring.append((to_float(vertex[lat_index], at), to_float(vertex[lon_index], at)))
+    return ring

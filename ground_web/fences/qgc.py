@@ -15,7 +15,7 @@ from typing import Any
 import shapely
 
 from .model import FenceError, RawPolygon, RawRing
-from .parsed import Parsed, to_float
+from .parsed import Parsed, parse_ring
 from .text import quoted
 
 __all__ = ["is_qgc_plan", "parse_qgc_plan"]
@@ -33,15 +33,7 @@ def is_qgc_plan(obj: object) -> bool:
 
 
 def _ring(value: object, where: str) -> RawRing:
-    if not isinstance(value, list):
-        raise FenceError(f"{where}: 'polygon' must be a list of [lat, lon] pairs")
-    ring: RawRing = []
-    for i, pair in enumerate(value, start=1):
-        at = f"{where}, vertex {i} of {len(value)}"
-        if not isinstance(pair, list) or len(pair) < 2:
-            raise FenceError(f"{at}: expected [lat, lon], got {pair!r:.60}")
-        ring.append((to_float(pair[0], at), to_float(pair[1], at)))
-    return ring
+    return parse_ring(value, where, lon_first=False)
 
 
 def _raw(name: str, ring: RawRing, props: dict[str, Any]) -> RawPolygon:
