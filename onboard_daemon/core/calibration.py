@@ -27,6 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from shared.golden import golden_section
+
 __all__ = ["CalibrationError", "ResponseFit", "fit_response"]
 
 ArrayLike = npt.ArrayLike
@@ -212,18 +214,7 @@ def fit_response(
     best = int(np.argmin(costs))
     lo, hi = float(grid[max(best - 1, 0)]), float(grid[min(best + 1, grid.size - 1)])
     # Golden-section refinement inside the grid cell pair around the best point.
-    ratio = (math.sqrt(5.0) - 1.0) / 2.0
-    x1, x2 = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
-    f1, f2 = cost(x1), cost(x2)
-    for _ in range(30):
-        if f1 < f2:
-            hi, x2, f2 = x2, x1, f1
-            x1 = hi - ratio * (hi - lo)
-            f1 = cost(x1)
-        else:
-            lo, x1, f1 = x1, x2, f2
-            x2 = lo + ratio * (hi - lo)
-            f2 = cost(x2)
+    lo, hi = golden_section(cost, lo, hi, 30)
     lag = 0.5 * (lo + hi)
     drag, residual = _solve(t, a, v, lag, width=width, keep=keep, bias_block_s=bias_block_s)
     return ResponseFit(lag_s=lag, drag_per_s=drag, residual_m_s=residual)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import bisect
 from collections.abc import Sequence
+
 from shared.trajectory.base import Limits, Segment, TrajectoryError, TrajectorySample, Vec2
 from shared.trajectory.minjerk import ProfileKind
 from shared.trajectory.segments import LineSegment

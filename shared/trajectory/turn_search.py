@@ -44,6 +44,7 @@ from dataclasses import dataclass
 
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Synchronization, Trajectory
 
+from shared.golden import golden_section
 from shared.trajectory.base import TrajectoryError, Vec2
 
 __all__ = [
@@ -407,19 +408,7 @@ class _Search:
             )
             return self.duration_s(choice)
 
-        ratio = (math.sqrt(5.0) - 1.0) / 2.0
-        a, b = lo, hi
-        c, d = b - ratio * (b - a), a + ratio * (b - a)
-        fc, fd = at(c), at(d)
-        for _ in range(_GOLDEN_STEPS):
-            if _ticks(fc) <= _ticks(fd):
-                b, d, fd = d, c, fc
-                c = b - ratio * (b - a)
-                fc = at(c)
-            else:
-                a, c, fc = c, d, fd
-                d = a + ratio * (b - a)
-                fd = at(d)
+        golden_section(at, lo, hi, _GOLDEN_STEPS, lambda fc, fd: _ticks(fc) <= _ticks(fd))
 
 
 def _search(problem: TurnProblem) -> tuple[_Choice, Trajectory]:
