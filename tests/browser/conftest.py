@@ -21,6 +21,8 @@ from pathlib import Path
 import httpx
 import pytest
 
+from tests.support.processes import stop_process
+
 ROOT = Path(__file__).resolve().parents[2]
 FIELDS = ROOT / "tests" / "data" / "fields"
 SCREENSHOTS = Path(__file__).resolve().parent / "screenshots"
@@ -143,16 +145,6 @@ def start_server(
         stop_process(proc)
         raise
     return server, proc
-
-
-def stop_process(proc: subprocess.Popen[bytes]) -> None:
-    if proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(timeout=15)
 
 
 @pytest.fixture

@@ -27,6 +27,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from tests.support.processes import stop_process
+
 ROOT = Path(__file__).resolve().parents[2]
 
 __all__ = ["RunningSim", "SimControl", "SimStartError", "free_udp_port", "running_sim"]
@@ -143,10 +145,4 @@ def running_sim(
                     time.sleep(0.1)
             yield RunningSim(proc, f"udpin://127.0.0.1:{port}", port, control, log_path)
         finally:
-            if proc.poll() is None:
-                proc.terminate()
-                try:
-                    proc.wait(timeout=5.0)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
-                    proc.wait(timeout=5.0)
+            stop_process(proc, timeout_s=5.0)
