@@ -8,6 +8,7 @@ test that skips would pass without having run.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import socket
@@ -147,14 +148,25 @@ def start_server(
     return server, proc
 
 
-@pytest.fixture
-def ground(tmp_path: Path) -> Iterator[GroundServer]:
-    """A ground station of its own for each test: nothing leaks between tests."""
-    server, proc = start_server(tmp_path / "ground-data", tmp_path / "ground.log")
+@contextlib.contextmanager
+def served(
+    tmp_path: Path, *, tile_url: str | None = None, extra_env: dict[str, str] | None = None
+) -> Iterator[GroundServer]:
+    """A ground station with its data and log in ``tmp_path``, stopped when the block ends."""
+    server, proc = start_server(
+        tmp_path / "ground-data", tmp_path / "ground.log", tile_url=tile_url, extra_env=extra_env
+    )
     try:
         yield server
     finally:
         stop_process(proc)
+
+
+@pytest.fixture
+def ground(tmp_path: Path) -> Iterator[GroundServer]:
+    """A ground station of its own for each test: nothing leaks between tests."""
+    with served(tmp_path) as server:
+        yield server
 
 
 @pytest.fixture(scope="session")

@@ -11,7 +11,7 @@ from typing import Any
 import pytest
 from playwright.sync_api import Page, expect
 
-from tests.browser.conftest import FIELDS, VIEWPORTS, GroundServer, start_server, stop_process
+from tests.browser.conftest import FIELDS, VIEWPORTS, GroundServer, served
 from tests.browser.helpers import (
     expect_status,
     field_centroid,
@@ -32,15 +32,10 @@ ALL_SCREENS = pytest.mark.parametrize(
 @pytest.fixture
 def demo_ground(tmp_path: Path) -> Iterator[GroundServer]:
     """A station set up as ``demo`` sets it up: its vehicle has no pilot to take off."""
-    server, proc = start_server(
-        tmp_path / "ground-data",
-        tmp_path / "ground.log",
-        extra_env={"FIELD_GROUND_DEFAULT_START_BEHAVIOUR": "arm_and_takeoff"},
-    )
-    try:
+    with served(
+        tmp_path, extra_env={"FIELD_GROUND_DEFAULT_START_BEHAVIOUR": "arm_and_takeoff"}
+    ) as server:
         yield server
-    finally:
-        stop_process(proc)
 
 
 def _preload(ground: GroundServer) -> dict[str, Any]:

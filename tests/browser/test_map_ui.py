@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from playwright.sync_api import Page, expect
 
-from tests.browser.conftest import GroundServer, start_server, stop_process
+from tests.browser.conftest import GroundServer, served
 from tests.browser.helpers import (
     LINE_RGB,
     colour_centroid,
@@ -41,13 +41,8 @@ def tiles() -> Iterator[UpstreamServer]:
 
 @pytest.fixture
 def ground_with_tiles(tmp_path: Path, tiles: UpstreamServer) -> Iterator[GroundServer]:
-    server, proc = start_server(
-        tmp_path / "ground-data", tmp_path / "ground.log", tile_url=tiles.url_template
-    )
-    try:
+    with served(tmp_path, tile_url=tiles.url_template) as server:
         yield server
-    finally:
-        stop_process(proc)
 
 
 def _deepest_zoom(tiles: UpstreamServer) -> int:

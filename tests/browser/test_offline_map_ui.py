@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from playwright.sync_api import Page, expect
 
-from tests.browser.conftest import GroundServer, start_server, stop_process
+from tests.browser.conftest import GroundServer, served
 from tests.browser.helpers import login, map_colour_share, mbtiles_around, poll, upload_fence
 from tests.ground_web.tiles.upstream_server import UpstreamServer, png
 
@@ -36,19 +36,15 @@ def upstream() -> Iterator[UpstreamServer]:
 
 @pytest.fixture
 def proxying_ground(tmp_path: Path, upstream: UpstreamServer) -> Iterator[GroundServer]:
-    server, proc = start_server(
-        tmp_path / "ground-data",
-        tmp_path / "ground.log",
+    with served(
+        tmp_path,
         extra_env={
             "FIELD_GROUND_TILE_SOURCE_URL": upstream.url_template,
             "FIELD_GROUND_TILE_SOURCE_ATTRIBUTION": ATTRIBUTION,
             "FIELD_GROUND_TILE_SOURCE_RETRY_S": "0",
         },
-    )
-    try:
+    ) as server:
         yield server
-    finally:
-        stop_process(proc)
 
 
 def _no_browser_cache(page: Page) -> None:

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from playwright.sync_api import Page, expect
 
-from tests.browser.conftest import VIEWPORTS, GroundServer, start_server, stop_process
+from tests.browser.conftest import VIEWPORTS, GroundServer, served
 from tests.browser.helpers import (
     expect_status,
     field_centroid,
@@ -29,15 +29,10 @@ SMALL_PACK_WH = 30.0
 
 @pytest.fixture
 def small_pack_ground(tmp_path: Path) -> Iterator[GroundServer]:
-    server, proc = start_server(
-        tmp_path / "ground-data",
-        tmp_path / "ground.log",
-        extra_env={"FIELD_GROUND_ENERGY_USABLE_WH": str(SMALL_PACK_WH)},
-    )
-    try:
+    with served(
+        tmp_path, extra_env={"FIELD_GROUND_ENERGY_USABLE_WH": str(SMALL_PACK_WH)}
+    ) as server:
         yield server
-    finally:
-        stop_process(proc)
 
 
 @pytest.mark.parametrize("viewport", list(VIEWPORTS.values()), ids=list(VIEWPORTS), indirect=True)
