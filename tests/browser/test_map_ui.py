@@ -32,11 +32,8 @@ TILE_RGB = (40, 170, 190)
 @pytest.fixture
 def tiles() -> Iterator[UpstreamServer]:
     """One-colour tiles on 127.0.0.1; ``requests`` counts each z/x/y asked for."""
-    server = UpstreamServer(image=png(TILE_RGB, size=256))
-    try:
+    with UpstreamServer(image=png(TILE_RGB, size=256)) as server:
         yield server
-    finally:
-        server.stop()
 
 
 @pytest.fixture

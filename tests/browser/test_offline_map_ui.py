@@ -27,11 +27,8 @@ ATTRIBUTION = "© Test Tiles contributors"
 
 @pytest.fixture
 def upstream() -> Iterator[UpstreamServer]:
-    server = UpstreamServer(image=png(UPSTREAM_RGB, size=256, compressed=True))
-    try:
+    with UpstreamServer(image=png(UPSTREAM_RGB, size=256, compressed=True)) as server:
         yield server
-    finally:
-        server.stop()
 
 
 @pytest.fixture

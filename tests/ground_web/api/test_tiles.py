@@ -40,11 +40,8 @@ FARM_METADATA = {
 
 @pytest.fixture
 def upstream() -> Iterator[UpstreamServer]:
-    server = UpstreamServer()
-    try:
+    with UpstreamServer() as server:
         yield server
-    finally:
-        server.stop()
 
 
 def _station(tmp_path: Path, **overrides: Any) -> Ground:

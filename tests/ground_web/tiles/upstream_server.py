@@ -116,6 +116,12 @@ class UpstreamServer:
         self.httpd.server_close()
         self.thread.join(timeout=10)
 
+    def __enter__(self) -> UpstreamServer:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.stop()
+
 
 def write_mbtiles(
     path: Path,
