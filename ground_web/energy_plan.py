@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from shared.checks import check_fields
 from shared.energy import EnergyModel
 from shared.trajectory import Limits, ProfileKind, RestToRestProfile, rest_to_rest_profile
 
@@ -96,10 +97,7 @@ class FlightEnergy:
     margin_fraction: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("climb_m_s", "descent_m_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"flight energy: {name} must be a finite number > 0, got {value}")
+        check_fields(self, ("climb_m_s", "descent_m_s"), positive=True, where="flight energy: ")
         left = 1.0 - self.model.reserve_fraction
         if not (0.0 <= self.margin_fraction < left):
             raise ValueError(

@@ -25,6 +25,8 @@ import math
 from dataclasses import dataclass
 from enum import StrEnum
 
+from shared.checks import check_number
+
 __all__ = [
     "BLUR_LIMIT_PX",
     "PRESETS",
@@ -49,8 +51,7 @@ class Orientation(StrEnum):
 
 def _positive(owner: str, **values: float) -> None:
     for name, value in values.items():
-        if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-            raise ValueError(f"{owner}: {name} must be a finite number > 0, got {value!r}")
+        check_number(name, value, positive=True, where=f"{owner}: ")
 
 
 @dataclass(frozen=True, slots=True)

@@ -19,6 +19,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from shared.checks import check_fields
+
 __all__ = ["STANDARD_GRAVITY_M_S2", "EnergyModel"]
 
 STANDARD_GRAVITY_M_S2 = 9.80665
@@ -59,10 +61,12 @@ class EnergyModel:
     reserve_fraction: float = 0.2
 
     def __post_init__(self) -> None:
-        for name in ("usable_wh", "hover_w", "cruise_w", "cruise_speed_m_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"energy model: {name} must be a finite number > 0, got {value}")
+        check_fields(
+            self,
+            ("usable_wh", "hover_w", "cruise_w", "cruise_speed_m_s"),
+            positive=True,
+            where="energy model: ",
+        )
         if not (0.0 <= self.reserve_fraction < 1.0):
             raise ValueError(
                 f"energy model: reserve_fraction must be in [0, 1), got {self.reserve_fraction}"

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from shared.checks import check_fields
 from shared.energy import EnergyModel
 
 __all__ = ["EnergyNeed", "EnergyPolicy", "EnergyWatch", "energy_due", "resume_energy_need"]
@@ -44,14 +45,8 @@ class EnergyPolicy:
     confirm_s: float = 2.0
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.descent_m_s) and self.descent_m_s > 0.0):
-            raise ValueError(
-                f"EnergyPolicy.descent_m_s must be a finite number > 0, got {self.descent_m_s}"
-            )
-        for name in ("margin_fraction", "confirm_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"EnergyPolicy.{name} must be a finite number >= 0, got {value}")
+        check_fields(self, ("descent_m_s",), positive=True, where="EnergyPolicy.")
+        check_fields(self, ("margin_fraction", "confirm_s"), where="EnergyPolicy.")
 
     def margin_wh(self, model: EnergyModel, speed_m_s: float) -> float:
         """The margin on top of the reserve, in Wh."""

@@ -6,7 +6,6 @@ Import them from :mod:`onboard_daemon.core.executor`, which re-exports them.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from enum import StrEnum
 
@@ -18,6 +17,7 @@ from onboard_daemon.core.phases import Phase
 from onboard_daemon.core.progress import Progress
 from onboard_daemon.core.safety import LinkLossAction, PlausibilityLimits
 from onboard_daemon.core.tracker import Reference
+from shared.checks import check_fields
 from shared.geo import GeoPoint
 from shared.messages import Ack, EndBehaviour, Event, TrackerChoice
 from shared.trajectory import Limits
@@ -168,22 +168,22 @@ class ExecutorConfig:
     photo_lead_s: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in (
-            "camera_timeout_s",
-            "link_loss_timeout_s",
-            "arm_timeout_s",
-            "takeoff_timeout_s",
-            "offboard_timeout_s",
-            "takeoff_tolerance_m",
-            "fence_tolerance_m",
-            "resume_tolerance_m",
-            "max_mission_distance_m",
-        ):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ValueError(
-                    f"ExecutorConfig.{name} must be a finite number > 0, got {value!r}"
-                )
+        check_fields(
+            self,
+            (
+                "camera_timeout_s",
+                "link_loss_timeout_s",
+                "arm_timeout_s",
+                "takeoff_timeout_s",
+                "offboard_timeout_s",
+                "takeoff_tolerance_m",
+                "fence_tolerance_m",
+                "resume_tolerance_m",
+                "max_mission_distance_m",
+            ),
+            positive=True,
+            where="ExecutorConfig.",
+        )
         lead = self.photo_lead_s
         if not (isinstance(lead, int | float) and 0.0 <= lead <= 1.0):
             raise ValueError(f"ExecutorConfig.photo_lead_s must be in [0, 1] s, got {lead!r}")

@@ -27,6 +27,7 @@ from onboard_daemon.core.timescale import (
     allowed_speed_m_s,
 )
 from onboard_daemon.core.tracker import GRAVITY_M_S2, Measurement, Reference, Tracker
+from shared.checks import check_fields
 
 __all__ = ["Plant", "PlantError", "PlantParams", "PlantState", "TrackingRun", "fly"]
 
@@ -113,20 +114,20 @@ class PlantParams:
         return GRAVITY_M_S2 * math.tan(math.radians(self.tilt_max_deg))
 
     def __post_init__(self) -> None:
-        for name in (
-            "response_lag_s",
-            "drag_per_s",
-            "gust_std_m_s",
-            "position_noise_m",
-            "velocity_noise_m_s",
-        ):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise PlantError(f"{name} must be a finite number >= 0, got {value!r}")
-        for name in ("gust_time_constant_s", "max_substep_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise PlantError(f"{name} must be a finite number > 0, got {value!r}")
+        check_fields(
+            self,
+            (
+                "response_lag_s",
+                "drag_per_s",
+                "gust_std_m_s",
+                "position_noise_m",
+                "velocity_noise_m_s",
+            ),
+            error=PlantError,
+        )
+        check_fields(
+            self, ("gust_time_constant_s", "max_substep_s"), positive=True, error=PlantError
+        )
         if self.tilt_max_deg is not None and not (0.0 < self.tilt_max_deg < 90.0):
             raise PlantError(f"tilt_max_deg must be in (0, 90), got {self.tilt_max_deg!r}")
         if len(self.wind_ned_m_s) != 3 or not all(math.isfinite(w) for w in self.wind_ned_m_s):

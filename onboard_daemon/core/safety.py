@@ -23,6 +23,7 @@ from enum import StrEnum
 import shapely
 from shapely.geometry import Polygon
 
+from shared.checks import check_fields
 from shared.messages import EndBehaviour
 
 __all__ = [
@@ -94,10 +95,7 @@ class FenceGuard:
         return cls(tuple((float(p[0]), float(p[1])) for p in ring_xy_m), margin_m, tolerance_m)
 
     def __post_init__(self) -> None:
-        for name in ("margin_m", "tolerance_m"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise SafetyError(f"fence {name} must be a finite number >= 0, got {value!r}")
+        check_fields(self, ("margin_m", "tolerance_m"), error=SafetyError, where="fence ")
         ring = list(self.ring_xy_m)
         if len(ring) >= 2 and ring[0] == ring[-1]:
             ring = ring[:-1]
@@ -364,12 +362,7 @@ class PlausibilityLimits:
     ceiling_tolerance_m: float = 3.0
 
     def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise SafetyError(
-                    f"PlausibilityLimits.{f.name} must be a finite number > 0, got {value!r}"
-                )
+        check_fields(self, positive=True, error=SafetyError, where="PlausibilityLimits.")
 
 
 @dataclass(frozen=True, slots=True)

@@ -24,6 +24,7 @@ import math
 from dataclasses import dataclass
 
 from onboard_daemon.core.tracker import Measurement, Reference
+from shared.checks import check_fields
 
 __all__ = [
     "ReferenceClock",
@@ -74,10 +75,7 @@ class TimeScaling:
     notice_rate: float = 0.8
 
     def __post_init__(self) -> None:
-        for name in self.__dataclass_fields__:
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0.0):
-                raise TimeScalingError(f"{name} must be a finite number >= 0, got {value!r}")
+        check_fields(self, error=TimeScalingError)
         for start, stop in (
             ("cross_track_start_m", "cross_track_stop_m"),
             ("along_track_start_m", "along_track_stop_m"),

@@ -64,6 +64,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from shared.checks import check_fields, check_number
 from shared.messages import TrackerChoice
 
 __all__ = [
@@ -108,10 +109,7 @@ TrackerKind = TrackerChoice
 
 
 def _check(name: str, value: float, *, positive: bool = False) -> None:
-    ok = isinstance(value, int | float) and math.isfinite(value) and value >= 0.0
-    if not ok or (positive and value == 0.0):
-        bound = "> 0" if positive else ">= 0"
-        raise TrackerError(f"{name} must be a finite number {bound}, got {value!r}")
+    check_number(name, value, positive=positive, error=TrackerError)
 
 
 @dataclass(frozen=True, slots=True)
@@ -146,8 +144,7 @@ class TrackerGains:
     speed_gain_per_s: float = 2.0
 
     def __post_init__(self) -> None:
-        for name in self.__dataclass_fields__:
-            _check(name, getattr(self, name))
+        check_fields(self, error=TrackerError)
 
 
 @dataclass(frozen=True, slots=True)
