@@ -15,19 +15,20 @@ import pytest
 
 from ground_web.demo import ProgressBar
 from ground_web.demo_stack import ROOT, free_port
+from tests.support.cli import run_module
 
 FIELDS = ROOT / "tests" / "data" / "fields"
+#: The small real field the headless demos fly, and how.
+SMALL_FIELD = (
+    "--field", str(FIELDS / "isoxml_py.geojson"),
+    "--feature", "isoxml_blt",
+    "--width-m", "12",
+    "--altitude-m", "12",
+)  # fmt: skip
 
 
 def _demo(*args: str, timeout_s: float) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "ground_web", "demo", *args],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=timeout_s,
-        check=False,
-    )
+    return run_module("ground_web", "demo", *args, timeout_s=timeout_s)
 
 
 def test_bad_field_exits_2_with_one_line(tmp_path: Path) -> None:
@@ -46,10 +47,7 @@ def test_headless_demo_flies_a_real_field_and_reports(tmp_path: Path) -> None:
         "--headless",
         "--port", str(free_port()),
         "--data-dir", str(tmp_path),
-        "--field", str(FIELDS / "isoxml_py.geojson"),
-        "--feature", "isoxml_blt",
-        "--width-m", "12",
-        "--altitude-m", "12",
+        *SMALL_FIELD,
         "--timeout-s", "300",
         timeout_s=400,
     )  # fmt: skip
@@ -100,10 +98,7 @@ def _headless(data_dir: Path, *args: str) -> subprocess.Popen[str]:
             sys.executable, "-m", "ground_web", "demo", "--headless",
             "--port", str(free_port()),
             "--data-dir", str(data_dir),
-            "--field", str(FIELDS / "isoxml_py.geojson"),
-            "--feature", "isoxml_blt",
-            "--width-m", "12",
-            "--altitude-m", "12",
+            *SMALL_FIELD,
             *args,
         ],
         cwd=ROOT,

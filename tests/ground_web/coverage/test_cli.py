@@ -4,25 +4,17 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
-from ._fields import FIELDS_DIR
+from tests.support.cli import run_module
 
-ROOT = FIELDS_DIR.parents[2]
+from ._fields import FIELDS_DIR
 
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "ground_web", *args],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
-    )
+    return run_module("ground_web", *args, timeout_s=120)
 
 
 def test_plan_json_on_a_real_field() -> None:

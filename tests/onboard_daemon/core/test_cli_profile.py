@@ -4,28 +4,20 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
 import pytest
 
 from onboard_daemon.cli_profile import main
+from tests.support.cli import run_module
 
-ROOT = Path(__file__).resolve().parents[3]
 #: Limits 10 m/s, 5 m/s^2; the start 5 m along, at 3 m/s and 1 m/s^2.
 MOVING_START = ("--v-max", "10", "--a-max", "5", "--p0", "5", "--v0", "3", "--a0", "1")
 
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "onboard_daemon", "profile", *args],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=False,
-    )
+    return run_module("onboard_daemon", "profile", *args, timeout_s=60)
 
 
 def test_figure3_json_from_the_command_line() -> None:
