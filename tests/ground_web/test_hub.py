@@ -118,14 +118,7 @@ def _telemetry(
 
 
 def _ack(mission: Mission, result: AckResult = AckResult.ACCEPTED) -> Ack:
-    error = "busy" if result is AckResult.REFUSED else None
-    return Ack(
-        of_type=AckOf.MISSION,
-        ref_id=mission.mission_id,
-        version=mission.version,
-        result=result,
-        error=error,
-    )
+    return Ack.answering(mission, result, "busy" if result is AckResult.REFUSED else None)
 
 
 async def _start_flight(hub: Hub) -> tuple[VehicleSession, str]:
