@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import threading
 import time
 from collections.abc import AsyncIterator, Iterator
@@ -170,3 +171,16 @@ def upload_fence(
     assert response.status_code == 201, response.text
     body: dict[str, object] = response.json()
     return body
+
+
+async def new_plan(
+    ground: Ground, api: httpx.AsyncClient, width_m: float = 20.0, **request: object
+) -> dict[str, Any]:
+    """A plan over a freshly uploaded test field (``request`` adds to the plan request)."""
+    fence = await asyncio.to_thread(upload_fence, ground.client())
+    response = await api.post(
+        "/api/plans", json={"fence_id": fence["id"], "width_m": width_m, **request}
+    )
+    assert response.status_code == 201, response.text
+    plan: dict[str, Any] = response.json()
+    return plan

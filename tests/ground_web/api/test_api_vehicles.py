@@ -15,18 +15,13 @@ from websockets.asyncio.client import connect
 from ground_web.cruise_share import planned_cruise_fraction
 from shared.messages import Command, Mission
 from shared.trajectory import Limits
-from tests.ground_web.api.conftest import VEHICLE_TOKEN, Ground, upload_fence
+from tests.ground_web.api.conftest import VEHICLE_TOKEN, Ground, new_plan, upload_fence
 from tests.support.scripted_daemon import DaemonScript, ScriptedDaemon
 
 
 async def _plan_id(ground: Ground, width_m: float = 20.0) -> str:
-    fence = await asyncio.to_thread(upload_fence, ground.client())
-    async with ground.async_client() as client:
-        response = await client.post(
-            "/api/plans", json={"fence_id": fence["id"], "width_m": width_m, "bearing_deg": 0.0}
-        )
-    assert response.status_code == 201, response.text
-    plan_id: str = response.json()["id"]
+    async with ground.async_client() as api:
+        plan_id: str = (await new_plan(ground, api, width_m, bearing_deg=0.0))["id"]
     return plan_id
 
 

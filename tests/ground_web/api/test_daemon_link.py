@@ -7,7 +7,7 @@ import contextlib
 
 from onboard_daemon.adapters.ground_link import GroundLink
 from shared.messages import Ack, AckOf, AckResult, Command, EventLevel, Hello, Mission
-from tests.ground_web.api.conftest import VEHICLE_TOKEN, Ground, upload_fence
+from tests.ground_web.api.conftest import VEHICLE_TOKEN, Ground, new_plan
 from tests.support.bodies import event_body, hello_body
 
 
@@ -34,11 +34,8 @@ async def test_daemon_link_receives_and_acks_missions_and_commands(ground: Groun
                 break
             await asyncio.sleep(0.05)
         assert link.connected
-        fence = await asyncio.to_thread(upload_fence, ground.client())
         async with ground.async_client() as api:
-            plan = (
-                await api.post("/api/plans", json={"fence_id": fence["id"], "width_m": 20.0})
-            ).json()
+            plan = await new_plan(ground, api)
             response = await api.post("/api/vehicles/uav1/mission", json={"plan_id": plan["id"]})
             assert response.status_code == 200, response.text
             assert held and held[-1].mission_id == response.json()["mission_id"]

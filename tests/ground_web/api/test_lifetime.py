@@ -17,7 +17,12 @@ import httpx
 import pytest
 
 from shared.messages import Command, Mission
-from tests.ground_web.api.conftest import VEHICLE_TOKEN, Ground, make_settings, upload_fence
+from tests.ground_web.api.conftest import (
+    VEHICLE_TOKEN,
+    Ground,
+    make_settings,
+    new_plan,
+)
 from tests.support.scripted_daemon import DaemonScript, ScriptedDaemon
 
 LIFETIME_S = 1.5
@@ -41,10 +46,7 @@ def _daemon(ground: Ground, **script: object) -> ScriptedDaemon:
 
 
 async def _plan_id(ground: Ground, api: httpx.AsyncClient) -> str:
-    fence = await asyncio.to_thread(upload_fence, ground.client())
-    response = await api.post("/api/plans", json={"fence_id": fence["id"], "width_m": 20.0})
-    assert response.status_code == 201, response.text
-    plan_id: str = response.json()["id"]
+    plan_id: str = (await new_plan(ground, api))["id"]
     return plan_id
 
 

@@ -8,7 +8,7 @@ from typing import Any
 
 from websockets.asyncio.client import ClientConnection, connect
 
-from tests.ground_web.api.conftest import VEHICLE_TOKEN, Ground, upload_fence
+from tests.ground_web.api.conftest import VEHICLE_TOKEN, Ground, new_plan
 from tests.support.scripted_daemon import DaemonScript, ScriptedDaemon
 
 
@@ -30,11 +30,8 @@ async def test_ui_requires_the_operator_token(ground: Ground) -> None:
 
 
 async def test_ui_gets_vehicles_then_live_frames(ground: Ground) -> None:
-    fence = await asyncio.to_thread(upload_fence, ground.client())
     async with ground.async_client() as api:
-        plan = (
-            await api.post("/api/plans", json={"fence_id": fence["id"], "width_m": 20.0})
-        ).json()
+        plan = await new_plan(ground, api)
         async with connect(ground.ws_ui_url, proxy=None) as ws:
             first = await _next(ws, "vehicle")
             assert first["vehicle"]["id"] == "uav1" and first["vehicle"]["connected"] is False
