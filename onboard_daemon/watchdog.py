@@ -17,6 +17,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
 
+from shared.checks import check_fields
+
 __all__ = ["SafetyWatchdog", "TripReason", "WatchdogLimits", "WatchdogTrip", "check_staleness"]
 
 log = logging.getLogger(__name__)
@@ -33,10 +35,7 @@ class WatchdogLimits:
     telemetry_timeout_s: float = 0.3
 
     def __post_init__(self) -> None:
-        for name in ("setpoint_timeout_s", "telemetry_timeout_s"):
-            value = getattr(self, name)
-            if not value > 0:
-                raise ValueError(f"{name} must be > 0, got {value!r}")
+        check_fields(self, positive=True)
 
 
 @dataclass(frozen=True)
