@@ -305,32 +305,25 @@ def bench_turns(quick: bool) -> None:
 
 
 def plot_fig3(path: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from onboard_daemon.cli_profile import plot_profile
 
     limits = Limits(10.0, 5.0)
     prof = rest_to_rest_profile(50.0, limits)
     n = 800
     t = [prof.duration_s * k / n for k in range(n + 1)]
     pva = [prof.sample(x) for x in t]
-    fig, ax = plt.subplots(figsize=(8, 4.5), dpi=120)
-    ax.plot(t, [s[0] for s in pva], color="tab:blue", label="position (m)")
-    ax.plot(t, [s[1] for s in pva], color="tab:green", label="velocity (m/s)")
-    ax.plot(t, [s[2] for s in pva], color="tab:red", label="acceleration (m/s²)")
-    for x in (prof.t_s_s / 2, prof.t_s_s / 2 + prof.cruise_s):
-        ax.axvline(x, color="0.6", lw=0.8, ls="--")
-    ax.set_xlabel("time (s)")
-    ax.set_title(
+    data = {
+        "t_s": t,
+        "p_m": [s[0] for s in pva],
+        "v_m_s": [s[1] for s in pva],
+        "a_m_s2": [s[2] for s in pva],
+    }
+    title = (
         f"Fig. 3: 50 m, v_max 10, a_max 5: s_th {prof.s_th_m:.2f} m, "
         f"T_s {prof.t_s_s:.3f} s, T' {prof.cruise_s:.3f} s, total {prof.duration_s:.3f} s"
     )
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="upper left")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    periods_s = (prof.t_s_s / 2, prof.t_s_s / 2 + prof.cruise_s)
+    plot_profile(path, data, title, marks_s=periods_s)
     print(f"wrote {path}")
 
 

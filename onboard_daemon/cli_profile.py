@@ -26,7 +26,7 @@ from shared.trajectory import (
     rest_to_rest_profile,
 )
 
-__all__ = ["main"]
+__all__ = ["main", "plot_profile"]
 
 MAX_SAMPLES = 1_000_000
 
@@ -139,8 +139,17 @@ def _samples(segment: Segment, dt_s: float) -> dict[str, list[float]]:
     return out
 
 
-def _plot(path: str, data: dict[str, list[float]], info: dict[str, Any], limits: Limits) -> None:
-    # Imported here: only --plot needs matplotlib, and it is slow to import.
+def plot_profile(
+    path: str,
+    data: dict[str, list[float]],
+    title: str,
+    marks_s: Sequence[float] = (),
+) -> None:
+    """Position, velocity and acceleration over time (``data`` as sampled here) into ``path``.
+
+    ``marks_s`` are times drawn as dashed lines (where the profile's periods meet).
+    """
+    # Imported here: only a plot needs matplotlib, and it is slow to import.
     import matplotlib  # noqa: PLC0415
 
     matplotlib.use("Agg")
@@ -150,17 +159,25 @@ def _plot(path: str, data: dict[str, list[float]], info: dict[str, Any], limits:
     ax.plot(data["t_s"], data["p_m"], color="tab:blue", label="position (m)")
     ax.plot(data["t_s"], data["v_m_s"], color="tab:green", label="velocity (m/s)")
     ax.plot(data["t_s"], data["a_m_s2"], color="tab:red", label="acceleration (m/s²)")
+    for t_s in marks_s:
+        ax.axvline(t_s, color="0.6", lw=0.8, ls="--")
     ax.set_xlabel("time (s)")
-    ax.set_title(
-        f"{info['kind']} profile, {info['length_m']:.1f} m, v_max {limits.v_max_m_s:g} m/s, "
-        f"a_max {limits.a_max_m_s2:g} m/s²: s_th {info['s_th_m']:.2f} m, "
-        f"total {info['duration_s']:.3f} s"
-    )
+    ax.set_title(title)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="upper left")
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def _plot(path: str, data: dict[str, list[float]], info: dict[str, Any], limits: Limits) -> None:
+    plot_profile(
+        path,
+        data,
+        f"{info['kind']} profile, {info['length_m']:.1f} m, v_max {limits.v_max_m_s:g} m/s, "
+        f"a_max {limits.a_max_m_s2:g} m/s²: s_th {info['s_th_m']:.2f} m, "
+        f"total {info['duration_s']:.3f} s",
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
