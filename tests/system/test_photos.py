@@ -1,6 +1,8 @@
 """A camera survey of a real field as a crew flies it: the station plans from the camera, the
 daemon triggers every photo through MAVSDK's camera API, the simulator's camera reports each
 image at the vehicle's true position, and the flight record measures what the photos achieved.
+Flown stop-free with a turn margin wide enough for every turn at cruise: every line is flown at
+one speed, so its photos come at even intervals (rest to rest, the executor's photo tests).
 
 Separate processes over loopback (ground station, daemon with real MAVSDK, the project
 simulator in Beaufort 3, an RTK position estimate).
@@ -29,6 +31,8 @@ FIELD_FILE, FIELD_NAME = "isoxml_py.geojson", "isoxml_blt"  # 0.36 ha, Austria
 # rate-limited camera's speed is checked in tests/ground_web/coverage/test_camera_speed.py).
 CAMERA = "sony-a6000-16mm"
 CAMERA_PLAN = {"name": CAMERA, "altitude_m": 25.0, "front_overlap": 0.75, "side_overlap": 0.65}
+V_MAX_M_S = 5.0
+TURN_MARGIN_M = 10.0  # turns at 5 m/s and 3 m/s^2 reach some 6 m beyond the line ends
 
 
 def test_every_photo_of_a_camera_plan_is_taken_where_it_was_planned(tmp_path: Path) -> None:
@@ -42,10 +46,12 @@ def test_every_photo_of_a_camera_plan_is_taken_where_it_was_planned(tmp_path: Pa
             "POST",
             "/api/plans",
             json={"fence_id": fence_json["id"], "camera": CAMERA_PLAN, "bearing_deg": "auto",
-                  "v_max_m_s": 5.0, "a_max_m_s2": 3.0, "vehicle_id": vehicle},
+                  "v_max_m_s": V_MAX_M_S, "a_max_m_s2": 3.0, "vehicle_id": vehicle,
+                  "flight_style": "stop-free", "turn_margin_m": TURN_MARGIN_M},
         )  # fmt: skip
         planned = plan["camera"]["trigger_count"]
         assert planned > 10
+        assert plan["metrics"]["cruise_fraction"] == 1.0 and plan["point_speeds_m_s"] == []
         flight_id = stack.send_mission(plan["id"])["flight_id"]
 
         def ended() -> dict[str, Any] | None:
@@ -79,6 +85,33 @@ def test_every_photo_of_a_camera_plan_is_taken_where_it_was_planned(tmp_path: Pa
     assert captures["planned_distance_max_m"] <= 0.3
     assert captures["shortfalls"] == [], captures["shortfalls"]
     assert seen >= 0.995
+    # Stop-free: along each line the photos come at the cruise speed, evenly spaced in time.
+    speeds = _speeds_between_photos(flight, plan, frame)
+    print(f"speed between photos of a line: {min(speeds):.2f}-{max(speeds):.2f} m/s")
+    assert len(speeds) >= planned // 2
+    assert all(abs(s - V_MAX_M_S) <= 0.05 * V_MAX_M_S for s in speeds), speeds
+
+
+def _speeds_between_photos(
+    flight: dict[str, Any], plan: dict[str, Any], frame: LocalFrame
+) -> list[float]:
+    """Distance over time between consecutive captures of one line (true positions)."""
+    segment = {i: p["segment"] for i, p in enumerate(plan["camera"]["trigger_points"])}
+    taken = {
+        e["capture"]["index"]: e["capture"]
+        for e in flight["events"]
+        if e.get("code") == "camera.captured" and e["capture"]["success"]
+    }
+    speeds = []
+    for i in sorted(taken):
+        j = i + 1
+        if j not in taken or segment.get(i) != segment.get(j):
+            continue
+        a, b = taken[i], taken[j]
+        east, north = frame.to_enu([a["lat"], b["lat"]], [a["lon"], b["lon"]])
+        seconds = b["taken_at_s"] - a["taken_at_s"]
+        speeds.append(float(np.hypot(east[1] - east[0], north[1] - north[0])) / seconds)
+    return speeds
 
 
 def _enu(frame: LocalFrame, lonlat: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
