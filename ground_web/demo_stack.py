@@ -364,9 +364,28 @@ class Stack:
 
 
 def home_beside(fence: Fence, offset_m: float = 15.0) -> tuple[float, float]:
-    """A take-off point ``offset_m`` south-west of the field's bounding box, outside the field."""
-    min_e, min_n, _, _ = fence.polygon_enu().bounds
-    point = fence.frame().point_from_enu(min_e - offset_m, min_n - offset_m)
+    """A take-off point ``offset_m`` outside the field, beside its south-westernmost corner.
+
+    The corner is the boundary vertex nearest the south-west corner of the field's bounding
+    box; the point lies ``offset_m`` from it towards that box corner (south-west for a field
+    whose corner is the box's own). On a field that lies across its box, the box corner itself
+    can be far from the field (76 m for the 0.36 ha ``isoxml_blt``), and every flight would
+    begin and end with that transit. Should that point come closer to the field than half of
+    ``offset_m`` (a concave boundary), it is the box corner moved ``offset_m`` south and west.
+    """
+    polygon = fence.polygon_enu()
+    min_e, min_n, _, _ = polygon.bounds
+    vertices = list(polygon.exterior.coords)[:-1]
+    east, north = min(vertices, key=lambda v: math.dist(v, (min_e, min_n)))
+    away_m = math.dist((east, north), (min_e, min_n))
+    if away_m > 1e-6:
+        unit = ((min_e - east) / away_m, (min_n - north) / away_m)
+    else:
+        unit = (-math.sqrt(0.5), -math.sqrt(0.5))
+    home = (east + offset_m * unit[0], north + offset_m * unit[1])
+    if polygon.distance(shapely.Point(home)) < 0.5 * offset_m:
+        home = (min_e - offset_m, min_n - offset_m)
+    point = fence.frame().point_from_enu(*home)
     return point.lat_deg, point.lon_deg
 
 
