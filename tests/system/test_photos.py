@@ -30,7 +30,9 @@ FIELD_FILE, FIELD_NAME = "isoxml_py.geojson", "isoxml_blt"  # 0.36 ha, Austria
 # A camera with no shortest interval of its own, so the plan keeps the 5 m/s asked for (a
 # rate-limited camera's speed is checked in tests/ground_web/coverage/test_camera_speed.py).
 CAMERA = "sony-a6000-16mm"
-CAMERA_PLAN = {"name": CAMERA, "altitude_m": 25.0, "front_overlap": 0.75, "side_overlap": 0.65}
+# At 35 m the survey is two lines of 27 photos (four lines of 59 at 25 m): the same checks on
+# every photo, in half the flight.
+CAMERA_PLAN = {"name": CAMERA, "altitude_m": 35.0, "front_overlap": 0.75, "side_overlap": 0.65}
 V_MAX_M_S = 5.0
 TURN_MARGIN_M = 10.0  # turns at 5 m/s and 3 m/s^2 reach some 6 m beyond the line ends
 
