@@ -19,10 +19,11 @@ from tests.support.cli import run_module
 
 FIELDS = ROOT / "tests" / "data" / "fields"
 #: The small real field the headless demos fly, and how.
+# Three lines of a real field (16 m apart): the whole demo in a couple of minutes.
 SMALL_FIELD = (
     "--field", str(FIELDS / "isoxml_py.geojson"),
     "--feature", "isoxml_blt",
-    "--width-m", "12",
+    "--width-m", "16",
     "--altitude-m", "12",
 )  # fmt: skip
 
