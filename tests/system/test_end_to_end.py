@@ -33,6 +33,9 @@ pytestmark = [pytest.mark.system, pytest.mark.timeout(600)]
 # A 0.36 ha real field (ISOXML export of a farm terminal, Austria): small enough to fly in CI.
 FIELD_FILE, FIELD_NAME = "isoxml_py.geojson", "isoxml_blt"
 WIDTH_M, NEW_WIDTH_M, ALTITUDE_M = 8.0, 7.0, 12.0
+# The restart changes no plan: the field at 12 m (352 m of lines) is flight enough for the station
+# to go away, come back and see the mission to its end.
+RESTART_WIDTH_M = 12.0
 # Path deviation on ground truth in Beaufort 3: the daemon's targets for that wind.
 MEAN_DEVIATION_M, MAX_DEVIATION_M = 0.10, 0.25
 
@@ -52,7 +55,7 @@ def _start(tmp_path: Path) -> tuple[Stack, Path, Fence]:
     return inspection_stack(tmp_path, seed=11), field_path, fence
 
 
-def _plan(stack: Stack, field_path: Path) -> dict[str, Any]:
+def _plan(stack: Stack, field_path: Path, width_m: float = WIDTH_M) -> dict[str, Any]:
     fence_json = stack.upload_fence(field_path, None)
     stack.wait_vehicle()
     plan: dict[str, Any] = stack.request(
@@ -60,7 +63,7 @@ def _plan(stack: Stack, field_path: Path) -> dict[str, Any]:
         "/api/plans",
         json={
             "fence_id": fence_json["id"],
-            "width_m": WIDTH_M,
+            "width_m": width_m,
             "bearing_deg": "auto",
             "v_max_m_s": 5.0,
             "a_max_m_s2": 3.0,
@@ -184,7 +187,7 @@ def plan_of_version(flight: dict[str, Any], version: int) -> dict[str, Any]:
 def test_ground_station_restart_mid_mission(tmp_path: Path) -> None:
     stack, field_path, fence = _start(tmp_path)
     with stack.running(home_beside(fence)):
-        plan = _plan(stack, field_path)
+        plan = _plan(stack, field_path, RESTART_WIDTH_M)
         flight_id = _send(stack, plan)
         stack.wait_for(
             "coverage",
@@ -204,7 +207,7 @@ def test_ground_station_restart_mid_mission(tmp_path: Path) -> None:
     assert "mission.completed" in codes, codes
     truth = read_truth_log(stack.truth_log)
     # The vehicle never stopped flying while the station was away.
-    coverage = truth_coverage(fence, truth, WIDTH_M, ALTITUDE_M)
+    coverage = truth_coverage(fence, truth, RESTART_WIDTH_M, ALTITUDE_M)
     t_end_s = arrival_s(fence, truth, plan["turning_points"][-1], t_v1_s)
     mean_m, max_m = path_deviation_m(fence, truth, plan, ALTITUDE_M, (t_v1_s + 0.5, t_end_s))
     print(f"coverage {coverage:.4f}, path deviation mean {mean_m:.3f} m, max {max_m:.3f} m")
