@@ -89,10 +89,23 @@ def _finished_flight(stack: Stack, flight_id: str, timeout_s: float) -> dict[str
     return flight
 
 
+def _home_off_the_box(fence: Fence, offset_m: float = 15.0) -> tuple[float, float]:
+    """A take-off point ``offset_m`` south-west of the field's bounding box: on this field about
+    80 m from the first turning point.
+
+    The drag fit this test expects needs 250 ticks of settled, steady cruise; the rest after the
+    change is short lines with little cruise, and how much of the lines before it counts varies
+    with the gusts, so without that transit's cruise the fit fell short in one run of three.
+    """
+    min_e, min_n, _, _ = fence.polygon_enu().bounds
+    point = fence.frame().point_from_enu(min_e - offset_m, min_n - offset_m)
+    return point.lat_deg, point.lon_deg
+
+
 def test_real_field_with_a_mid_flight_change(tmp_path: Path) -> None:
     """Width and direction changed at 40 % of the path: only what is left is flown."""
     stack, field_path, fence = _start(tmp_path)
-    with stack.running(home_beside(fence)):
+    with stack.running(_home_off_the_box(fence)):
         plan = _plan(stack, field_path)
         flight_id = _send(stack, plan)
         stack.wait_for("coverage", lambda: _telemetry(stack).get("phase") == "coverage", 120)
