@@ -170,7 +170,8 @@ EVENT_CODES: dict[str, str] = {
     "link.lost_return": "the link stayed down for the timeout: return",
     "arm.timeout": "the vehicle did not arm in time",
     "takeoff.timeout": "the takeoff did not reach the mission altitude in time",
-    "takeoff.disarmed": "PX4 disarmed on the ground before taking off: armed again (bounded)",
+    "takeoff.disarmed": "disarmed on the ground before the takeoff: armed again once after a"
+    " landing, else left to the operator",
     Guard.NON_FINITE.value: "the position or velocity estimate is not finite: hold",
     Guard.ESTIMATE_JUMP.value: "the estimate jumped beyond what velocity and time explain: hold",
     Guard.FAR_FROM_MISSION.value: "the estimate is farther from the field than allowed: hold",
@@ -180,8 +181,6 @@ EVENT_CODES: dict[str, str] = {
 }
 """Every event code the executor emits, with its meaning."""
 _MAX_SEEN_COMMANDS = 256
-#: How often a start arms again after PX4 disarmed on the ground before the takeoff.
-MAX_REARMS = 2
 
 
 class MissionExecutor(ExecutorCommands):
@@ -498,25 +497,30 @@ class MissionExecutor(ExecutorCommands):
             )
 
     def _disarmed_before_takeoff(self) -> None:
-        """PX4 disarmed on the ground after the takeoff request: its auto-disarm (a few seconds
-        after a landing, or armed too long on the ground) raced the takeoff, which it then drops.
-        Arm again, a few times; then stop trying and leave the mission to the operator."""
-        if self._rearms >= MAX_REARMS:
-            self._failsafe(
+        """The vehicle disarmed on the ground after the takeoff request.
+
+        A mission that started on a vehicle still armed from its landing saw PX4's arming, not
+        its own, and PX4's auto-disarm then drops the takeoff: arm again, once. Any other disarm
+        may be the pilot's (a disarm switch, the sticks) or PX4 refusing to fly: never arm
+        against it; the mission waits for the operator, at once rather than after the takeoff
+        timeout."""
+        if self._rearm_once:
+            self._rearm_once = False
+            self._event(
+                EventLevel.WARNING,
                 "takeoff.disarmed",
-                f"the vehicle disarmed on the ground {self._rearms + 1} times before taking off;"
-                " mission kept, send resume",
+                "the vehicle disarmed on the ground before taking off: it was still armed from"
+                " its landing and PX4's auto-disarm dropped the takeoff; arming again",
             )
+            self._request(RequestKind.ARM, "disarmed before the takeoff")
+            self._go(Trigger.DISARMED, "disarmed before the takeoff: arming again")
             return
-        self._rearms += 1
-        self._event(
-            EventLevel.WARNING,
+        self._failsafe(
             "takeoff.disarmed",
-            "the vehicle disarmed on the ground before taking off (PX4's auto-disarm); arming"
-            f" again ({self._rearms} of {MAX_REARMS})",
+            "the vehicle disarmed on the ground before taking off (the pilot, or PX4 refused"
+            " the takeoff); not arming it again: mission kept, send resume",
+            request_hold=False,  # on the ground, disarmed: nothing to hold, no mode to take
         )
-        self._request(RequestKind.ARM, "disarmed before the takeoff")
-        self._go(Trigger.DISARMED, "disarmed before the takeoff: arming again")
 
     def _landed(self) -> None:
         plan = self._plan

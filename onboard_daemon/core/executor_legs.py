@@ -134,7 +134,8 @@ class ExecutorLegs(ExecutorState):
         if flies_at_once(plan, vehicle):
             self._start_transit(vehicle, Trigger.OFFBOARD, reason, transit)
         elif behaviour is StartBehaviour.ARM_AND_TAKEOFF and not vehicle.in_air:
-            self._rearms = 0
+            # Armed already: what the arming phase will see is PX4's state from a landing.
+            self._rearm_once = vehicle.armed
             self._request(RequestKind.ARM, reason)
             self._go(Trigger.ARM, reason)
         else:

@@ -103,7 +103,9 @@ class ExecutorState:
         self._paused_kind = LegKind.SEGMENT
         self._offboard = Offboard()
         self._takeoff_seen = False  # PX4 reported its takeoff mode since the takeoff request
-        self._rearms = 0  # arm requests again since the start, after PX4 disarmed on the ground
+        # The start found the vehicle armed (from a landing): one more arm if PX4's auto-disarm
+        # then drops the takeoff.
+        self._rearm_once = False
         self._latches = Latches()
         self._limits_override: Limits | None = None
         self._restored_waiting = False  # a restored mission waits for the operator's resume

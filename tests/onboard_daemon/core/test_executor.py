@@ -11,7 +11,6 @@ import pytest
 
 from onboard_daemon.core.executor import (
     EVENT_CODES,
-    MAX_REARMS,
     ExecutorConfig,
     MissionExecutor,
     RequestKind,
@@ -429,7 +428,8 @@ def test_completion_is_a_field_of_the_output_set_once_with_its_event() -> None:
 
 @dataclass
 class _AutoDisarmingVehicle(PerfectVehicle):
-    """PX4 a moment after a landing: still armed, and its auto-disarm drops the next takeoffs."""
+    """Disarms instead of taking off, the first ``takeoffs_dropped`` times: PX4's auto-disarm
+    a moment after a landing, or a pilot's disarm switch."""
 
     takeoffs_dropped: int = 1
 
@@ -443,13 +443,18 @@ class _AutoDisarmingVehicle(PerfectVehicle):
         super().apply(out, dt_s)
 
 
-def _auto_disarming_flight(takeoffs_dropped: int) -> Flight:
-    vehicle = _AutoDisarmingVehicle(armed=True, takeoffs_dropped=takeoffs_dropped)
+def _disarming_flight(*, armed: bool, takeoffs_dropped: int) -> Flight:
+    vehicle = _AutoDisarmingVehicle(armed=armed, takeoffs_dropped=takeoffs_dropped)
     return Flight(MissionExecutor(ExecutorConfig(vehicle_id="uav-1")), vehicle, dt_s=DT)
 
 
-def test_a_takeoff_lost_to_px4_s_auto_disarm_arms_again_and_flies() -> None:
-    flight = _auto_disarming_flight(1)
+def _arms(flight: Flight) -> int:
+    return sum(r.kind is RequestKind.ARM for r in flight.vehicle.requests)
+
+
+def test_a_takeoff_lost_to_px4_s_auto_disarm_after_a_landing_arms_again_and_flies() -> None:
+    # Still armed from the last landing when the mission starts.
+    flight = _disarming_flight(armed=True, takeoffs_dropped=1)
     flight.mission(mission_from_ned(ZIGZAG, start_behaviour="arm_and_takeoff"))
     # Well inside the 60 s takeoff timeout: the disarm is seen on the next tick.
     flight.until_phase(Phase.COVERAGE, max_s=30.0)
@@ -466,16 +471,21 @@ def test_a_takeoff_lost_to_px4_s_auto_disarm_arms_again_and_flies() -> None:
     assert kinds[:3] == [RequestKind.ARM, RequestKind.ARM, RequestKind.TAKEOFF]
 
 
-def test_a_vehicle_that_keeps_disarming_before_takeoff_is_left_to_the_operator() -> None:
-    flight = _auto_disarming_flight(100)
+@pytest.mark.parametrize("armed_at_start", [True, False])
+def test_a_disarm_before_takeoff_is_never_answered_by_arming_twice_or_against_the_pilot(
+    armed_at_start: bool,
+) -> None:
+    # Armed at the start: one more arm, then no more. Armed by the executor itself: the disarm
+    # may be the pilot's, so none at all, and no mode is asked for either.
+    flight = _disarming_flight(armed=armed_at_start, takeoffs_dropped=100)
     flight.mission(mission_from_ned(ZIGZAG, start_behaviour="arm_and_takeoff"))
-    out = flight.run(lambda o: o.phase is Phase.IDLE, max_s=30.0)
-    arms = [r for r in flight.vehicle.requests if r.kind is RequestKind.ARM]
-    assert len(arms) == 1 + MAX_REARMS
+    out = flight.run(lambda o: o.phase is Phase.IDLE, max_s=10.0)
+    expected_arms = 2 if armed_at_start else 1
+    assert _arms(flight) == expected_arms
     given_up = [e for e in flight.events() if e.level is EventLevel.ERROR]
     assert [e.code for e in given_up] == ["takeoff.disarmed"], given_up
     assert "send resume" in given_up[0].text
     assert out.phase is Phase.IDLE and not flight.vehicle.in_air
+    assert RequestKind.HOLD not in [r.kind for r in flight.vehicle.requests]
     flight.run_for(5.0)
-    later = [r for r in flight.vehicle.requests if r.kind is RequestKind.ARM]
-    assert len(later) == 1 + MAX_REARMS  # no more tries of its own
+    assert _arms(flight) == expected_arms  # no more tries of its own
