@@ -1,12 +1,20 @@
 """What a plan costs: energy and time of every segment, the take-off, transits and the way home.
 
-Pure: numbers in, numbers out (no I/O, no clock). The vehicle flies every segment and every
-transit from rest to rest with the paper's profile (:mod:`shared.trajectory`), so a segment's
-energy is the integral of the model's power over that profile's speed and acceleration,
-``E = integral P(v(t), a(t)) dt``. The profile is an accelerating half of a minimum-jerk move, a
-cruise at ``v_max`` and the mirrored braking half: the cruise is exact, the two halves are one
-eight-node Gauss-Legendre quadrature (exact for the quadratic speed term alone, a polynomial of
-degree 8 in time; the acceleration's smooth thrust factor keeps it within 1e-7).
+Pure: numbers in, numbers out (no I/O, no clock). A segment's energy is the integral of the
+model's power over the speed and acceleration it is flown with, ``E = integral P(v(t), a(t)) dt``,
+in the flight style of the plan:
+
+* rest to rest, every segment and every transit is the paper's profile (:mod:`shared.trajectory`):
+  an accelerating half of a minimum-jerk move, a cruise at ``v_max`` and the mirrored braking
+  half. The cruise is exact, the two halves are one eight-node Gauss-Legendre quadrature (exact
+  for the quadratic speed term alone, a polynomial of degree 8 in time; the acceleration's
+  smooth thrust factor keeps it within 1e-7);
+* stop-free, every segment is the stop-free path's (:class:`~shared.trajectory.StopFreePath`,
+  the trajectory the daemon flies): cruises exactly, turns and slowed line ends by composite
+  Gauss-Legendre quadrature (:func:`segment_spend`). A sortie that starts part way joins the path
+  from rest as the daemon does (:func:`shared.trajectory.stop_free_entry.entry`: the transit ends
+  at rest behind the line, a run-up follows); a sortie that ends part way brakes from the speed
+  of its last turning point, then flies home.
 
 Outside the plan's path (:class:`FlightEnergy` says how the vehicle flies it):
 
@@ -21,6 +29,7 @@ measures how much on the project simulator).
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from collections.abc import Sequence
@@ -30,7 +39,20 @@ import numpy as np
 
 from shared.checks import check_fields
 from shared.energy import EnergyModel
-from shared.trajectory import Limits, ProfileKind, RestToRestProfile, rest_to_rest_profile
+from shared.trajectory import (
+    ChainedSegment,
+    CruiseSegment,
+    Limits,
+    ProfileKind,
+    RestToRestProfile,
+    Segment,
+    StopFreePath,
+    TurnSegment,
+    plan_turn,
+    rest_to_rest_profile,
+)
+from shared.trajectory.stop_free import run_up_length_m
+from shared.trajectory.stop_free_entry import entry
 
 __all__ = [
     "EnergyTable",
@@ -39,12 +61,18 @@ __all__ = [
     "energy_table",
     "home_spend",
     "move_spend",
+    "segment_spend",
     "takeoff_spend",
 ]
 
 # Eight nodes integrate a polynomial of degree 15 exactly: the speed term of the power over a
 # minimum-jerk half is one of degree 8 (speed is of degree 4 in time, power quadratic in speed).
 _NODES, _WEIGHTS = np.polynomial.legendre.leggauss(8)
+# A turn's speed and acceleration are smooth within each of its constant-jerk sections: six
+# nodes per half second of a section keep a turn's energy within 1e-8 of a dense sum (1e-4
+# where the power curve is clamped at the cruise speed: a kink inside a section).
+_PIECE_S = 0.5
+_PIECE_NODES, _PIECE_WEIGHTS = np.polynomial.legendre.leggauss(6)
 
 
 @dataclass(frozen=True, slots=True)
@@ -168,6 +196,56 @@ def _time_at_speed_s(profile: RestToRestProfile, speed_m_s: float) -> float:
     return (low + high) / 2.0
 
 
+def segment_spend(segment: Segment, model: EnergyModel) -> Spend:
+    """Energy and time of flying ``segment`` as planned: any piece, moving ends included.
+
+    A cruise is exact; a chain is the sum of its pieces; anything else (a turn, a line slowed at
+    its ends, a rest-to-rest segment) is integrated over half-second pieces (of each section of
+    constant jerk, for a turn) by Gauss-Legendre quadrature, from the segment's own speed and
+    acceleration.
+
+    Examples
+    --------
+    >>> from shared.trajectory import LineSegment
+    >>> model = EnergyModel(77.0, 286.4, 292.0, 8.0)
+    >>> cruise = CruiseSegment((0.0, 0.0), (80.0, 0.0), 8.0, Limits(8.0, 3.0))
+    >>> segment_spend(cruise, model) == Spend(model.energy_wh(10.0, 8.0), 10.0)
+    True
+    >>> line = LineSegment.rest_to_rest((0.0, 0.0), (200.0, 0.0), Limits(8.0, 3.0))
+    >>> abs(segment_spend(line, model).energy_wh - move_spend(200.0, Limits(8.0, 3.0), model)
+    ...     .energy_wh) < 1e-6
+    True
+    """
+    if isinstance(segment, ChainedSegment):
+        total = ZERO_SPEND
+        for piece in segment.pieces:
+            total += segment_spend(piece, model)
+        return total
+    duration_s = segment.duration_s
+    if isinstance(segment, CruiseSegment):
+        return Spend(model.energy_wh(duration_s, segment.speed_m_s), duration_s)
+    if duration_s <= 0.0:
+        return ZERO_SPEND
+    # A turn's jerk jumps between its sections: integrate each section on its own.
+    bounds = [0.0, duration_s]
+    if isinstance(segment, TurnSegment):
+        bounds = sorted({*(t for t in segment.section_times_s if 0.0 < t < duration_s), *bounds})
+    energy_ws = 0.0
+    for t0_s, t1_s in itertools.pairwise(bounds):
+        pieces = max(math.ceil((t1_s - t0_s) / _PIECE_S), 1)
+        width_s = (t1_s - t0_s) / pieces
+        for k in range(pieces):
+            times_s = t0_s + width_s * (k + (_PIECE_NODES + 1.0) / 2.0)
+            powers_w = []
+            for t in times_s.tolist():
+                sample = segment.sample(t)
+                powers_w.append(
+                    model.power_w(sample.speed_m_s, math.hypot(*sample.acceleration_xy_m_s2))
+                )
+            energy_ws += width_s / 2.0 * float(np.dot(_PIECE_WEIGHTS, powers_w))
+    return Spend(energy_ws / 3600.0, duration_s)
+
+
 def takeoff_spend(flight: FlightEnergy, altitude_m: float) -> Spend:
     """The climb from the ground to ``altitude_m``, at hover power.
 
@@ -232,8 +310,11 @@ def energy_table(
     limits: Limits,
     flight: FlightEnergy,
     altitude_m: float,
+    stop_free: StopFreePath | None = None,
 ) -> EnergyTable:
     """The costs of flying the path through ``points_xy_m`` from and to ``home_xy_m``.
+
+    Rest to rest, or along ``stop_free``, the stop-free path of the same points (see the module).
 
     Examples
     --------
@@ -247,6 +328,15 @@ def energy_table(
     """
     if len(kinds) != len(points_xy_m) - 1:
         raise ValueError(f"{len(points_xy_m)} turning points but {len(kinds)} segment kinds")
+    if stop_free is not None:
+        if tuple(kinds) != stop_free.kinds:
+            raise ValueError(
+                f"the stop-free path has {len(stop_free.kinds)} segments of kinds other than the"
+                f" plan's {len(kinds)}"
+            )
+        return _stop_free_table(
+            stop_free, points_xy_m, home_xy_m, flight=flight, altitude_m=altitude_m
+        )
     model = flight.model
     segments = tuple(
         move_spend(math.dist(a, b), limits, model) for a, b in itertools.pairwise(points_xy_m)
@@ -256,3 +346,78 @@ def energy_table(
     outbound = tuple(takeoff + move_spend(d, limits, model) for d in away_m)
     inbound = tuple(home_spend(flight, d, altitude_m, limits.v_max_m_s) for d in away_m)
     return EnergyTable(segments, outbound, inbound, tuple(kinds))
+
+
+def _stop_free_table(
+    path: StopFreePath,
+    points_xy_m: Sequence[tuple[float, float]],
+    home_xy_m: tuple[float, float],
+    *,
+    flight: FlightEnergy,
+    altitude_m: float,
+) -> EnergyTable:
+    """:func:`energy_table` of a stop-free path.
+
+    The outbound part of a sortie that starts at segment ``k`` is what joining the path there
+    adds: the take-off, the transit to where the vehicle waits (at rest, as the daemon flies it)
+    and the difference between the joining flight and the path's own segment ``k`` (the run-up,
+    or a turn from rest in place of one at speed). The inbound part from turning point ``k`` is a
+    straight brake from its speed there and the flight home from where the brake ends; from the
+    last point it is the path's run-out and the flight home.
+    """
+    model, limits = flight.model, path.limits
+    n = len(path.segments)
+    segments = tuple(segment_spend(seg, model) for seg in path.segments)
+    takeoff = takeoff_spend(flight, altitude_m)
+    outbound: list[Spend] = []
+    for k in range(n):
+        joined = entry(path, k, 0.0)
+        transit = move_spend(math.dist(home_xy_m, joined.rest_xy_m), limits, model)
+        own = segments[k] if k < n - 1 else segment_spend(path.flown_segment(k), model)
+        extra = segment_spend(joined.segment, model)
+        outbound.append(
+            takeoff + transit + Spend(extra.energy_wh - own.energy_wh, extra.time_s - own.time_s)
+        )
+    outbound.append(takeoff + move_spend(math.dist(home_xy_m, points_xy_m[n]), limits, model))
+
+    def home_from(point: tuple[float, float]) -> Spend:
+        return home_spend(flight, math.dist(home_xy_m, point), altitude_m, limits.v_max_m_s)
+
+    inbound = [home_from(points_xy_m[0])]
+    for k in range(1, n):
+        brake, stop_xy_m = _brake(path.segments[k - 1], limits, path.jerk_max_m_s3, model)
+        inbound.append(brake + home_from(stop_xy_m))
+    run_out = segment_spend(path.run_out, model) if path.run_out is not None else ZERO_SPEND
+    inbound.append(run_out + home_from(path.end_xy_m))
+    return EnergyTable(segments, tuple(outbound), tuple(inbound), path.kinds)
+
+
+def _brake(
+    before: Segment, limits: Limits, jerk_max_m_s3: float, model: EnergyModel
+) -> tuple[Spend, tuple[float, float]]:
+    """A straight brake to rest from the state ``before`` ends in, and where it stops."""
+    vx, vy = before.end_velocity_xy_m_s
+    speed_m_s = math.hypot(vx, vy)
+    end = before.end_xy_m
+    if speed_m_s <= 0.0:
+        return ZERO_SPEND, end
+    length_m = run_up_length_m(speed_m_s, limits, jerk_max_m_s3)
+    # A brake costs what the mirrored run-up from rest does (power is even in acceleration).
+    run_up = _run_up(round(speed_m_s, 3), limits, jerk_max_m_s3, model)
+    ux, uy = vx / speed_m_s, vy / speed_m_s
+    return run_up, (end[0] + length_m * ux, end[1] + length_m * uy)
+
+
+@functools.lru_cache(maxsize=256)
+def _run_up(speed_m_s: float, limits: Limits, jerk_max_m_s3: float, model: EnergyModel) -> Spend:
+    """A straight run from rest to ``speed_m_s`` (the same for every line: remembered)."""
+    length_m = run_up_length_m(speed_m_s, limits, jerk_max_m_s3)
+    turn = plan_turn(
+        (0.0, 0.0),
+        (0.0, 0.0),
+        (length_m, 0.0),
+        (speed_m_s, 0.0),
+        limits,
+        jerk_max_m_s3=jerk_max_m_s3,
+    )
+    return segment_spend(turn, model)

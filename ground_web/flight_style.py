@@ -62,7 +62,8 @@ class FlightFigures:
     ``point_speeds_m_s`` the speed each turning point is passed at where some turns had to be
     slowed to fit (:mod:`ground_web.turn_fit`), ``slowed_points`` how many (``stops`` of them
     at rest), and
-    ``full_speed_excess_m`` how far the turns at cruise would have left the turn area.
+    ``full_speed_excess_m`` how far the turns at cruise would have left the turn area, and
+    ``path`` the stop-free trajectory itself (what the daemon flies; its energy is the plan's).
     """
 
     style: FlightStyle
@@ -78,6 +79,7 @@ class FlightFigures:
     slowed_points: int = 0
     stops: int = 0
     full_speed_excess_m: float = 0.0
+    path: StopFreePath | None = field(default=None, repr=False, compare=False)
 
 
 def turn_area_enu(field_enu: Polygon, turn_margin_m: float) -> BaseGeometry:
@@ -159,6 +161,7 @@ def flight_figures(
         slowed_points=fitted.slowed,
         stops=fitted.stops,
         full_speed_excess_m=fitted.full_speed_excess_m,
+        path=path,
     )
 
 

@@ -503,6 +503,7 @@ def _sorties(geo_plan: GeoPlan, request: PlanRequest, energy: FlightEnergy) -> d
         limits=Limits(request.v_max_m_s, request.a_max_m_s2),
         flight=energy,
         altitude_m=request.altitude_m,
+        stop_free=geo_plan.flight.path if geo_plan.flight is not None else None,
     )
 
 

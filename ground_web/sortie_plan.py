@@ -19,7 +19,7 @@ from ground_web.energy_plan import FlightEnergy, energy_table
 from ground_web.sorties import Sortie, SortieError, split_sorties
 from shared.geo import GeoPoint
 from shared.messages import EnergyBudget, LatLon
-from shared.trajectory import Limits
+from shared.trajectory import Limits, StopFreePath
 
 __all__ = ["HomeSource", "mission_sortie_fields", "sorties_note", "sorties_result"]
 
@@ -66,8 +66,10 @@ def sorties_result(
     limits: Limits,
     flight: FlightEnergy,
     altitude_m: float,
+    stop_free: StopFreePath | None = None,
 ) -> dict[str, Any]:
-    """The ``energy`` and ``sorties`` entries of a plan result.
+    """The ``energy`` and ``sorties`` entries of a plan result (flown along ``stop_free``, the
+    plan's stop-free path, if given; rest to rest otherwise).
 
     A segment that does not fit one pack is not a failure of the plan (its path is still worth
     showing while the operator changes the home or the battery): ``energy.error`` says why,
@@ -106,7 +108,13 @@ def sorties_result(
         "home_from": source.value,
     }
     table = energy_table(
-        points_enu_m, kinds, home_enu_m, limits=limits, flight=flight, altitude_m=altitude_m
+        points_enu_m,
+        kinds,
+        home_enu_m,
+        limits=limits,
+        flight=flight,
+        altitude_m=altitude_m,
+        stop_free=stop_free,
     )
     try:
         sorties = split_sorties(table, flight.sortie_budget_wh)

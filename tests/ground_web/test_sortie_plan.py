@@ -17,7 +17,7 @@ from ground_web.planning import plan_result_json as planned
 from ground_web.settings import DEFAULT_ENERGY
 from shared.energy import EnergyModel
 from shared.geo import GeoPoint, LocalFrame
-from shared.messages import EnergyBudget, LatLon
+from shared.messages import EnergyBudget, FlightStyle, LatLon
 
 FIELDS = Path(__file__).resolve().parents[1] / "data" / "fields"
 LARGE = ("fields2cover.geojson", "f2c_nl_gaos_parcel_test1")  # 17 ha
@@ -48,9 +48,13 @@ def _request(**kwargs: Any) -> PlanRequest:
     return PlanRequest(**values)
 
 
-def test_a_large_field_is_split_into_sorties_that_each_fit_the_pack() -> None:
+@pytest.mark.parametrize("style", ["rest-to-rest", "stop-free"])
+def test_a_large_field_is_split_into_sorties_that_each_fit_the_pack(style: str) -> None:
     home = _beside(LARGE)
-    result = planned(_feature(LARGE), _request(start=home, altitude_m=15.0))
+    result = planned(
+        _feature(LARGE), _request(start=home, altitude_m=15.0, flight_style=FlightStyle(style))
+    )
+    assert result["flight_style"] == style
     energy, sorties = result["energy"], result["sorties"]
     assert energy["error"] is None and energy["home_from"] == "start"
     assert energy["home"] == {"lat": home.lat_deg, "lon": home.lon_deg}
@@ -165,3 +169,18 @@ def test_sortie_times_add_up_to_the_plan_s() -> None:
         sum(s["energy_wh"] for s in result["sorties"])
     )
     assert all(math.isfinite(s["time_s"]) and s["time_s"] > 0 for s in result["sorties"])
+
+
+def test_a_stop_free_plan_predicts_its_sorties_on_the_stop_free_trajectory() -> None:
+    """Flown stop-free, the same path takes less time: the sorties are predicted on the
+    trajectory the daemon flies, not on the rest-to-rest profile."""
+    home = _beside(LARGE)
+    rest = planned(_feature(LARGE), _request(start=home))
+    free = planned(_feature(LARGE), _request(start=home, flight_style=FlightStyle.STOP_FREE))
+    assert free["turning_points"] == rest["turning_points"]
+    saved_s = rest["metrics"]["flight_time_s"] - free["metrics"]["flight_time_s"]
+    assert saved_s > 60.0
+    # The sorties may break elsewhere (other transits), but take less time and energy in all.
+    assert free["energy"]["time_s"] < rest["energy"]["time_s"] - 60.0
+    path_wh = {r["flight_style"]: sum(s["path_wh"] for s in r["sorties"]) for r in (rest, free)}
+    assert path_wh["stop-free"] < path_wh["rest-to-rest"]

@@ -16,12 +16,20 @@ from shapely.geometry import Point, Polygon
 from ground_web.turn_fit import fit_turns
 from onboard_daemon.core.executor import ExecutorConfig, MissionExecutor
 from onboard_daemon.core.phases import Phase
-from shared.messages import AckResult, CommandKind, Mission, MissionLimits
+from shared.messages import (
+    MISSION_COMPLETED,
+    SORTIE_RETURNING,
+    AckResult,
+    CommandKind,
+    Mission,
+    MissionLimits,
+)
 from shared.trajectory import Limits
 from tests.support.executor_harness import (
     ZIGZAG,
     Flight,
     fly_to_coverage,
+    swap_and_resume,
     zigzag_flight,
 )
 from tests.support.executor_harness import zigzag_mission as _zigzag
@@ -228,3 +236,39 @@ def test_turns_slowed_by_the_station_fly_inside_a_field_without_margin() -> None
         _mission(fence_ne=tight, fence_margin_m=0.0, turn_margin_m=0.0, version=2)
     )
     assert refused.acks[0].result is AckResult.REFUSED
+
+
+def test_battery_sorties_stop_free_brake_home_at_the_break_and_run_up_again() -> None:
+    """Three sorties (segments 0-1, 2-3, 4): a sortie ends at speed after a turn, brakes and
+    flies home without a jump; the next one joins its line from rest with a run-up, at cruise."""
+    flight = zigzag_flight()
+    out = flight.mission(_mission(sortie_starts=(2, 4)))
+    assert out.acks[0].result is AckResult.ACCEPTED
+    for n in (1, 2, 3):
+        start = len(flight.records)
+        flight.run(
+            lambda o: (
+                o.phase is Phase.DONE or (o.phase is Phase.IDLE and not flight.vehicle.in_air)
+            ),
+            600.0,
+        )
+        # From the coverage into the flight home: limits kept and no jump at the break.
+        moving = [
+            o.reference
+            for _, o in flight.references(start)
+            if o.phase in (Phase.COVERAGE, Phase.TRANSIT)
+        ]
+        for a, b in itertools.pairwise(moving):
+            assert a is not None and b is not None
+            assert math.dist(a.velocity_ned_m_s[:2], b.velocity_ned_m_s[:2]) <= A * DT + 1e-6
+            assert math.hypot(*b.velocity_ned_m_s[:2]) <= V + 1e-6
+        line = {1: 0.0, 2: 6.0, 3: 12.0}[n]
+        on_line = [s for _, e, s, _ in _on_lines(flight, start) if abs(e - line) < 1e-6]
+        assert len(on_line) > 50 / V / DT * 0.9 and min(on_line) == pytest.approx(V, abs=1e-6)
+        if n < 3:
+            assert flight.records[-1].out.phase is Phase.IDLE
+            assert flight.vehicle.position_ned_m[:2] == pytest.approx((0.0, 0.0), abs=1e-3)
+            assert SORTIE_RETURNING in flight.event_codes()
+            swap_and_resume(flight, f"resume-{n}")
+    assert flight.records[-1].out.phase is Phase.DONE
+    assert flight.event_codes().count(MISSION_COMPLETED) == 1
