@@ -23,6 +23,7 @@ from ground_web.coverage import CoverageError
 from ground_web.fences import Fence, FenceError, FenceLimits, load_fence
 from ground_web.planning import (
     DEFAULT_A_MAX_M_S2,
+    DEFAULT_FLIGHT_STYLE,
     DEFAULT_V_MAX_M_S,
     GeoPlan,
     PlanRequest,
@@ -82,9 +83,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--flight",
         choices=[style.value for style in FlightStyle],
-        default=FlightStyle.REST_TO_REST.value,
-        help="rest-to-rest: stop at every turning point (the paper's, default); stop-free: each"
-        " line at cruise speed, turns at speed beyond the line ends",
+        default=DEFAULT_FLIGHT_STYLE.value,
+        help="stop-free (default): each line at cruise speed, turns at speed beyond the line"
+        " ends; rest-to-rest: stop at every turning point (the paper's)",
     )
     parser.add_argument(
         "--turn-margin-m",

@@ -32,7 +32,9 @@ import shapely
 from shapely import LineString
 
 from ground_web.fences import Fence
+from ground_web.flight_style import flown_path_latlon
 from ground_web.track_coverage import TruthTrack, track_coverage_fraction
+from shared.messages import FlightStyle
 
 __all__ = [
     "ROOT",
@@ -420,6 +422,25 @@ def _planned_enu(fence: Fence, plan: Mapping[str, Any]) -> np.ndarray:
     return np.column_stack([east, north])
 
 
+def _flown_path_enu(fence: Fence, plan: Mapping[str, Any]) -> np.ndarray:
+    """The path the plan is flown along: its turning points, or for a stop-free plan (a plan
+    view with its ``params``) the whole stop-free trajectory, run-up and run-out included."""
+    points = plan["turning_points"]
+    if plan.get("flight_style") == FlightStyle.STOP_FREE.value:
+        params = plan["params"]
+        body = {
+            "turning_points": points,
+            "segment_kinds": [s["kind"] for s in plan["segments"]],
+            "limits": {"v_max_m_s": params["v_max_m_s"], "a_max_m_s2": params["a_max_m_s2"]},
+            "flight_style": plan["flight_style"],
+            "point_speeds_m_s": plan.get("point_speeds_m_s"),
+        }
+        latlon = flown_path_latlon(body, 0.02, whole=True)
+        east, north = fence.frame().to_enu([p[0] for p in latlon], [p[1] for p in latlon])
+        return np.column_stack([east, north])
+    return _planned_enu(fence, plan)
+
+
 def path_deviation_m(
     fence: Fence,
     truth: TruthTrack,
@@ -427,7 +448,8 @@ def path_deviation_m(
     altitude_m: float,
     t_range_s: tuple[float, float] | None = None,
 ) -> tuple[float, float]:
-    """Mean and max horizontal distance of the true track from the planned path (Fig. 7 error).
+    """Mean and max horizontal distance of the true track from the planned path (Fig. 7 error):
+    the turning points' polyline, or the stop-free trajectory of a stop-free plan.
 
     Only offboard samples at mission height (within 2 m) count, so take-off and landing do not;
     ``t_range_s`` (simulator time) narrows it to one mission version.
@@ -435,7 +457,7 @@ def path_deviation_m(
     flown = _truth_at_height_enu(fence, truth, altitude_m, t_range_s)
     if not len(flown):
         return math.nan, math.nan
-    planned = LineString(_planned_enu(fence, plan))
+    planned = LineString(_flown_path_enu(fence, plan))
     distances = shapely.distance(planned, shapely.points(flown))
     return float(np.mean(distances)), float(np.max(distances))
 

@@ -210,10 +210,13 @@ def _at_cruise(piece: Segment, limits: Limits) -> float:
     return piece.distance_above_speed_m(floor) / piece.length_m if piece.length_m > 0.0 else 0.0
 
 
-def flown_path_latlon(body: Mapping[str, Any], step_s: float = 0.1) -> list[tuple[float, float]]:
+def flown_path_latlon(
+    body: Mapping[str, Any], step_s: float = 0.1, *, whole: bool = False
+) -> list[tuple[float, float]]:
     """The path a mission body is flown along, as (lat, lon): its turning points rest to rest,
     the stop-free trajectory from the first line's start to the last line's end (every
-    ``step_s``) for a stop-free body. A body the trajectory cannot be built for gives its points.
+    ``step_s``; ``whole``: from the run-up's start to the run-out's end) for a stop-free body.
+    A body the trajectory cannot be built for gives its points.
 
     Examples
     --------
@@ -240,6 +243,8 @@ def flown_path_latlon(body: Mapping[str, Any], step_s: float = 0.1) -> list[tupl
     except (GeoError, TrajectoryError, KeyError, TypeError, ValueError):
         return points
     start_s, end_s = path.run_up_s, path.duration_s - path.run_out_s
+    if whole:
+        start_s, end_s = 0.0, path.duration_s
     steps = max(math.ceil((end_s - start_s) / step_s), 1)
     xy = [
         path.sample(start_s + (end_s - start_s) * k / steps).position_xy_m for k in range(steps + 1)

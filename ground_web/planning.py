@@ -61,6 +61,7 @@ from shared.trajectory import Limits
 __all__ = [
     "DEFAULT_ALTITUDE_M",
     "DEFAULT_A_MAX_M_S2",
+    "DEFAULT_FLIGHT_STYLE",
     "DEFAULT_V_MAX_M_S",
     "FAR_START_M",
     "MAX_BOUNDARY_CROSSINGS",
@@ -82,6 +83,9 @@ DEFAULT_A_MAX_M_S2 = 3.0
 """Plan acceleration limit when none is given (the paper's a_max)."""
 DEFAULT_ALTITUDE_M = 20.0
 """Flight altitude of a plan that names none."""
+DEFAULT_FLIGHT_STYLE = FlightStyle.STOP_FREE
+"""How a new plan is flown when it does not say: each line at cruise, turns at speed. (A plan
+stored before flight styles existed, and a mission that names none, fly rest to rest.)"""
 
 FAR_START_M = 1000.0
 """A start further than this from the field is named in the plan's warnings: the daemon refuses
@@ -132,7 +136,7 @@ class PlanRequest:
     camera: CameraRequest | None = None
     # How the points are flown; a stop-free flight turns beyond the line ends, within the fence
     # grown by turn_margin_m (without holes).
-    flight_style: FlightStyle = FlightStyle.REST_TO_REST
+    flight_style: FlightStyle = DEFAULT_FLIGHT_STYLE
     turn_margin_m: float = 0.0
 
     def direction(self) -> Direction:

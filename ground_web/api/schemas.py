@@ -6,7 +6,12 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints, model_validator
 
-from ground_web.planning import DEFAULT_A_MAX_M_S2, DEFAULT_ALTITUDE_M, DEFAULT_V_MAX_M_S
+from ground_web.planning import (
+    DEFAULT_A_MAX_M_S2,
+    DEFAULT_ALTITUDE_M,
+    DEFAULT_FLIGHT_STYLE,
+    DEFAULT_V_MAX_M_S,
+)
 from shared.messages import EndBehaviour, FlightStyle, StartBehaviour, TrackerChoice
 
 __all__ = [
@@ -104,9 +109,9 @@ class PlanCreate(_Strict):
     vehicle_id: Identifier | None = None
     camera: CameraPlanIn | None = None
     flight_style: FlightStyle = Field(
-        default=FlightStyle.REST_TO_REST,
-        description="'rest-to-rest' stops at every turning point; 'stop-free' flies each line at"
-        " cruise speed and turns at speed beyond the line ends, inside the turn area",
+        default=DEFAULT_FLIGHT_STYLE,
+        description="'stop-free' (the default) flies each line at cruise speed and turns at speed"
+        " beyond the line ends, inside the turn area; 'rest-to-rest' stops at every turning point",
     )
     turn_margin_m: MarginM = Field(
         default=0.0,

@@ -31,7 +31,13 @@ def test_stop_free_on_the_paper_field_is_near_the_velocity_reversal_bound(
     width_m: float, lines: int
 ) -> None:
     fence = _paper_field()
-    asked = PlanRequest(width_m=width_m, bearing_deg=90.0, v_max_m_s=V, a_max_m_s2=A)
+    asked = PlanRequest(
+        width_m=width_m,
+        bearing_deg=90.0,
+        v_max_m_s=V,
+        a_max_m_s2=A,
+        flight_style=FlightStyle.REST_TO_REST,
+    )
     rest = plan_fence(fence, asked)
     free = plan_fence(fence, replace(asked, flight_style=FlightStyle.STOP_FREE, turn_margin_m=13.0))
     assert rest.plan.turning_points_enu_m == free.plan.turning_points_enu_m
@@ -58,7 +64,13 @@ def test_without_a_turn_margin_the_turns_are_slowed_to_stay_inside_the_field(
     width_m: float,
 ) -> None:
     fence = _paper_field()
-    asked = PlanRequest(width_m=width_m, bearing_deg=90.0, v_max_m_s=V, a_max_m_s2=A)
+    asked = PlanRequest(
+        width_m=width_m,
+        bearing_deg=90.0,
+        v_max_m_s=V,
+        a_max_m_s2=A,
+        flight_style=FlightStyle.REST_TO_REST,
+    )
     rest = plan_fence(fence, asked)
     tight = plan_fence(fence, replace(asked, flight_style=FlightStyle.STOP_FREE))
     flight = tight.flight

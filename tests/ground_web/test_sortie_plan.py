@@ -175,7 +175,7 @@ def test_a_stop_free_plan_predicts_its_sorties_on_the_stop_free_trajectory() -> 
     """Flown stop-free, the same path takes less time: the sorties are predicted on the
     trajectory the daemon flies, not on the rest-to-rest profile."""
     home = _beside(LARGE)
-    rest = planned(_feature(LARGE), _request(start=home))
+    rest = planned(_feature(LARGE), _request(start=home, flight_style=FlightStyle.REST_TO_REST))
     free = planned(_feature(LARGE), _request(start=home, flight_style=FlightStyle.STOP_FREE))
     assert free["turning_points"] == rest["turning_points"]
     saved_s = rest["metrics"]["flight_time_s"] - free["metrics"]["flight_time_s"]

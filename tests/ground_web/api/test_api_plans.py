@@ -144,7 +144,7 @@ def test_plans_are_listed_newest_first_without_their_paths(ground: Ground) -> No
 
 
 def test_a_stop_free_plan_has_its_time_cruise_share_and_turn_margin(ground: Ground) -> None:
-    rest = _plan(ground, bearing_deg=0.0)
+    rest = _plan(ground, bearing_deg=0.0, flight_style="rest-to-rest")
     free = _plan(ground, bearing_deg=0.0, flight_style="stop-free", turn_margin_m=40.0)
     assert free["turning_points"] == rest["turning_points"]
     assert free["flight_style"] == "stop-free" and free["turn_margin_m"] == 40.0

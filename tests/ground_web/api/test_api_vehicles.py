@@ -21,7 +21,9 @@ from tests.support.scripted_daemon import DaemonScript, ScriptedDaemon
 
 async def _plan_id(ground: Ground, width_m: float = 20.0) -> str:
     async with ground.async_client() as api:
-        plan_id: str = (await new_plan(ground, api, width_m, bearing_deg=0.0))["id"]
+        # The scripted daemon flies the polyline of the turning points: the rest-to-rest path.
+        plan = await new_plan(ground, api, width_m, bearing_deg=0.0, flight_style="rest-to-rest")
+        plan_id: str = plan["id"]
     return plan_id
 
 
@@ -285,8 +287,9 @@ async def test_the_flight_record_says_how_much_of_the_field_was_covered(
     ground: Ground, api: httpx.AsyncClient
 ) -> None:
     fence = await asyncio.to_thread(upload_fence, ground.client())
-    created = await api.post("/api/plans", json={"fence_id": fence["id"], "width_m": 20.0})
-    plan = created.json()
+    # Rest to rest: the scripted daemon flies the turning points' polyline.
+    body = {"fence_id": fence["id"], "width_m": 20.0, "flight_style": "rest-to-rest"}
+    plan = (await api.post("/api/plans", json=body)).json()
     async with _daemon(ground, speed_m_s=150.0) as daemon:
         await daemon.wait_connected()
         started = await api.post("/api/vehicles/uav1/mission", json={"plan_id": plan["id"]})

@@ -56,7 +56,17 @@ def test_paper_mode_reports_the_paper_numbers(tmp_path: Path) -> None:
     path = tmp_path / "paper.geojson"
     path.write_text(json.dumps({"type": "Polygon", "coordinates": [[*ring, ring[0]]]}))
     out = _run(
-        "plan", str(path), "--width-m", "4", "--bearing-deg", "90", "--mode", "paper", "--json"
+        "plan",
+        str(path),
+        "--width-m",
+        "4",
+        "--bearing-deg",
+        "90",
+        "--mode",
+        "paper",
+        "--flight",
+        "rest-to-rest",
+        "--json",
     )
     assert out.returncode == 0, out.stderr
     doc = json.loads(out.stdout)
@@ -129,7 +139,7 @@ def test_headland_passes_close_the_flat_ended_swath() -> None:
 def test_plan_stop_free_with_a_turn_margin() -> None:
     field = ("plan", str(FIELDS_DIR / "fiboa_cli.geojson"), "--feature", "fiboa_jecam_36",
              "--width-m", "12", "--auto", "--json")  # fmt: skip
-    rest = json.loads(_run(*field).stdout)
+    rest = json.loads(_run(*field, "--flight", "rest-to-rest").stdout)
     out = _run(*field, "--flight", "stop-free", "--turn-margin-m", "15")
     assert out.returncode == 0, out.stderr
     free = json.loads(out.stdout)

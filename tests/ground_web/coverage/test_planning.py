@@ -13,6 +13,7 @@ from ground_web.coverage import CoverageError
 from ground_web.fences import fence_from_geojson
 from ground_web.planning import PlanRequest, plan_fence
 from shared.geo import GeoPoint
+from shared.messages import FlightStyle
 
 from ._fields import real_fence
 
@@ -33,7 +34,8 @@ def test_turning_points_are_the_enu_plan_in_wgs84() -> None:
 
 
 def test_the_json_object_has_the_agreed_shape_and_is_strict_json() -> None:
-    geo = plan_fence(real_fence(*POND_FIELD), PlanRequest(width_m=6.0, auto=True))
+    request = PlanRequest(width_m=6.0, auto=True, flight_style=FlightStyle.REST_TO_REST)
+    geo = plan_fence(real_fence(*POND_FIELD), request)
     doc = json.loads(json.dumps(geo.to_json_dict(), allow_nan=False))
     assert {"turning_points", "segments", "metrics", "direction_bearing_deg"} <= doc.keys()
     assert set(doc["turning_points"][0]) == {"lat", "lon"}
