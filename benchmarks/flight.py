@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import logging
 import math
 import statistics
 import tempfile
@@ -36,6 +35,7 @@ from typing import Any
 
 import _repo  # noqa: F401  (the repository on sys.path, for tests.support)
 
+from benchmarks._cli import add_flight_options, run
 from ground_web.demo_stack import SIM_VEHICLE_DRAG_PER_S, SIM_VEHICLE_RESPONSE_LAG_S
 from onboard_daemon.core.phases import Phase
 from shared.messages import AckResult
@@ -299,15 +299,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--conditions", nargs="+", default=list(CONDITIONS), choices=list(CONDITIONS)
     )
-    parser.add_argument(
-        "--trackers", nargs="+", default=["paper", "improved"], choices=["paper", "improved"]
-    )
-    parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--v-max", type=float, default=4.0, help="m/s (default 4)")
-    parser.add_argument("--a-max", type=float, default=2.0, help="m/s^2 (default 2)")
-    parser.add_argument("--width-m", type=float, default=5.0)
-    parser.add_argument("--length-m", type=float, default=24.0)
-    parser.add_argument("--depth-m", type=float, default=16.0)
+    add_flight_options(parser, v_max_m_s=4.0, a_max_m_s2=2.0, length_m=24.0, depth_m=16.0)
     parser.add_argument(
         "--no-sensor-noise", action="store_true", help="estimate = truth (isolates the tracker)"
     )
@@ -335,10 +327,7 @@ def main(argv: list[str] | None = None) -> int:
         default=SIM_VEHICLE_RESPONSE_LAG_S,
         help="the daemon's vehicle_response_lag_s (default %(default)s: the simulator's lag)",
     )
-    parser.add_argument("-v", "--verbose", action="store_true")
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.ERROR)
-    return asyncio.run(main_async(args))
+    return run(parser, argv, main_async)
 
 
 if __name__ == "__main__":

@@ -37,7 +37,6 @@ import argparse
 import asyncio
 import contextlib
 import dataclasses
-import logging
 import math
 import os
 import statistics
@@ -52,6 +51,7 @@ from typing import Any, cast
 import _repo  # noqa: F401  (the repository on sys.path, for tests.support)
 import numpy as np
 
+from benchmarks._cli import add_flight_options, run
 from ground_web.demo_stack import SIM_VEHICLE_DRAG_PER_S, SIM_VEHICLE_RESPONSE_LAG_S
 from onboard_daemon.adapters.mavsdk_vehicle import MavsdkVehicle
 from onboard_daemon.core.phases import Phase
@@ -583,9 +583,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--start-px4", action="store_true", help="start a PX4 per flight")
     parser.add_argument("--winds", nargs="+", default=["0", "3", "5"], choices=["0", "3", "5"])
-    parser.add_argument(
-        "--trackers", nargs="+", default=["paper", "improved"], choices=["paper", "improved"]
-    )
+    add_flight_options(parser, v_max_m_s=5.0, a_max_m_s2=2.5, length_m=40.0, depth_m=20.0)
     parser.add_argument("--columns", nargs="+", default=["px4", "sim"], choices=["px4", "sim"])
     parser.add_argument(
         "--flight",
@@ -599,12 +597,6 @@ def main(argv: list[str] | None = None) -> int:
         default=10.0,
         help="stop-free: how far beyond the field piece's fence the turns may reach",
     )
-    parser.add_argument("--v-max", type=float, default=5.0)
-    parser.add_argument("--a-max", type=float, default=2.5)
-    parser.add_argument("--width-m", type=float, default=5.0)
-    parser.add_argument("--length-m", type=float, default=40.0)
-    parser.add_argument("--depth-m", type=float, default=20.0)
-    parser.add_argument("--seed", type=int, default=1)
     parser.add_argument(
         "--sim-airframe",
         default="px4-sih",
@@ -616,10 +608,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--ki", type=float, default=0.0, help="improved tracker's position integral (1/s^3)"
     )
-    parser.add_argument("-v", "--verbose", action="store_true")
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.ERROR)
-    return asyncio.run(main_async(args))
+    return run(parser, argv, main_async)
 
 
 if __name__ == "__main__":
