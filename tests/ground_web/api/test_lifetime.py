@@ -29,7 +29,8 @@ LIFETIME_S = 1.5
 
 
 @pytest.fixture
-async def short_lived(tmp_path: Path) -> AsyncIterator[Ground]:
+async def ground(tmp_path: Path) -> AsyncIterator[Ground]:
+    """The station of these tests: requests live ``LIFETIME_S``, acks are waited for 0.4 s."""
     ground = Ground(
         tmp_path,
         make_settings(
@@ -43,6 +44,14 @@ async def short_lived(tmp_path: Path) -> AsyncIterator[Ground]:
 
 def _daemon(ground: Ground, **script: object) -> ScriptedDaemon:
     return ScriptedDaemon(ground.ws_vehicle_url, "uav1", VEHICLE_TOKEN, DaemonScript(**script))  # type: ignore[arg-type]
+
+
+@contextlib.asynccontextmanager
+async def _linked(ground: Ground, **script: object) -> AsyncIterator[ScriptedDaemon]:
+    """The scripted ``uav1``, connected and welcomed."""
+    async with _daemon(ground, **script) as daemon:
+        await daemon.wait_connected()
+        yield daemon
 
 
 async def _plan_id(ground: Ground, api: httpx.AsyncClient) -> str:
@@ -60,53 +69,43 @@ async def _until_withdrawn(api: httpx.AsyncClient, count: int) -> dict[str, Any]
 
 
 async def test_frozen_daemon_restarted_after_the_lifetime_flies_nothing(
-    short_lived: Ground,
+    ground: Ground, api: httpx.AsyncClient
 ) -> None:
-    ground = short_lived
+    plan_id = await _plan_id(ground, api)
+    async with _linked(ground, ignore_missions=1000, ignore_commands=True) as frozen:
+        response = await api.post(
+            "/api/vehicles/uav1/mission",
+            json={"plan_id": plan_id, "start_behaviour": "arm_and_takeoff"},
+        )
+        assert response.status_code == 504, response.text
+        detail = response.json()["detail"]
+        assert "withdrawn at" in detail and "DELETE /api/vehicles/uav1/mission" in detail
+        abort = await api.post("/api/vehicles/uav1/commands", json={"kind": "abort"})
+        assert abort.status_code == 504, abort.text
+        assert "withdrawn at" in abort.json()["detail"]
+        # The abort superseded the mission: it is no longer offered, the abort is.
+        queue = (await api.get("/api/vehicles/uav1")).json()["queue"]
+        assert [item["kind"] for item in queue] == ["command"]
+        assert queue[0]["command"] == "abort"
+        vehicle = await _until_withdrawn(api, 2)
+    reasons = [item["reason"] for item in vehicle["withdrawn"]]
+    assert any("superseded by abort" in r for r in reasons), reasons
+    assert any("lifetime" in r for r in reasons), reasons
+    sent = [type(b).__name__ for b in frozen.received]
+    assert "Mission" in sent and "Command" in sent
+
+    # The daemon restarts with nothing stored: the ground must hand it nothing to fly.
+    async with _linked(ground) as restarted:
+        await asyncio.sleep(1.0)  # five resend intervals
+        assert restarted.mission is None
+        assert not [b for b in restarted.received if isinstance(b, Mission | Command)]
+    assert (await api.get("/api/vehicles/uav1")).json()["mission"] is None
+
+
+async def test_nothing_is_resent_after_a_ground_restart_past_the_lifetime(ground: Ground) -> None:
     async with ground.async_client() as api:
         plan_id = await _plan_id(ground, api)
-        frozen = _daemon(ground, ignore_missions=1000, ignore_commands=True)
-        async with frozen:
-            await frozen.wait_connected()
-            response = await api.post(
-                "/api/vehicles/uav1/mission",
-                json={"plan_id": plan_id, "start_behaviour": "arm_and_takeoff"},
-            )
-            assert response.status_code == 504, response.text
-            detail = response.json()["detail"]
-            assert "withdrawn at" in detail and "DELETE /api/vehicles/uav1/mission" in detail
-            abort = await api.post("/api/vehicles/uav1/commands", json={"kind": "abort"})
-            assert abort.status_code == 504, abort.text
-            assert "withdrawn at" in abort.json()["detail"]
-            # The abort superseded the mission: it is no longer offered, the abort is.
-            queue = (await api.get("/api/vehicles/uav1")).json()["queue"]
-            assert [item["kind"] for item in queue] == ["command"]
-            assert queue[0]["command"] == "abort"
-            vehicle = await _until_withdrawn(api, 2)
-        reasons = [item["reason"] for item in vehicle["withdrawn"]]
-        assert any("superseded by abort" in r for r in reasons), reasons
-        assert any("lifetime" in r for r in reasons), reasons
-        sent = [type(b).__name__ for b in frozen.received]
-        assert "Mission" in sent and "Command" in sent
-
-        # The daemon restarts with nothing stored: the ground must hand it nothing to fly.
-        restarted = _daemon(ground)
-        async with restarted:
-            await restarted.wait_connected()
-            await asyncio.sleep(1.0)  # five resend intervals
-            assert restarted.mission is None
-            assert not [b for b in restarted.received if isinstance(b, Mission | Command)]
-        assert (await api.get("/api/vehicles/uav1")).json()["mission"] is None
-
-
-async def test_nothing_is_resent_after_a_ground_restart_past_the_lifetime(
-    short_lived: Ground,
-) -> None:
-    ground = short_lived
-    async with ground.async_client() as api:
-        plan_id = await _plan_id(ground, api)
-        async with _daemon(ground, ignore_missions=1000) as frozen:
-            await frozen.wait_connected()
+        async with _linked(ground, ignore_missions=1000):
             response = await api.post("/api/vehicles/uav1/mission", json={"plan_id": plan_id})
             assert response.status_code == 504
     await asyncio.to_thread(ground.stop)
@@ -116,18 +115,15 @@ async def test_nothing_is_resent_after_a_ground_restart_past_the_lifetime(
         vehicle = (await api.get("/api/vehicles/uav1")).json()
         assert vehicle["mission"] is None and vehicle["queue"] == []
         assert "ground station was down" in vehicle["withdrawn"][0]["reason"]
-        async with _daemon(ground) as fresh:
-            await fresh.wait_connected()
+        async with _linked(ground) as fresh:
             await asyncio.sleep(1.0)
             assert fresh.mission is None and not fresh.received
 
 
 async def test_an_unanswered_command_stays_queued_and_can_be_cancelled(
-    short_lived: Ground,
+    ground: Ground, api: httpx.AsyncClient
 ) -> None:
-    ground = short_lived
-    async with ground.async_client() as api, _daemon(ground, ignore_commands=True) as daemon:
-        await daemon.wait_connected()
+    async with _linked(ground, ignore_commands=True) as daemon:
         response = await api.post("/api/vehicles/uav1/commands", json={"kind": "pause"})
         assert response.status_code == 504
         queue = (await api.get("/api/vehicles/uav1")).json()["queue"]
@@ -154,8 +150,7 @@ async def test_a_mission_waits_for_the_vehicles_home_and_is_sent_when_ready(
         async with ground.async_client() as api:
             plan_id = await _plan_id(ground, api)
             waiting = "waiting for the vehicle's home: its position is not known yet"
-            async with _daemon(ground, not_ready=waiting) as daemon:
-                await daemon.wait_connected()
+            async with _linked(ground, not_ready=waiting) as daemon:
                 response = await api.post("/api/vehicles/uav1/mission", json={"plan_id": plan_id})
                 assert response.status_code == 504, response.text
                 assert waiting in response.json()["detail"]
@@ -173,47 +168,46 @@ async def test_a_mission_waits_for_the_vehicles_home_and_is_sent_when_ready(
         await asyncio.to_thread(ground.stop)
 
 
-async def test_the_real_daemon_restarted_after_a_freeze_does_not_arm(short_lived: Ground) -> None:
+async def test_the_real_daemon_restarted_after_a_freeze_does_not_arm(
+    ground: Ground, api: httpx.AsyncClient
+) -> None:
     """Frozen vehicle, 504s, lifetime over; then the real daemon (fake vehicle) connects."""
     from onboard_daemon.adapters.fake_vehicle import FakeVehicle
     from onboard_daemon.daemon import Daemon
     from onboard_daemon.settings import load_settings
 
-    ground = short_lived
-    async with ground.async_client() as api:
-        plan_id = await _plan_id(ground, api)
-        async with _daemon(ground, ignore_missions=1000) as frozen:
-            await frozen.wait_connected()
-            response = await api.post(
-                "/api/vehicles/uav1/mission",
-                json={"plan_id": plan_id, "start_behaviour": "arm_and_takeoff"},
-            )
-            assert response.status_code == 504
-        await asyncio.sleep(LIFETIME_S)
-        settings = load_settings(
-            ground_url=ground.ws_vehicle_url,
-            vehicle_token=VEHICLE_TOKEN,
-            vehicle_id="uav1",
-            state_dir=ground.data_dir / "daemon-state",
-            reconnect_initial_s=0.05,
-            reconnect_max_s=0.2,
-            setpoint_timeout_s=0.5,
-            telemetry_timeout_s=0.6,
+    plan_id = await _plan_id(ground, api)
+    async with _linked(ground, ignore_missions=1000):
+        response = await api.post(
+            "/api/vehicles/uav1/mission",
+            json={"plan_id": plan_id, "start_behaviour": "arm_and_takeoff"},
         )
-        vehicle = FakeVehicle()
-        daemon = Daemon(settings, vehicle)
-        task = asyncio.create_task(daemon.run())
-        try:
-            for _ in range(200):  # bounded: 10 s
-                if daemon.link.connected and daemon.restored.is_set():
-                    break
-                await asyncio.sleep(0.05)
-            assert daemon.link.connected
-            await asyncio.sleep(1.0)  # five resend intervals
-            assert daemon.executor.mission_id is None and vehicle.setpoint_count == 0
-            assert not vehicle.telemetry.snapshot().armed
-        finally:
-            task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await task
-        assert (await api.get("/api/vehicles/uav1")).json()["mission"] is None
+        assert response.status_code == 504
+    await asyncio.sleep(LIFETIME_S)
+    settings = load_settings(
+        ground_url=ground.ws_vehicle_url,
+        vehicle_token=VEHICLE_TOKEN,
+        vehicle_id="uav1",
+        state_dir=ground.data_dir / "daemon-state",
+        reconnect_initial_s=0.05,
+        reconnect_max_s=0.2,
+        setpoint_timeout_s=0.5,
+        telemetry_timeout_s=0.6,
+    )
+    vehicle = FakeVehicle()
+    daemon = Daemon(settings, vehicle)
+    task = asyncio.create_task(daemon.run())
+    try:
+        for _ in range(200):  # bounded: 10 s
+            if daemon.link.connected and daemon.restored.is_set():
+                break
+            await asyncio.sleep(0.05)
+        assert daemon.link.connected
+        await asyncio.sleep(1.0)  # five resend intervals
+        assert daemon.executor.mission_id is None and vehicle.setpoint_count == 0
+        assert not vehicle.telemetry.snapshot().armed
+    finally:
+        task.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await task
+    assert (await api.get("/api/vehicles/uav1")).json()["mission"] is None

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
+from collections.abc import AsyncIterator
 from pathlib import Path
 
 import httpx
@@ -18,19 +20,23 @@ async def _refused(ground: Ground, vehicle_id: str, token: str) -> bool:
     return daemon.welcomes == 0 and daemon.close_codes[0] == 4401
 
 
-async def _welcomed(ground: Ground, vehicle_id: str, token: str) -> bool:
-    daemon = ScriptedDaemon(ground.ws_vehicle_url, vehicle_id, token)
-    async with daemon:
+@contextlib.asynccontextmanager
+async def _linked(ground: Ground, vehicle_id: str, token: str) -> AsyncIterator[ScriptedDaemon]:
+    """A scripted vehicle of ``vehicle_id``, connected and welcomed."""
+    async with ScriptedDaemon(ground.ws_vehicle_url, vehicle_id, token) as daemon:
         await daemon.wait_connected()
-    return daemon.welcomes >= 1
+        yield daemon
+
+
+async def _welcomed(ground: Ground, vehicle_id: str, token: str) -> bool:
+    async with _linked(ground, vehicle_id, token) as daemon:
+        return daemon.welcomes >= 1
 
 
 async def test_rotate_closes_the_link_and_only_the_new_token_works(
     ground: Ground, api: httpx.AsyncClient
 ) -> None:
-    daemon = ScriptedDaemon(ground.ws_vehicle_url, "uav1", VEHICLE_TOKEN)
-    async with daemon:
-        await daemon.wait_connected()
+    async with _linked(ground, "uav1", VEHICLE_TOKEN) as daemon:
         response = await api.post("/api/vehicles/uav1/token")
         assert response.status_code == 201, response.text
         new_token = response.json()["token"]
@@ -44,9 +50,7 @@ async def test_rotate_closes_the_link_and_only_the_new_token_works(
 async def test_revoke_closes_the_link_and_refuses_every_token(
     ground: Ground, api: httpx.AsyncClient
 ) -> None:
-    daemon = ScriptedDaemon(ground.ws_vehicle_url, "uav1", VEHICLE_TOKEN)
-    async with daemon:
-        await daemon.wait_connected()
+    async with _linked(ground, "uav1", VEHICLE_TOKEN) as daemon:
         assert (await api.delete("/api/vehicles/uav1/token")).status_code == 204
         await daemon.wait_for(lambda: 4401 in daemon.close_codes)
     assert await _refused(ground, "uav1", VEHICLE_TOKEN)
