@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import sqlite3
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -51,6 +52,19 @@ def _row(flight_id: str, i: int) -> TelemetryRow:
         reference_lon=None,
         body={"i": i},
     )
+
+
+@pytest.fixture
+def store(tmp_path: Path) -> Iterator[Store]:
+    """A new store in ``tmp_path``, closed after the test."""
+    store = Store.open(tmp_path / "g.sqlite3")
+    yield store
+    store.close()
+
+
+def _with_bodies(flight_id: str, bodies: list[dict[str, object]]) -> list[TelemetryRow]:
+    """Rows of ``flight_id``, one a body, in order."""
+    return [dataclasses.replace(_row(flight_id, i), body=body) for i, body in enumerate(bodies)]
 
 
 def test_new_database_has_latest_schema_in_wal_mode(tmp_path: Path) -> None:
@@ -103,46 +117,32 @@ def test_everything_survives_reopen(tmp_path: Path) -> None:
         again.close()
 
 
-def test_refused_versions_are_not_the_latest_mission(tmp_path: Path) -> None:
-    store = Store.open(tmp_path / "g.sqlite3")
-    try:
-        for version in (1, 2):
-            store.add_mission(
-                MissionRecord(
-                    "m-1", version, "uav1", "p", "f", {}, float(version), None, None, None
-                )
-            )
-        store.set_mission_ack("m-1", 1, "accepted", None, 3.0)
-        store.set_mission_ack("m-1", 2, "refused", "busy", 4.0)
-        latest = store.latest_mission("uav1")
-        assert latest is not None and latest.version == 1
-    finally:
-        store.close()
+def test_refused_versions_are_not_the_latest_mission(store: Store) -> None:
+    for version in (1, 2):
+        store.add_mission(
+            MissionRecord("m-1", version, "uav1", "p", "f", {}, float(version), None, None, None)
+        )
+    store.set_mission_ack("m-1", 1, "accepted", None, 3.0)
+    store.set_mission_ack("m-1", 2, "refused", "busy", 4.0)
+    latest = store.latest_mission("uav1")
+    assert latest is not None and latest.version == 1
 
 
-def test_failed_batch_writes_nothing(tmp_path: Path) -> None:
-    store = Store.open(tmp_path / "g.sqlite3")
-    try:
-        rows = [_row("f-1", 0), _row("f-1", 1)]
-        bad = TelemetryRow(**{**rows[1].__dict__, "body": {"nan": float("nan")}})
-        with pytest.raises(ValueError, match="JSON"):
-            store.append_telemetry([rows[0], bad])
-        assert store.count("telemetry") == 0
-    finally:
-        store.close()
+def test_failed_batch_writes_nothing(store: Store) -> None:
+    rows = [_row("f-1", 0), _row("f-1", 1)]
+    bad = TelemetryRow(**{**rows[1].__dict__, "body": {"nan": float("nan")}})
+    with pytest.raises(ValueError, match="JSON"):
+        store.append_telemetry([rows[0], bad])
+    assert store.count("telemetry") == 0
 
 
-def test_duplicate_fence_id_changes_nothing(tmp_path: Path) -> None:
-    store = Store.open(tmp_path / "g.sqlite3")
-    try:
+def test_duplicate_fence_id_changes_nothing(store: Store) -> None:
+    store.add_fence(_fence())
+    with pytest.raises(sqlite3.IntegrityError):
         store.add_fence(_fence())
-        with pytest.raises(sqlite3.IntegrityError):
-            store.add_fence(_fence())
-        assert store.count("fences") == 1
-        assert store.delete_fence("fence-1") is True
-        assert store.delete_fence("fence-1") is False
-    finally:
-        store.close()
+    assert store.count("fences") == 1
+    assert store.delete_fence("fence-1") is True
+    assert store.delete_fence("fence-1") is False
 
 
 @settings(deadline=None, max_examples=25)
@@ -167,62 +167,42 @@ def test_telemetry_round_trips_in_order(
         store.close()
 
 
-def test_track_samples_carry_the_phase_from_the_stored_body(tmp_path: Path) -> None:
-    store = Store.open(tmp_path / "g.sqlite3")
-    try:
-        rows = [
-            dataclasses.replace(_row("f", i), body=body)
-            for i, body in enumerate(
-                [{"phase": "transit"}, {"phase": "coverage"}, {}, {"phase": 7}]
-            )
-        ]
-        store.append_telemetry(rows)
-        phases = [sample[6] for sample in store.track_samples("f")]
-        # A phase that is not text (a vehicle's bug) is no phase.
-        assert phases == ["transit", "coverage", None, None]
-    finally:
-        store.close()
+def test_track_samples_carry_the_phase_from_the_stored_body(store: Store) -> None:
+    store.append_telemetry(
+        _with_bodies("f", [{"phase": "transit"}, {"phase": "coverage"}, {}, {"phase": 7}])
+    )
+    phases = [sample[6] for sample in store.track_samples("f")]
+    # A phase that is not text (a vehicle's bug) is no phase.
+    assert phases == ["transit", "coverage", None, None]
 
 
-def test_track_winds_read_the_estimate_out_of_the_stored_body(tmp_path: Path) -> None:
-    store = Store.open(tmp_path / "g.sqlite3")
-    try:
-        bodies: list[dict[str, object]] = [
-            {"wind_ned_m_s": [2.5, -1.0, 0.0]},
-            {},  # no estimate yet
-            {"wind_ned_m_s": None},
-            {"wind_ned_m_s": ["a", 1.0]},  # a vehicle's bug is no estimate
-            {"wind_ned_m_s": [0, 3]},
-        ]
-        store.append_telemetry(
-            [dataclasses.replace(_row("f", i), body=body) for i, body in enumerate(bodies)]
-        )
-        store.append_telemetry([_row("other", 0)])
-        assert store.track_winds("f") == [(2.5, -1.0), None, None, None, (0.0, 3.0)]
-    finally:
-        store.close()
+def test_track_winds_read_the_estimate_out_of_the_stored_body(store: Store) -> None:
+    bodies: list[dict[str, object]] = [
+        {"wind_ned_m_s": [2.5, -1.0, 0.0]},
+        {},  # no estimate yet
+        {"wind_ned_m_s": None},
+        {"wind_ned_m_s": ["a", 1.0]},  # a vehicle's bug is no estimate
+        {"wind_ned_m_s": [0, 3]},
+    ]
+    store.append_telemetry(_with_bodies("f", bodies))
+    store.append_telemetry([_row("other", 0)])
+    assert store.track_winds("f") == [(2.5, -1.0), None, None, None, (0.0, 3.0)]
 
 
-def test_cruise_samples_read_progress_and_speed_of_the_coverage_rows(tmp_path: Path) -> None:
-    store = Store.open(tmp_path / "g.sqlite3")
-    try:
-        bodies: list[dict[str, object]] = [
-            {"phase": "coverage", "segment_index": 2, "distance_along_m": 4.5,
-             "velocity_ned_m_s": [3.0, 4.0, 0.5]},
-            {"phase": "transit", "segment_index": 0, "distance_along_m": 1.0,
-             "velocity_ned_m_s": [1.0, 0.0, 0.0]},  # not on the coverage path
-            {"phase": "coverage", "segment_index": 2, "distance_along_m": "far",
-             "velocity_ned_m_s": [1.0, 0.0, 0.0]},  # a vehicle's bug says nothing
-            {"phase": "coverage", "segment_index": 3, "distance_along_m": 0,
-             "velocity_ned_m_s": [0, -2]},
-        ]  # fmt: skip
-        store.append_telemetry(
-            [dataclasses.replace(_row("f", i), body=body) for i, body in enumerate(bodies)]
-        )
-        samples = store.cruise_samples("f")
-        assert [(version, index, along, speed) for _, version, index, along, speed in samples] == [
-            (1, 2, 4.5, 5.0),
-            (1, 3, 0.0, 2.0),
-        ]
-    finally:
-        store.close()
+def test_cruise_samples_read_progress_and_speed_of_the_coverage_rows(store: Store) -> None:
+    bodies: list[dict[str, object]] = [
+        {"phase": "coverage", "segment_index": 2, "distance_along_m": 4.5,
+         "velocity_ned_m_s": [3.0, 4.0, 0.5]},
+        {"phase": "transit", "segment_index": 0, "distance_along_m": 1.0,
+         "velocity_ned_m_s": [1.0, 0.0, 0.0]},  # not on the coverage path
+        {"phase": "coverage", "segment_index": 2, "distance_along_m": "far",
+         "velocity_ned_m_s": [1.0, 0.0, 0.0]},  # a vehicle's bug says nothing
+        {"phase": "coverage", "segment_index": 3, "distance_along_m": 0,
+         "velocity_ned_m_s": [0, -2]},
+    ]  # fmt: skip
+    store.append_telemetry(_with_bodies("f", bodies))
+    samples = store.cruise_samples("f")
+    assert [(version, index, along, speed) for _, version, index, along, speed in samples] == [
+        (1, 2, 4.5, 5.0),
+        (1, 3, 0.0, 2.0),
+    ]

@@ -33,6 +33,12 @@ async def _welcomed(ground: Ground, vehicle_id: str, token: str) -> bool:
         return daemon.welcomes >= 1
 
 
+async def _restart_with_tokens(ground: Ground, tokens: dict[str, str]) -> None:
+    """Restart the station as if its environment now held the vehicle tokens ``tokens``."""
+    ground.settings = make_settings(ground.data_dir, vehicle_tokens=tokens)
+    await asyncio.to_thread(ground.restart)
+
+
 async def test_rotate_closes_the_link_and_only_the_new_token_works(
     ground: Ground, api: httpx.AsyncClient
 ) -> None:
@@ -72,8 +78,7 @@ async def test_a_token_removed_from_the_environment_is_revoked_at_restart(tmp_pa
     await asyncio.to_thread(ground.start)
     try:
         assert await _welcomed(ground, "uav9", env_token)
-        ground.settings = make_settings(tmp_path, vehicle_tokens={"uav1": VEHICLE_TOKEN})
-        await asyncio.to_thread(ground.restart)
+        await _restart_with_tokens(ground, {"uav1": VEHICLE_TOKEN})
         assert await _refused(ground, "uav9", env_token)
         assert await _welcomed(ground, "uav1", VEHICLE_TOKEN)
     finally:
@@ -91,8 +96,7 @@ async def test_a_rotated_environment_token_stays_rotated_at_restart(tmp_path: Pa
         assert await _welcomed(ground, "uav1", new_token)
         # A new token in the environment is the operator's latest word: it applies.
         changed = "a-changed-environment-token-0123"
-        ground.settings = make_settings(tmp_path, vehicle_tokens={"uav1": changed})
-        await asyncio.to_thread(ground.restart)
+        await _restart_with_tokens(ground, {"uav1": changed})
         assert await _welcomed(ground, "uav1", changed)
         assert await _refused(ground, "uav1", new_token)
     finally:
