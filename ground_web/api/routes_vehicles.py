@@ -153,6 +153,22 @@ def _check_plan_ceiling(request: Request, plan: PlanRecord) -> None:
     check_ceiling(request, altitude_m, f"plan {plan.id!r} altitude_m")
 
 
+def _plan_to_fly(request: Request, plan_id: str) -> PlanRecord:
+    """The stored plan ``plan_id`` of a request (422 if there is none), within the ceiling."""
+    plan = store_of(request).get_plan(plan_id)
+    if plan is None:
+        raise HTTPException(422, f"plan_id: no plan with id {plan_id!r}")
+    _check_plan_ceiling(request, plan)
+    return plan
+
+
+def _require_online(hub: Hub, vehicle_id: str) -> None:
+    try:
+        hub.require_online(vehicle_id)
+    except HubError as exc:
+        raise hub_http_error(exc) from None
+
+
 async def _deliver(hub: Hub, vehicle_id: str, mission: Mission, plan: PlanRecord) -> dict[str, Any]:
     try:
         ack, flight_id = await hub.deliver_mission(vehicle_id, mission, plan.id, plan_json(plan))
@@ -177,14 +193,8 @@ async def _deliver(hub: Hub, vehicle_id: str, mission: Mission, plan: PlanRecord
 async def start_mission(vehicle_id: str, body: MissionStart, request: Request) -> dict[str, Any]:
     hub = hub_of(request)
     _vehicle_or_404(hub, vehicle_id)
-    plan = store_of(request).get_plan(body.plan_id)
-    if plan is None:
-        raise HTTPException(422, f"plan_id: no plan with id {body.plan_id!r}")
-    _check_plan_ceiling(request, plan)
-    try:
-        hub.require_online(vehicle_id)
-    except HubError as exc:
-        raise hub_http_error(exc) from None
+    plan = _plan_to_fly(request, body.plan_id)
+    _require_online(hub, vehicle_id)
     options = MissionOptions(
         mission_id="m-" + uuid.uuid4().hex[:16],
         version=1,
@@ -207,10 +217,7 @@ async def change_mission(vehicle_id: str, body: MissionChange, request: Request)
     hub = hub_of(request)
     store = store_of(request)
     _vehicle_or_404(hub, vehicle_id)
-    try:
-        hub.require_online(vehicle_id)
-    except HubError as exc:
-        raise hub_http_error(exc) from None
+    _require_online(hub, vehicle_id)
     current = hub.current_mission(vehicle_id)
     following = hub.next_version(vehicle_id)
     if current is None or following is None:
@@ -219,10 +226,7 @@ async def change_mission(vehicle_id: str, body: MissionChange, request: Request)
         )
     mission_id, version, flight_id = following
     if body.plan_id is not None:
-        plan = store.get_plan(body.plan_id)
-        if plan is None:
-            raise HTTPException(422, f"plan_id: no plan with id {body.plan_id!r}")
-        _check_plan_ceiling(request, plan)
+        plan = _plan_to_fly(request, body.plan_id)
     else:
         base = store.get_plan(current.plan_id)
         if base is None:
