@@ -9,6 +9,7 @@ Every field can be set from the environment with the prefix ``FIELD_GROUND_``, f
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated
 
@@ -47,6 +48,38 @@ which knows calm air only, predicts less than the simulator draws in wind and fo
 corrections (``benchmarks/energy.py --fly``).
 """
 DEFAULT_ENERGY_MARGIN_FRACTION = 0.05
+
+
+def _json_or_text(value: object, json_start: str, parse: Callable[[str], object]) -> object:
+    """Text (as from the environment) as JSON if it starts with ``json_start``, else ``parse``d.
+
+    Examples
+    --------
+    >>> _json_or_text(" [1] ", "[", _comma_items), _json_or_text("a, b", "[", _comma_items)
+    ([1], ['a', 'b'])
+    """
+    if not isinstance(value, str):
+        return value
+    text = value.strip()
+    if text.startswith(json_start):
+        return json.loads(text)
+    return parse(text)
+
+
+def _comma_items(text: str) -> list[str]:
+    return [item.strip() for item in text.split(",") if item.strip()]
+
+
+def _token_pairs(text: str) -> dict[str, str]:
+    pairs: dict[str, str] = {}
+    if not text:
+        return pairs
+    for item in text.split(","):
+        vehicle_id, sep, token = item.strip().partition("=")
+        if not sep or not vehicle_id or not token:
+            raise ValueError(f"expected id=token, got {item.strip()!r}")
+        pairs[vehicle_id] = token
+    return pairs
 
 
 class GroundSettings(BaseSettings):
@@ -147,31 +180,13 @@ class GroundSettings(BaseSettings):
     @classmethod
     def _parse_tokens(cls, value: object) -> object:
         """Accept a JSON object or ``id=token,id=token`` text (as from the environment)."""
-        if not isinstance(value, str):
-            return value
-        text = value.strip()
-        if not text:
-            return {}
-        if text.startswith("{"):
-            return json.loads(text)
-        pairs = {}
-        for item in text.split(","):
-            vehicle_id, sep, token = item.strip().partition("=")
-            if not sep or not vehicle_id or not token:
-                raise ValueError(f"expected id=token, got {item.strip()!r}")
-            pairs[vehicle_id] = token
-        return pairs
+        return _json_or_text(value, "{", _token_pairs)
 
     @field_validator("ui_allowed_origins", mode="before")
     @classmethod
     def _parse_origins(cls, value: object) -> object:
         """Accept a JSON list or comma-separated origins (as from the environment)."""
-        if not isinstance(value, str):
-            return value
-        text = value.strip()
-        if text.startswith("["):
-            return json.loads(text)
-        return [item.strip() for item in text.split(",") if item.strip()]
+        return _json_or_text(value, "[", _comma_items)
 
     @field_validator("tile_source_url", "tile_url", mode="before")
     @classmethod
