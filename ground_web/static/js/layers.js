@@ -68,19 +68,16 @@ export function pathLines(fc) {
   return out;
 }
 
+// GeoJSON coordinates: [lon, lat].
 function tracePath(ctx, map, coords) {
-  ctx.beginPath();
-  coords.forEach(([lon, lat], i) => {
-    const [x, y] = map.toScreen(lat, lon);
-    if (i === 0) ctx.moveTo(x, y);
-    else ctx.lineTo(x, y);
-  });
+  traceLatLon(ctx, map, coords, true);
 }
 
-function traceLatLon(ctx, map, points) {
+// [lat, lon] points (a vehicle's trail), or [lon, lat] ones with lonFirst.
+function traceLatLon(ctx, map, points, lonFirst = false) {
   ctx.beginPath();
-  points.forEach(([lat, lon], i) => {
-    const [x, y] = map.toScreen(lat, lon);
+  points.forEach((p, i) => {
+    const [x, y] = lonFirst ? map.toScreen(p[1], p[0]) : map.toScreen(p[0], p[1]);
     if (i === 0) ctx.moveTo(x, y);
     else ctx.lineTo(x, y);
   });
