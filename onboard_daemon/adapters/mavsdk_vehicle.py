@@ -368,26 +368,28 @@ class MavsdkVehicle:
         offboard = self._require(self._offboard)
         await self._call("offboard start", offboard.start)
 
-    async def arm(self) -> None:
+    async def _act(self, operation: str, command: Callable[[Action], Any]) -> None:
+        """Run ``command`` of the Action plugin as :meth:`_call` runs a call."""
         action = self._require(self._action)
-        await self._call("arm", action.arm)
+        await self._call(operation, lambda: command(action))
+
+    async def arm(self) -> None:
+        await self._act("arm", Action.arm)
 
     async def takeoff(self, altitude_m: float) -> None:
-        action = self._require(self._action)
-        await self._call("set takeoff altitude", lambda: action.set_takeoff_altitude(altitude_m))
-        await self._call("takeoff", action.takeoff)
+        await self._act(
+            "set takeoff altitude", lambda action: action.set_takeoff_altitude(altitude_m)
+        )
+        await self._act("takeoff", Action.takeoff)
 
     async def hold(self) -> None:
-        action = self._require(self._action)
-        await self._call("hold", action.hold)
+        await self._act("hold", Action.hold)
 
     async def land(self) -> None:
-        action = self._require(self._action)
-        await self._call("land", action.land)
+        await self._act("land", Action.land)
 
     async def return_to_launch(self) -> None:
-        action = self._require(self._action)
-        await self._call("return to launch", action.return_to_launch)
+        await self._act("return to launch", Action.return_to_launch)
 
     def hold_blocking(self) -> None:
         action = self._require(self._action)
