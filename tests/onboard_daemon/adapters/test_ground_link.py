@@ -22,13 +22,11 @@ from shared.messages import (
     Event,
     EventLevel,
     Hello,
-    LatLon,
     Mission,
-    MissionLimits,
     Telemetry,
 )
 from tests.onboard_daemon.adapters.ground_server import TestGround
-from tests.support.bodies import event_body, telemetry_body
+from tests.support.bodies import event_body, hello_body, short_mission, telemetry_body
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -43,14 +41,7 @@ def test_backoff_is_capped_and_jittered_within_half(attempt: int, jitter: float)
 
 
 def _mission(version: int = 1) -> Mission:
-    return Mission(
-        mission_id="m1",
-        version=version,
-        turning_points=(LatLon(lat=52.0, lon=5.0), LatLon(lat=52.0001, lon=5.0)),
-        segment_kinds=("line",),
-        altitude_m=10.0,
-        limits=MissionLimits(v_max_m_s=5.0, a_max_m_s2=2.0),
-    )
+    return short_mission(version, "m1", altitude_m=10.0)
 
 
 def _telemetry(i: int) -> Telemetry:
@@ -67,7 +58,7 @@ class Vehicle:
         self.states: list[bool] = []
 
     def hello(self) -> Hello:
-        return Hello(vehicle_id="uav-1", token=self.token, software_version="test", state="idle")
+        return hello_body("uav-1", self.token)
 
     def handle(self, body: Mission | Command) -> Ack:
         self.handled.append(body)
@@ -248,9 +239,7 @@ async def test_telemetry_queue_drops_oldest_while_down() -> None:
         link = _link(ground, vehicle, telemetry_queue_size=5)
         for i in range(12):  # before any connection
             link.send_telemetry(_telemetry(i))
-        link.send_event(
-            Event(vehicle_id="uav-1", t_s=1.0, level=EventLevel.WARNING, code="kept", text="x")
-        )
+        link.send_event(event_body("uav-1", "kept", "x", EventLevel.WARNING, t_s=1.0))
         assert link.pending() == (1, 5)
         assert link.stats.telemetry_dropped == 7
         async with running(link):
