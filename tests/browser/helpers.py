@@ -55,6 +55,12 @@ def upload_fence(page: Page, path: Path) -> None:
     page.get_by_label("Fence file").set_input_files(str(path))
 
 
+def open_fence(page: Page, ground: GroundServer, path: Path) -> None:
+    """Log in, then upload the fence file ``path``: where most browser tests begin."""
+    login(page, ground)
+    upload_fence(page, path)
+
+
 def table_value(page: Page, table: str, name: str) -> str:
     """The value cell of the row headed ``name`` in a labelled table."""
     header = page.get_by_role("table", name=table).get_by_role("rowheader", name=name, exact=True)
@@ -172,6 +178,11 @@ def scripted_vehicle(
         yield proc
     finally:
         stop_process(proc)
+
+
+def wait_for_vehicle(page: Page) -> None:
+    """Wait until the fly panel offers the linked vehicle ``uav1``."""
+    expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
 
 
 def next_frame(page: Page) -> None:

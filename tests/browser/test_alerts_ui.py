@@ -10,7 +10,7 @@ import pytest
 from playwright.sync_api import Page, expect
 
 from tests.browser.conftest import VIEWPORTS, GroundServer
-from tests.browser.helpers import field_centroid, login, scripted_vehicle, upload_fence
+from tests.browser.helpers import field_centroid, open_fence, scripted_vehicle, wait_for_vehicle
 
 pytestmark = pytest.mark.browser
 
@@ -20,14 +20,13 @@ def test_a_low_battery_is_an_alert_until_acknowledged_and_stays_in_the_flight_re
     ground: GroundServer, page: Page, one_field_geojson: Path, viewport: tuple[int, int]
 ) -> None:
     width, _ = viewport
-    login(page, ground)
-    upload_fence(page, one_field_geojson)
+    open_fence(page, ground, one_field_geojson)
     alerts = page.get_by_role("region", name="Alerts")
     expect(alerts).to_be_hidden()  # nothing to see: no empty banner
     # 0.9 -> below 0.3 after 6 s of coverage, below 0.15 after 7.5 s.
     lat, lon = field_centroid(one_field_geojson)
     with scripted_vehicle(ground, lat, lon, speed_m_s=3.0, extra_args=("--battery-drain", "0.1")):
-        expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
+        wait_for_vehicle(page)
         page.get_by_role("button", name="Send to vehicle").click()
         page.get_by_role("dialog", name="Send mission").get_by_role(
             "button", name="Send mission"

@@ -13,11 +13,10 @@ from tests.browser.conftest import VIEWPORTS, GroundServer
 from tests.browser.helpers import (
     count_pixels,
     field_centroid,
-    login,
+    open_fence,
     poll,
     scripted_vehicle,
     table_value,
-    upload_fence,
     wait_for_pixels,
 )
 
@@ -35,8 +34,7 @@ def _percent(fraction: float) -> str:
 def test_flights_view_shows_the_photos_their_overlap_and_footprints(
     ground: GroundServer, page: Page, one_field_geojson: Path, viewport: tuple[int, int]
 ) -> None:
-    login(page, ground)
-    upload_fence(page, one_field_geojson)
+    open_fence(page, ground, one_field_geojson)
     expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
     with ground.client() as client:
         (fence,) = client.get("/api/fences").json()

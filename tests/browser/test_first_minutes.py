@@ -18,8 +18,10 @@ from tests.browser.helpers import (
     login,
     map_box,
     metric,
+    open_fence,
     scripted_vehicle,
     upload_fence,
+    wait_for_vehicle,
 )
 
 pytestmark = pytest.mark.browser
@@ -117,10 +119,9 @@ def test_a_real_station_waits_for_the_pilot_and_opens_empty(
 def test_send_asks_first_and_a_waiting_vehicle_takes_off_when_asked(
     ground: GroundServer, page: Page, one_field_geojson: Path
 ) -> None:
-    login(page, ground)
-    upload_fence(page, one_field_geojson)
+    open_fence(page, ground, one_field_geojson)
     with scripted_vehicle(ground, *field_centroid(one_field_geojson), waits_for_pilot=True):
-        expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
+        wait_for_vehicle(page)
         expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
         send = page.get_by_role("button", name="Send to vehicle")
         expect(send).to_be_enabled()
@@ -155,10 +156,9 @@ def test_send_asks_first_and_a_waiting_vehicle_takes_off_when_asked(
 def test_results_and_follow_do_not_outlive_their_mission(
     ground: GroundServer, page: Page, one_field_geojson: Path
 ) -> None:
-    login(page, ground)
-    upload_fence(page, one_field_geojson)
+    open_fence(page, ground, one_field_geojson)
     with scripted_vehicle(ground, *field_centroid(one_field_geojson), speed_m_s=8.0):
-        expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
+        wait_for_vehicle(page)
         page.get_by_role("tab", name="Fly").click()
         # No mission yet: no segment counter, no progress text.
         expect_status(page, "Link", "^online")

@@ -25,10 +25,11 @@ from tests.browser.helpers import (
     map_box,
     map_point,
     next_frame,
+    open_fence,
     scripted_vehicle,
     status_value,
-    upload_fence,
     wait_for_pixels,
+    wait_for_vehicle,
 )
 
 pytestmark = pytest.mark.browser
@@ -56,10 +57,9 @@ def _confirm(page: Page, title: str, button: str) -> None:
 def test_send_watch_change_pause_and_lose_the_vehicle(
     ground: GroundServer, page: Page, one_field_geojson: Path
 ) -> None:
-    login(page, ground)
-    upload_fence(page, one_field_geojson)
+    open_fence(page, ground, one_field_geojson)
     with scripted_vehicle(ground, *field_centroid(one_field_geojson), speed_m_s=15.0) as vehicle:
-        expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
+        wait_for_vehicle(page)
         _send_plan(page)
 
         expect_status(page, "Mission", r"v1 \(acknowledged\)")
@@ -148,10 +148,9 @@ def test_send_watch_change_pause_and_lose_the_vehicle(
 def test_flight_history_shows_planned_versus_flown(
     ground: GroundServer, page: Page, one_field_geojson: Path
 ) -> None:
-    login(page, ground)
-    upload_fence(page, one_field_geojson)
+    open_fence(page, ground, one_field_geojson)
     with scripted_vehicle(ground, *field_centroid(one_field_geojson), speed_m_s=20.0):
-        expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
+        wait_for_vehicle(page)
         _send_plan(page)
         page.wait_for_function("() => document.getElementById('vehicle-progress').value > 0.15")
 
@@ -221,7 +220,7 @@ def test_an_unanswered_command_waits_can_be_withdrawn_and_keys_ask_the_same(
     login(page, ground)
     lat, lon = field_centroid(one_field_geojson)
     with scripted_vehicle(ground, lat, lon, extra_args=("--ignore-commands",)):
-        expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
+        wait_for_vehicle(page)
         page.get_by_role("tab", name="Fly").click()
         queue = page.get_by_role("list", name="Requests waiting for the vehicle")
         expect(queue).to_have_text("Nothing waiting.")

@@ -19,6 +19,7 @@ from tests.browser.helpers import (
     map_colour_share,
     map_point,
     next_frame,
+    open_fence,
     poll,
     upload_fence,
 )
@@ -56,8 +57,7 @@ def test_page_loads_nothing_from_elsewhere(
 ) -> None:
     hosts: list[str] = []
     page.on("request", lambda request: hosts.append(request.url))
-    login(page, ground)
-    upload_fence(page, one_field_geojson)
+    open_fence(page, ground, one_field_geojson)
     expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
     outside = [
         url for url in hosts
@@ -93,8 +93,7 @@ def test_tile_layer_from_the_configured_url(
 def test_map_pans_and_zooms_with_mouse_and_keys(
     ground: GroundServer, page: Page, one_field_geojson: Path
 ) -> None:
-    login(page, ground)
-    upload_fence(page, one_field_geojson)
+    open_fence(page, ground, one_field_geojson)
     expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
     canvas = page.get_by_role("img", name=re.compile("^Map"))
     box = map_box(page)

@@ -15,7 +15,7 @@ import pytest
 from playwright.sync_api import Page, Response, expect
 
 from tests.browser.conftest import VIEWPORTS, GroundServer
-from tests.browser.helpers import login, map_colour_share, mbtiles_around, poll, upload_fence
+from tests.browser.helpers import map_colour_share, mbtiles_around, open_fence, poll
 
 pytestmark = pytest.mark.browser
 
@@ -49,8 +49,7 @@ def test_an_mbtiles_file_loaded_in_the_ui_is_the_map_and_a_corrupt_one_changes_n
             sources.append(response.headers["x-tile-source"])
 
     page.on("response", note_source)
-    login(page, ground)
-    upload_fence(page, one_field_geojson)
+    open_fence(page, ground, one_field_geojson)
     expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
     toggle = page.get_by_role("button", name="Background tiles")
     expect(toggle).to_be_hidden()  # no tile source yet: the metric grid alone

@@ -15,7 +15,14 @@ import pytest
 from playwright.sync_api import Page, expect
 
 from tests.browser.conftest import GroundServer, served
-from tests.browser.helpers import login, map_colour_share, mbtiles_around, poll, upload_fence
+from tests.browser.helpers import (
+    login,
+    map_colour_share,
+    mbtiles_around,
+    open_fence,
+    poll,
+    upload_fence,
+)
 from tests.ground_web.tiles.upstream_server import UpstreamServer, png
 
 pytestmark = pytest.mark.browser
@@ -64,8 +71,7 @@ def test_tiles_come_from_the_station_and_stay_when_the_network_goes(
             and sources.append(response.headers.get("x-tile-source", ""))
         ),
     )
-    login(page, proxying_ground)
-    upload_fence(page, one_field_geojson)
+    open_fence(page, proxying_ground, one_field_geojson)
     expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
     assert poll(page, lambda: map_colour_share(page, UPSTREAM_RGB) > 0.2)
     attribution = page.get_by_label("Map tiles attribution")

@@ -19,10 +19,12 @@ from tests.browser.helpers import (
     map_box,
     map_point,
     metric,
+    open_fence,
     plan_via_api,
     scripted_vehicle,
     upload_fence,
     wait_for_pixels,
+    wait_for_vehicle,
 )
 
 pytestmark = pytest.mark.browser
@@ -68,8 +70,7 @@ def test_token_is_asked_once_checked_and_kept(ground: GroundServer, page: Page) 
 def test_uploaded_field_is_planned_drawn_and_replanned(
     ground: GroundServer, page: Page, one_field_geojson: Path
 ) -> None:
-    login(page, ground)
-    upload_fence(page, one_field_geojson)
+    open_fence(page, ground, one_field_geojson)
     summary = page.get_by_label("Fence summary")
     expect(summary).to_contain_text("fiboa_nl_24")
     (fence,) = _stored_fences(ground)
@@ -114,8 +115,7 @@ def test_uploaded_field_is_planned_drawn_and_replanned(
 def test_stop_free_plan_asks_for_a_turn_margin_and_draws_the_turns(
     ground: GroundServer, page: Page, one_field_geojson: Path
 ) -> None:
-    login(page, ground)
-    upload_fence(page, one_field_geojson)
+    open_fence(page, ground, one_field_geojson)
     expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
     (fence,) = _stored_fences(ground)
     rest_to_rest = count_pixels(page, CONNECTION_RGB)
@@ -166,8 +166,7 @@ def test_file_with_many_fields_offers_a_choice(ground: GroundServer, page: Page)
 
 
 def test_isoxml_export_of_a_farm_terminal_is_planned(ground: GroundServer, page: Page) -> None:
-    login(page, ground)
-    upload_fence(page, FIELDS / "originals/isoxml_py/v4/cnh_export/TASKDATA.XML")
+    open_fence(page, ground, FIELDS / "originals/isoxml_py/v4/cnh_export/TASKDATA.XML")
     summary = page.get_by_label("Fence summary")
     expect(summary).to_contain_text("isoxml")
     (fence,) = _stored_fences(ground)
@@ -267,8 +266,7 @@ def test_fence_file_dropped_on_the_map(ground: GroundServer, page: Page) -> None
 def test_start_picked_on_the_map_and_plan_exports(
     ground: GroundServer, page: Page, one_field_geojson: Path
 ) -> None:
-    login(page, ground)
-    upload_fence(page, one_field_geojson)
+    open_fence(page, ground, one_field_geojson)
     ready = page.get_by_role("status").filter(has_text="Plan ready")
     expect(ready).to_be_visible()
     (fence,) = _stored_fences(ground)
@@ -319,8 +317,7 @@ def test_ui_rides_out_a_ground_station_restart(
     data_dir, log = tmp_path / "ground-data", tmp_path / "ground.log"
     ground, proc = start_server(data_dir, log)
     try:
-        login(page, ground)
-        upload_fence(page, one_field_geojson)
+        open_fence(page, ground, one_field_geojson)
         expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
         live = page.get_by_role("status", name="Live link")
 
@@ -349,7 +346,7 @@ def test_a_vehicle_far_from_the_field_is_named_in_the_plans_warnings(
     login(page, ground)
     # The vehicle reports a position in another hemisphere: the plan starts there, and says so.
     with scripted_vehicle(ground, -33.9, 18.4):
-        expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
+        wait_for_vehicle(page)
         page.get_by_role("tab", name="Fly").click()
         expect_status(page, "Position", r"^-33\.9")  # its telemetry has arrived
         page.get_by_role("tab", name="Plan").click()

@@ -19,6 +19,7 @@ from tests.browser.helpers import (
     metric,
     scripted_vehicle,
     upload_fence,
+    wait_for_vehicle,
 )
 
 pytestmark = pytest.mark.browser
@@ -42,7 +43,7 @@ def test_plan_shows_its_sorties_and_the_fly_view_the_one_flown(
     ground = small_pack_ground
     login(page, ground)
     with scripted_vehicle(ground, *field_centroid(one_field_geojson), speed_m_s=80.0):
-        expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
+        wait_for_vehicle(page)
         upload_fence(page, one_field_geojson)
         expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
         with ground.client() as client:

@@ -16,12 +16,12 @@ from tests.browser.helpers import (
     TRAIL_RGB,
     expect_status,
     field_centroid,
-    login,
     map_box,
+    open_fence,
     scripted_vehicle,
     table_value,
-    upload_fence,
     wait_for_pixels,
+    wait_for_vehicle,
 )
 
 pytestmark = pytest.mark.browser
@@ -48,14 +48,13 @@ def test_each_view_fits_the_screen_with_a_vehicle_in_flight(
     ground: GroundServer, page: Page, one_field_geojson: Path, viewport: tuple[int, int]
 ) -> None:
     width, _ = viewport
-    login(page, ground)
-    upload_fence(page, one_field_geojson)
+    open_fence(page, ground, one_field_geojson)
     # A wind from the south-east (the air moves 1.5 m/s north, 2 m/s west), as the daemon reports.
     wind = ("--wind", "1.5,-2.0")
     with scripted_vehicle(
         ground, *field_centroid(one_field_geojson), speed_m_s=20.0, extra_args=wind
     ):
-        expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
+        wait_for_vehicle(page)
         expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
         # The scripted vehicle flies at 20 m/s: a plan that allows it raises no over-speed alert.
         time_at_8 = table_value(page, "Plan metrics", "Flight time")

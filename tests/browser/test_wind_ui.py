@@ -12,10 +12,10 @@ from playwright.sync_api import Locator, Page, expect
 from tests.browser.conftest import VIEWPORTS, GroundServer
 from tests.browser.helpers import (
     expect_status,
-    login,
+    open_fence,
     scripted_vehicle,
     table_value,
-    upload_fence,
+    wait_for_vehicle,
 )
 
 pytestmark = pytest.mark.browser
@@ -37,12 +37,11 @@ def _wind_value(page: Page) -> Locator:
 def test_the_fly_and_flights_views_show_the_vehicles_wind_estimate(
     ground: GroundServer, page: Page, one_field_geojson: Path, viewport: tuple[int, int]
 ) -> None:
-    login(page, ground)
-    upload_fence(page, one_field_geojson)
+    open_fence(page, ground, one_field_geojson)
     # 2.2 m/s north and 2.2 m/s east: the air moves to the north-east, from the south-west.
     wind = ("--wind", "2.2,2.2")
     with scripted_vehicle(ground, *_centroid(one_field_geojson), extra_args=wind):
-        expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
+        wait_for_vehicle(page)
         page.get_by_role("tab", name="Fly").click()
         expect_status(page, "Link", "^online")
         expect_status(page, "Wind", "^—$")  # not flying: the vehicle has no estimate
