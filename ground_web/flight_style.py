@@ -63,7 +63,8 @@ class FlightFigures:
     slowed to fit (:mod:`ground_web.turn_fit`), ``slowed_points`` how many (``stops`` of them
     at rest), and
     ``full_speed_excess_m`` how far the turns at cruise would have left the turn area, and
-    ``path`` the stop-free trajectory itself (what the daemon flies; its energy is the plan's).
+    ``path`` the stop-free trajectory itself (what the daemon flies; its energy is the plan's)
+    and ``rest_to_rest_time_s`` the flight time of the same points flown rest to rest.
     """
 
     style: FlightStyle
@@ -80,6 +81,7 @@ class FlightFigures:
     stops: int = 0
     full_speed_excess_m: float = 0.0
     path: StopFreePath | None = field(default=None, repr=False, compare=False)
+    rest_to_rest_time_s: float | None = None
 
 
 def turn_area_enu(field_enu: Polygon, turn_margin_m: float) -> BaseGeometry:
@@ -162,6 +164,7 @@ def flight_figures(
         stops=fitted.stops,
         full_speed_excess_m=fitted.full_speed_excess_m,
         path=path,
+        rest_to_rest_time_s=_rest_to_rest(points_enu_m, kinds, limits, 0.0).flight_time_s,
     )
 
 

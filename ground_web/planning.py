@@ -263,16 +263,31 @@ class GeoPlan:
 
 
 def flight_warnings(flight: FlightFigures | None) -> list[str]:
-    """What the flight style had to give up: turns slowed to fit the turn area."""
-    if flight is None or not flight.slowed_points:
+    """What the flight style had to give up: turns slowed to fit the turn area, and time where
+    stop-free is slower than rest-to-rest (few, widely spaced lines in a tight turn area)."""
+    if flight is None:
         return []
-    stops = f", {flight.stops} of them stops" if flight.stops else ""
-    return [
-        f"stop-free: {flight.slowed_points} line ends are flown slower than cruise{stops} so that"
-        f" the turns stay in the turn area ({100 * flight.cruise_fraction:.0f} % of the lines at"
-        f" cruise); a turn margin of about {flight.turn_margin_m + flight.full_speed_excess_m:.0f}"
-        " m would let every turn fly at cruise"
-    ]
+    warnings = []
+    margin_m = flight.turn_margin_m + flight.full_speed_excess_m
+    if flight.slowed_points:
+        stops = f", {flight.stops} of them stops" if flight.stops else ""
+        warnings.append(
+            f"stop-free: {flight.slowed_points} line ends are flown slower than cruise{stops} so"
+            f" that the turns stay in the turn area ({100 * flight.cruise_fraction:.0f} % of the"
+            f" lines at cruise); a turn margin of about {margin_m:.0f} m would let every turn fly"
+            " at cruise"
+        )
+    rest_s = flight.rest_to_rest_time_s
+    if rest_s is not None and rest_s < flight.flight_time_s:
+        wider = (
+            f", or allow a turn margin of about {margin_m:.0f} m" if flight.slowed_points else ""
+        )
+        warnings.append(
+            f"stop-free: this flight takes {flight.flight_time_s:.0f} s, rest-to-rest would take"
+            f" {rest_s:.0f} s; fly rest-to-rest for time, stop-free for an even speed along the"
+            f" lines{wider}"
+        )
+    return warnings
 
 
 def _line_feature(coords: list[list[float]], kind: str | None) -> dict[str, Any]:

@@ -14,6 +14,7 @@ from ground_web.turn_fit import AREA_TOLERANCE_M, MIN_TURN_SPEED_M_S, excursions
 from shared.geo import GeoPoint, LocalFrame
 from shared.messages import FlightStyle
 from shared.trajectory import Limits, stop_free_path, velocity_reversal_bound_s
+from tests.ground_web.coverage._fields import real_fence
 
 V, A = 8.0, 3.0
 
@@ -145,3 +146,27 @@ def test_the_mission_carries_the_flight_style_and_turn_margin() -> None:
     assert slowed.point_speeds_m_s == (8.0, 2.5)
     default = mission_from_plan(result, {}, {}, MissionOptions("m-1", 1))
     assert default.flight_style is FlightStyle.REST_TO_REST and default.turn_margin_m == 0.0
+
+
+def test_a_stop_free_plan_slower_than_rest_to_rest_says_so() -> None:
+    """Three lines 16 m apart and no turn margin: the slowed turns cost more than the stops."""
+    fence = real_fence("isoxml_py.geojson", "isoxml_blt")
+    asked = PlanRequest(width_m=16.0, auto=True, v_max_m_s=7.0, a_max_m_s2=3.0)
+    free = plan_fence(fence, asked)
+    rest = plan_fence(fence, replace(asked, flight_style=FlightStyle.REST_TO_REST))
+    assert free.flight is not None and rest.flight is not None
+    assert free.flight.rest_to_rest_time_s == pytest.approx(rest.flight.flight_time_s)
+    assert free.flight.flight_time_s > rest.flight.flight_time_s
+    slower = [w for w in free.to_json_dict()["warnings"] if "rest-to-rest would take" in w]
+    assert len(slower) == 1 and f"{rest.flight.flight_time_s:.0f} s" in slower[0], slower
+    assert "allow a turn margin of about" in slower[0]
+    # Even with every turn at cruise the run-up, two wide turns and the run-out take longer
+    # than three lines rest to rest: said too, without a margin to allow.
+    wide = plan_fence(fence, replace(asked, turn_margin_m=15.0))
+    assert wide.flight is not None and wide.flight.slowed_points == 0
+    assert wide.flight.flight_time_s > rest.flight.flight_time_s
+    slower = [w for w in wide.to_json_dict()["warnings"] if "rest-to-rest would take" in w]
+    assert len(slower) == 1 and "turn margin" not in slower[0], slower
+    # The paper's field at 4 m: stop-free is the quicker, and nothing is said.
+    paper = plan_fence(_paper_field(), PlanRequest(width_m=4.0, bearing_deg=90.0))
+    assert not any("rest-to-rest would take" in w for w in paper.to_json_dict()["warnings"])
