@@ -27,11 +27,11 @@ FIELD_FILE, FIELD_NAME = "isoxml_py.geojson", "isoxml_blt"  # 0.36 ha, Austria
 # Three lines at 16 m, one or two to a sortie: each sortie still takes off, flies to where the
 # last one stopped, covers, flies home and lands, in as little real time as that takes.
 WIDTH_M, ALTITUDE_M = 16.0, 6.0
-# A small pack, so that the field needs three: the simulator's cells at 0.56 Ah, and the
+# A small pack, so that the field needs three: the simulator's cells at 0.5 Ah, and the
 # station's energy model of the same pack (capacity x 15.4 V, the rest left at its defaults).
-# The plan has each sortie use 0.53-0.62 of the pack (0.75 less the reserve, 0.70 less the
-# margin too), as 0.7 Ah at 10 m used 0.59-0.65.
-BATTERY_AH = 0.56
+# Flown stop-free (the default), the plan has each sortie use 0.65-0.67 of the pack (0.75 less
+# the reserve, 0.70 less the margin too).
+BATTERY_AH = 0.5
 RESERVE = 0.25
 
 
