@@ -362,7 +362,14 @@ class ControlLoop:
         """
         tracker = self.tracker
         calibration = tracker.take_drag_calibration()
-        if tracker.kind is not TrackerKind.IMPROVED or calibration.samples < MIN_DRAG_FIT_SAMPLES:
+        if tracker.kind is not TrackerKind.IMPROVED:
+            return
+        if calibration.samples < MIN_DRAG_FIT_SAMPLES:
+            log.info(
+                "no drag fit from this flight: %d ticks of settled cruise, %d needed",
+                calibration.samples,
+                MIN_DRAG_FIT_SAMPLES,
+            )
             return
         configured = tracker.gains.drag_per_s
         try:

@@ -95,6 +95,9 @@ CALIBRATION_MIN_SPEED_M_S = 1.0
 _STEADY = 1e-6  # reference acceleration / jerk norms below this are cruise
 # A speed-cap cut below this is estimate noise around v_max in cruise, not braking.
 _CRUISE_CAP_NOISE_M_S2 = 0.2
+# A larger cut with the speed this close to v_max is the cap holding a vehicle that lags its
+# reference at v_max (a stop-free line after a gust): still cruise, the velocity is steady.
+_CAP_HOLD_FRACTION = 0.03
 Vec3 = tuple[float, float, float]
 _ZERO3: Vec3 = (0.0, 0.0, 0.0)
 
@@ -337,9 +340,15 @@ class Tracker:
             an, ae, speed_cut = self._cap_speed(an, ae, v, speed_max_m_s)
         (an, ae, az), clamped = self._clamp(an, ae, az)
         saturated = clamped or speed_cut > 0.0
-        # Cruising at v_max the cap trims noise-sized amounts on and off; that is still steady
-        # cruise for the drag calibration, a real cut (braking a tailwind) is not.
-        steady_cap = not clamped and speed_cut < _CRUISE_CAP_NOISE_M_S2
+        # Cruising at v_max the cap trims noise-sized amounts on and off, or holds a vehicle that
+        # lags its reference at v_max; that is still steady cruise for the drag calibration. A
+        # real cut (braking from above v_max) is not.
+        held = (
+            speed_cut > 0.0
+            and speed_max_m_s is not None
+            and (abs(math.hypot(v[0], v[1]) - speed_max_m_s) <= _CAP_HOLD_FRACTION * speed_max_m_s)
+        )
+        steady_cap = not clamped and (speed_cut < _CRUISE_CAP_NOISE_M_S2 or held)
         if not math.isfinite(an + ae + az):  # overflow of huge but finite inputs
             return _FAULT
         if improved and step and g.ki_per_s3 > 0.0 and not saturated:

@@ -532,3 +532,15 @@ def test_cruise_at_v_max_with_the_speed_cap_still_feeds_the_drag_calibration() -
     for _ in range(10):
         tracker.update(behind, fast, DT, speed_max_m_s=5.0)
     assert tracker.calibration.samples == 26  # braking is not cruise
+
+
+def test_a_vehicle_lagging_its_reference_at_v_max_still_feeds_the_drag_calibration() -> None:
+    # A stop-free line after a gust: the vehicle at v_max, half a metre behind; the cap holds it
+    # at v_max against the position feedback, and the velocity is steady: cruise.
+    tracker = make_tracker("improved")
+    ahead = Reference((0.5, 0.0, -10.0), (5.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    at_v_max = Measurement((0.0, 0.0, -10.0), (5.0, 0.0, 0.0))
+    for _ in range(100):
+        out = tracker.update(ahead, at_v_max, DT, speed_max_m_s=5.0)
+    assert out.saturated  # the cap cuts what the lag asks for
+    assert tracker.calibration.samples == 26
