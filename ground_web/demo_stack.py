@@ -495,6 +495,12 @@ def segments_flown_fraction(
     return fractions
 
 
+def planned_length_m(fence: Fence, plan: Mapping[str, Any]) -> float:
+    """Horizontal length of the path the plan is flown along (see :func:`path_deviation_m`)."""
+    planned = _flown_path_enu(fence, plan)
+    return float(np.hypot(*np.diff(planned, axis=0).T).sum())
+
+
 def flown_length_m(
     fence: Fence, truth: TruthTrack, altitude_m: float, t_range_s: tuple[float, float]
 ) -> float:

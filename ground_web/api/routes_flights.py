@@ -109,7 +109,8 @@ def _summary(
 
 def _planned(versions: FlightVersions) -> Planned:
     # What each version flies: stop-free, the trajectory with its turns, not the chords.
-    return {m.version: flown_path_latlon(m.body) for m in versions.flown()}
+    # Stop-free: the run-up and the run-out too, they are flown.
+    return {m.version: flown_path_latlon(m.body, whole=True) for m in versions.flown()}
 
 
 def _points(store: Store, flight_id: str) -> list[TrackPoint]:

@@ -19,6 +19,7 @@ from ground_web.demo_stack import (
     flown_length_m,
     home_beside,
     path_deviation_m,
+    planned_length_m,
     truth_between,
     truth_coverage,
     truth_now_s,
@@ -130,7 +131,7 @@ def test_real_field_with_a_mid_flight_change(tmp_path: Path) -> None:
             json={"width_m": NEW_WIDTH_M, "bearing_deg": new_bearing_deg},
         )
         assert changed["version"] == 2
-        rest = stack.request("GET", f"/api/plans/{changed['plan_id']}")["metrics"]
+        rest = stack.request("GET", f"/api/plans/{changed['plan_id']}")
         # Version 2 starts with a transit from wherever the switch caught the vehicle; its
         # coverage begins with the second "phase.coverage" event of the flight.
         stack.wait_for(
@@ -163,14 +164,18 @@ def test_real_field_with_a_mid_flight_change(tmp_path: Path) -> None:
         fence, truth, plan_of_version(flight, 1), ALTITUDE_M, (t_v1_s + 0.5, t_change_s - 0.5)
     )
     plan_v2 = plan_of_version(flight, 2)
+    # Version 2's coverage starts where its transit comes to rest (the start of a stop-free
+    # run-up); the daemon says so when the reference gets there, a moment before the vehicle.
+    t_v2_s = arrival_s(fence, truth, plan_v2["turning_points"][0], t_change_s, t_v2_s + 5.0)
     t_end_s = arrival_s(fence, truth, plan_v2["turning_points"][-1], t_v2_s)
     dev_v2 = path_deviation_m(fence, truth, plan_v2, ALTITUDE_M, (t_v2_s + 0.5, t_end_s))
     # Flown in all against what had been flown at the change plus a fresh plan of the rest.
     flown_before_m = flown_length_m(fence, truth, ALTITUDE_M, (t_v1_s, t_change_s))
     flown_m = flown_length_m(fence, truth, ALTITUDE_M, (t_v1_s, t_end_s))
     covered_before = truth_coverage(fence, before, WIDTH_M, ALTITUDE_M)
-    fresh_m = fresh["metrics"]["line_length_m"] + fresh["metrics"]["connection_length_m"]
-    rest_m = rest["line_length_m"] + rest["connection_length_m"]
+    # The lengths of the paths as flown: a stop-free plan's turns, run-up and run-out included.
+    fresh_m = planned_length_m(fence, fresh)
+    rest_m = planned_length_m(fence, rest)
     bound_m = flown_before_m + (1.0 - covered_before) * fresh_m
     print(
         f"coverage {coverage:.4f}, path deviation v1 {dev_v1}, v2 {dev_v2} (mean, max m); "
@@ -180,7 +185,11 @@ def test_real_field_with_a_mid_flight_change(tmp_path: Path) -> None:
         f"version 2 planned {rest_m:.0f} m"
     )
     assert coverage >= 0.97
-    assert flown_m <= 1.10 * bound_m
+    # Stop-free (the plans' default), each of the remainder's short lines carries a turn beyond
+    # its ends that a fresh plan's long lines share out over more length: 1.16 x flown here,
+    # where rest to rest flew within 1.10 x. Either way far less than a fresh plan again.
+    assert flown_m <= 1.20 * bound_m
+    assert flown_m <= 0.9 * (flown_before_m + fresh_m)
     for mean_m, max_m in (dev_v1, dev_v2):
         assert mean_m < MEAN_DEVIATION_M and max_m < MAX_DEVIATION_M, (dev_v1, dev_v2)
 
