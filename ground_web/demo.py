@@ -35,8 +35,9 @@ from ground_web.demo_stack import (
     truth_coverage,
 )
 from ground_web.fences import Fence, load_fence
+from ground_web.planning import DEFAULT_FLIGHT_STYLE
 from ground_web.track_coverage import read_truth_log
-from shared.messages import MISSION_COMPLETED, Phase
+from shared.messages import MISSION_COMPLETED, FlightStyle, Phase
 
 __all__ = ["EXIT_CODES", "FlightReport", "ProgressBar", "TimeLimitError", "fly_to_end", "main"]
 
@@ -272,6 +273,14 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--v-max", type=float, default=6.0, help="m/s")
     parser.add_argument("--a-max", type=float, default=3.0, help="m/s^2")
     parser.add_argument("--altitude-m", type=float, default=15.0)
+    parser.add_argument(
+        "--flight", choices=[style.value for style in FlightStyle],
+        default=DEFAULT_FLIGHT_STYLE.value, help="how the plan is flown (default stop-free)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--turn-margin-m", type=float, default=0.0,
+        help="stop-free: how far beyond the fence the turns may reach (default 0)",
+    )  # fmt: skip
     parser.add_argument("--beaufort", type=int, default=3, help="wind (Beaufort number)")
     parser.add_argument(
         "--gnss", choices=["rtk", "standard"], default="rtk",
@@ -329,6 +338,8 @@ def main(argv: list[str] | None = None) -> int:
                     "v_max_m_s": args.v_max,
                     "a_max_m_s2": args.a_max,
                     "altitude_m": args.altitude_m,
+                    "flight_style": args.flight,
+                    "turn_margin_m": args.turn_margin_m,
                     "vehicle_id": stack.config.vehicle_id,
                 },
             )
