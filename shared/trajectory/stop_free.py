@@ -47,9 +47,9 @@ _THROUGH_SPEEDS = (1.0, 0.4)  # of v_max cos(half the turn angle): vertex speeds
 _THROUGH_MIN_COS = 0.1  # sharper vertices than some 170 degrees are passed at rest
 
 
-#: :func:`~shared.trajectory.turn.plan_turn`, remembered: a path planned again with a few
-#: line-end speeds changed (:mod:`ground_web.turn_fit`) plans only the turns that changed.
-#: Turns are immutable values, so sharing them is safe.
+#: :func:`~shared.trajectory.turn.plan_turn`, remembered: the turn fitting
+#: (:mod:`ground_web.turn_fit`) plans the pieces of a path one turn at a time and then the whole
+#: path once, which plans none of them again. Turns are immutable values, so sharing them is safe.
 _turn = functools.lru_cache(maxsize=16_384)(plan_turn)
 
 
@@ -256,12 +256,34 @@ def line_direction(piece: Segment) -> Vec2:
     return ((x1 - x0) / length, (y1 - y0) / length)
 
 
-def _line_piece(
-    index: int, start: Vec2, end: Vec2, speeds: tuple[float, float], *, limits: Limits, jerk: float
+def line_piece(
+    index: int,
+    start_xy_m: Vec2,
+    end_xy_m: Vec2,
+    speeds_m_s: tuple[float, float],
+    limits: Limits,
+    *,
+    jerk_max_m_s3: float = TURN_JERK_M_S3,
 ) -> Segment:
-    """Line ``index`` from ``start`` at ``speeds[0]`` to ``end`` at ``speeds[1]``, at cruise
-    between them; a plain cruise when both are the cruise speed."""
+    """Line ``index`` from ``start_xy_m`` at ``speeds_m_s[0]`` to ``end_xy_m`` at
+    ``speeds_m_s[1]``, at cruise between them; a plain cruise when both are the cruise speed.
+
+    Raises
+    ------
+    TrajectoryError
+        Where no turn flies it (the message names the segment).
+
+    Examples
+    --------
+    >>> limits = Limits(8.0, 3.0)
+    >>> type(line_piece(0, (0.0, 0.0), (50.0, 0.0), (8.0, 8.0), limits)).__name__
+    'CruiseSegment'
+    >>> slowed = line_piece(0, (0.0, 0.0), (50.0, 0.0), (8.0, 2.0), limits)
+    >>> slowed.end_velocity_xy_m_s, round(slowed.duration_s, 2)
+    ((2.0, 0.0), 7.11)
+    """
     v = limits.v_max_m_s
+    start, end, speeds = start_xy_m, end_xy_m, speeds_m_s
     if min(speeds) >= v * (1.0 - 1e-12):
         return CruiseSegment(start, end, v, limits)
     dx, dy = end[0] - start[0], end[1] - start[1]
@@ -270,10 +292,106 @@ def _line_piece(
     try:
         return _turn(
             start, (speeds[0] * ux, speeds[0] * uy), end, (speeds[1] * ux, speeds[1] * uy),
-            limits, jerk_max_m_s3=jerk,
+            limits, jerk_max_m_s3=jerk_max_m_s3,
         )  # fmt: skip
     except TrajectoryError as error:
         raise TrajectoryError(f"segment {index} (line): {error}") from error
+
+
+def corner_loop(
+    index: int,
+    velocity_in_xy_m_s: Vec2,
+    velocity_out_xy_m_s: Vec2,
+    at_xy_m: Vec2,
+    limits: Limits,
+    *,
+    jerk_max_m_s3: float = TURN_JERK_M_S3,
+) -> TurnSegment | None:
+    """The loop at ``at_xy_m`` from the end of line ``index`` onto the line after it (``None``
+    where the velocity does not change: the lines are chained at cruise).
+
+    Raises
+    ------
+    TrajectoryError
+        Where no turn flies it (the message names the segment).
+
+    Examples
+    --------
+    A right angle at cruise: the loop goes on beyond the corner and comes back to it.
+
+    >>> loop = corner_loop(0, (8.0, 0.0), (0.0, 8.0), (50.0, 0.0), Limits(8.0, 3.0))
+    >>> loop.start_xy_m == loop.end_xy_m == (50.0, 0.0), round(loop.overshoot_start_m, 1)
+    (True, 15.9)
+    >>> corner_loop(0, (8.0, 0.0), (8.0, 0.0), (50.0, 0.0), Limits(8.0, 3.0)) is None
+    True
+    """
+    if math.dist(velocity_in_xy_m_s, velocity_out_xy_m_s) <= JOIN_TOLERANCE_M_S:
+        return None
+    try:
+        return _turn(
+            at_xy_m, velocity_in_xy_m_s, at_xy_m, velocity_out_xy_m_s, limits,
+            jerk_max_m_s3=jerk_max_m_s3,
+        )  # fmt: skip
+    except TrajectoryError as error:
+        raise TrajectoryError(
+            f"segment {index} (line): the corner onto line {index + 1}: {error}"
+        ) from error
+
+
+def run_up_turn(
+    start_xy_m: Vec2,
+    velocity_xy_m_s: Vec2,
+    direction_xy: Vec2,
+    limits: Limits,
+    *,
+    jerk_max_m_s3: float = TURN_JERK_M_S3,
+) -> TurnSegment | None:
+    """The run from rest, on the backward extension of the path's first line (unit vector
+    ``direction_xy``), to its start ``start_xy_m`` at ``velocity_xy_m_s`` (``None`` at rest).
+
+    Examples
+    --------
+    >>> run_up = run_up_turn((0.0, 0.0), (8.0, 0.0), (1.0, 0.0), Limits(8.0, 3.0))
+    >>> [round(c, 2) for c in run_up.start_xy_m], round(run_up.duration_s, 2)
+    ([-11.87, 0.0], 2.97)
+    """
+    speed = math.hypot(*velocity_xy_m_s)
+    if speed <= 0.0:
+        return None
+    lead_m = run_up_length_m(speed, limits, jerk_max_m_s3)
+    (x, y), (ux, uy) = start_xy_m, direction_xy
+    return _turn(
+        (x - lead_m * ux, y - lead_m * uy), _ZERO, (x, y), velocity_xy_m_s,
+        limits, jerk_max_m_s3=jerk_max_m_s3,
+    )  # fmt: skip
+
+
+def run_out_turn(
+    end_xy_m: Vec2,
+    velocity_xy_m_s: Vec2,
+    direction_xy: Vec2,
+    limits: Limits,
+    *,
+    jerk_max_m_s3: float = TURN_JERK_M_S3,
+) -> TurnSegment | None:
+    """The brake from the end ``end_xy_m`` of the path's last line (unit vector
+    ``direction_xy``), passed at ``velocity_xy_m_s``, to rest beyond it (``None`` at rest).
+
+    Examples
+    --------
+    >>> run_out = run_out_turn((50.0, 0.0), (8.0, 0.0), (1.0, 0.0), Limits(8.0, 3.0))
+    >>> [round(c, 2) for c in run_out.end_xy_m], run_out.end_velocity_xy_m_s
+    ([61.87, 0.0], (0.0, 0.0))
+    """
+    speed = math.hypot(*velocity_xy_m_s)
+    if speed <= 0.0:
+        return None
+    lead_m = run_up_length_m(speed, limits, jerk_max_m_s3)
+    (x, y), (ux, uy) = end_xy_m, direction_xy
+    return _turn(
+        (x, y), velocity_xy_m_s, (x + lead_m * ux, y + lead_m * uy), _ZERO,
+        limits, jerk_max_m_s3=jerk_max_m_s3,
+    )  # fmt: skip
 
 
 def _straight_up_m(limits: Limits, jerk_max_m_s3: float) -> float:
@@ -399,6 +517,74 @@ def _through_link(
     return best[1]
 
 
+def connections_between(
+    points_xy_m: Sequence[Vec2],
+    start_velocity_xy_m_s: Vec2,
+    end_velocity_xy_m_s: Vec2,
+    limits: Limits,
+    *,
+    jerk_max_m_s3: float = TURN_JERK_M_S3,
+    vertex_speeds_m_s: Sequence[float] | None = None,
+    first_index: int = 0,
+) -> tuple[Segment, ...]:
+    """The motion between two lines: connections through ``points_xy_m``, one fewer than points.
+
+    It leaves ``points_xy_m[0]`` (the end of the line before, or the path's start) with
+    ``start_velocity_xy_m_s`` and reaches ``points_xy_m[-1]`` (the start of the line after, or
+    the path's end) with ``end_velocity_xy_m_s``; each vertex between two connections is passed
+    at most at its ``vertex_speeds_m_s`` entry (default ``v_max``). This is what
+    :func:`stop_free_path` flies between two lines, and depends on nothing else: a turn can be
+    planned again alone when its end speeds change. ``first_index`` is the mission segment index
+    of the first connection, for the messages.
+
+    Raises
+    ------
+    TrajectoryError
+        Where no turn flies a connection (the message names its segment index).
+
+    Examples
+    --------
+    A turn onto the next line 6 m away, at cruise and at 2 m/s:
+
+    >>> limits = Limits(8.0, 3.0)
+    >>> fast = connections_between([(50, 0), (50, 6)], (8.0, 0.0), (-8.0, 0.0), limits)
+    >>> slow = connections_between([(50, 0), (50, 6)], (2.0, 0.0), (-2.0, 0.0), limits)
+    >>> round(fast[0].duration_s, 2), round(fast[0].overshoot_start_m, 1)
+    (5.79, 12.2)
+    >>> round(slow[0].duration_s, 2), round(slow[0].overshoot_start_m, 1)
+    (3.26, 1.7)
+    """
+    points = [check_vec2(f"points_xy_m[{i}]", p) for i, p in enumerate(points_xy_m)]
+    count = len(points) - 1
+    caps = (
+        (limits.v_max_m_s,) * (count - 1) if vertex_speeds_m_s is None else tuple(vertex_speeds_m_s)
+    )
+    if count < 1 or len(caps) != count - 1:
+        raise TrajectoryError(
+            f"connections_between needs 2 or more points and one vertex speed per inner point, "
+            f"got {len(points)} points and {len(caps)} speeds"
+        )
+    segments: list[Segment] = []
+    velocity = start_velocity_xy_m_s
+    for k in range(count):
+        index = first_index + k
+        start = (points[k], velocity)
+        if k + 1 < count:
+            # The next connection's first plan arrives as this run ends, or at rest at a vertex.
+            ahead = end_velocity_xy_m_s if k + 2 == count else _ZERO
+            seg = _through_link(
+                index, start, points[k + 1 : k + 3], ahead,
+                limits=limits, jerk_max_m_s3=jerk_max_m_s3, vertex_speed_m_s=caps[k],
+            )  # fmt: skip
+        else:
+            seg = _connection(
+                index, start, (points[k + 1], end_velocity_xy_m_s), limits, jerk_max_m_s3
+            )
+        segments.append(seg)
+        velocity = seg.end_velocity_xy_m_s
+    return tuple(segments)
+
+
 def stop_free_path(
     points_xy_m: Sequence[Vec2],
     kinds: Sequence[str],
@@ -467,18 +653,14 @@ def stop_free_path(
     v = limits.v_max_m_s
     speeds = _point_speeds(point_speeds_m_s, len(points), v)
     cruises: list[Segment | None] = [
-        _line_piece(
-            i,
-            points[i],
-            points[i + 1],
-            (speeds[i], speeds[i + 1]),
-            limits=limits,
-            jerk=jerk_max_m_s3,
+        line_piece(
+            i, points[i], points[i + 1], (speeds[i], speeds[i + 1]), limits,
+            jerk_max_m_s3=jerk_max_m_s3,
         )
         if kind == LINE
         else None
         for i, kind in enumerate(kinds_t)
-    ]
+    ]  # fmt: skip
 
     def entry_velocity(i: int) -> Vec2:  # the velocity segment i starts with
         cruise = cruises[i] if 0 <= i < n else None
@@ -486,57 +668,57 @@ def stop_free_path(
 
     segments: list[Segment] = []
     motions: list[_Motion] = []
-    for i, cruise in enumerate(cruises):
-        if cruise is None:
-            start = (points[i], segments[-1].end_velocity_xy_m_s if segments else _ZERO)
-            if i + 1 < n and cruises[i + 1] is None:
-                seg = _through_link(
-                    i, start, points[i + 1 : i + 3], entry_velocity(i + 2),
-                    limits=limits, jerk_max_m_s3=jerk_max_m_s3, vertex_speed_m_s=speeds[i + 1],
-                )  # fmt: skip
-            else:
-                end = (points[i + 1], entry_velocity(i + 1))
-                seg = _connection(i, start, end, limits, jerk_max_m_s3)
-            after = i - 1 if i > 0 and cruises[i - 1] is not None else None
-            before = i + 1 if i + 1 < n and cruises[i + 1] is not None else None
-            segments.append(seg)
-            motions.append(_Motion(seg, after, before))
+    i = 0
+    while i < n:
+        cruise = cruises[i]
+        if cruise is None:  # a run of connections, from line i - 1 (if any) to the next line
+            last = i
+            while last + 1 < n and cruises[last + 1] is None:
+                last += 1
+            start_velocity = segments[-1].end_velocity_xy_m_s if segments else _ZERO
+            run = connections_between(
+                points[i : last + 2], start_velocity, entry_velocity(last + 1), limits,
+                jerk_max_m_s3=jerk_max_m_s3, vertex_speeds_m_s=speeds[i + 1 : last + 1],
+                first_index=i,
+            )  # fmt: skip
+            for k, seg in enumerate(run, start=i):
+                after = k - 1 if k > 0 and cruises[k - 1] is not None else None
+                before = k + 1 if k + 1 < n and cruises[k + 1] is not None else None
+                segments.append(seg)
+                motions.append(_Motion(seg, after, before))
+            i = last + 1
             continue
         following = cruises[i + 1] if i + 1 < n else None
-        v_next = following.start_velocity_xy_m_s if following is not None else None
-        v_here = cruise.end_velocity_xy_m_s
-        if v_next is None or math.dist(v_here, v_next) <= JOIN_TOLERANCE_M_S:
-            segments.append(cruise)
-            continue
-        # A corner between two lines: fly this line to its end, then loop back onto the next.
-        try:
-            loop = _turn(
-                points[i + 1], v_here, points[i + 1], v_next, limits, jerk_max_m_s3=jerk_max_m_s3
+        loop = (
+            None
+            if following is None
+            else corner_loop(
+                i, cruise.end_velocity_xy_m_s, following.start_velocity_xy_m_s, points[i + 1],
+                limits, jerk_max_m_s3=jerk_max_m_s3,
             )
-        except TrajectoryError as error:
-            raise TrajectoryError(
-                f"segment {i} (line): the corner onto line {i + 1}: {error}"
-            ) from error
-        segments.append(ChainedSegment([cruise, loop], kind=LINE))
-        motions.append(_Motion(loop, i, i + 1))
+        )  # fmt: skip
+        if loop is None:
+            segments.append(cruise)
+        else:
+            segments.append(ChainedSegment([cruise, loop], kind=LINE))
+            motions.append(_Motion(loop, i, i + 1))
+        i += 1
 
     run_up = run_out = None
-    first, last = cruises[0], cruises[-1]
-    if first is not None and math.hypot(*first.start_velocity_xy_m_s) > 0.0:
-        lead_m = run_up_length_m(math.hypot(*first.start_velocity_xy_m_s), limits, jerk_max_m_s3)
-        (x, y), (ux, uy) = first.start_xy_m, line_direction(first)
-        run_up = _turn(
-            (x - lead_m * ux, y - lead_m * uy), _ZERO, (x, y), first.start_velocity_xy_m_s,
-            limits, jerk_max_m_s3=jerk_max_m_s3,
+    first, last_piece = cruises[0], cruises[-1]
+    if first is not None:
+        run_up = run_up_turn(
+            first.start_xy_m, first.start_velocity_xy_m_s, line_direction(first), limits,
+            jerk_max_m_s3=jerk_max_m_s3,
         )  # fmt: skip
+    if run_up is not None:
         motions.insert(0, _Motion(run_up, None, 0))
-    if last is not None and math.hypot(*last.end_velocity_xy_m_s) > 0.0:
-        lead_m = run_up_length_m(math.hypot(*last.end_velocity_xy_m_s), limits, jerk_max_m_s3)
-        (x, y), (ux, uy) = last.end_xy_m, line_direction(last)
-        run_out = _turn(
-            (x, y), last.end_velocity_xy_m_s, (x + lead_m * ux, y + lead_m * uy), _ZERO,
+    if last_piece is not None:
+        run_out = run_out_turn(
+            last_piece.end_xy_m, last_piece.end_velocity_xy_m_s, line_direction(last_piece),
             limits, jerk_max_m_s3=jerk_max_m_s3,
         )  # fmt: skip
+    if run_out is not None:
         motions.append(_Motion(run_out, n - 1, None))
     chain = MissionTrajectory(
         [*([run_up] if run_up else []), *segments, *([run_out] if run_out else [])]
