@@ -4,15 +4,22 @@ At cruise speed a boustrophedon turn reaches some ``v^2 / (2 a)`` beyond the lin
 8 m/s and 3 m/s^2). Where the turn area (fence + turn margin, holes excluded) is shorter than
 that, the line ends next to the turn are passed at a lower speed: the line slows down before its
 end, inside the field, and the turn, smaller at that speed, fits. :func:`fit_turns` finds those
-speeds, one per turning point, by flying the whole path through the trajectory code the daemon
-flies (:func:`shared.trajectory.stop_free_path`) and lowering the speed at the line ends next to
-each stretch that leaves the area, until none does.
+speeds, one per turning point, with the trajectory code the daemon flies
+(:mod:`shared.trajectory.stop_free`), lowering the speed at the line ends next to each stretch
+that leaves the area, until none does.
+
+A stretch depends only on the speeds of a few turning points (a line on its two ends, the motion
+between two lines on the end of the one, the start of the other and the vertices between), so
+each round plans and checks again only the parts whose speeds changed, and the whole path is
+built once, at the end, from turns already planned.
 """
 
 from __future__ import annotations
 
+import functools
+import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,8 +28,25 @@ import shapely
 from shapely.geometry.base import BaseGeometry
 
 from ground_web.coverage import CoverageError
-from shared.trajectory import CruiseSegment, Limits, Segment, StopFreePath, stop_free_path
-from shared.trajectory.stop_free import run_up_length_m
+from shared.trajectory import (
+    ChainedSegment,
+    CruiseSegment,
+    Limits,
+    Segment,
+    StopFreePath,
+    TurnSegment,
+    stop_free_path,
+)
+from shared.trajectory.base import check_vec2
+from shared.trajectory.stop_free import (
+    LINE,
+    connections_between,
+    corner_loop,
+    line_piece,
+    run_out_turn,
+    run_up_length_m,
+    run_up_turn,
+)
 
 __all__ = ["AREA_TOLERANCE_M", "MIN_TURN_SPEED_M_S", "FittedTurns", "excursions_m", "fit_turns"]
 
@@ -38,6 +62,7 @@ _SAFETY = 0.9  # of the room a turn has: the reach is only close to a straight b
 _STEP = 0.75  # a slowed point is at least this much slower each round: few rounds
 
 Vec2 = tuple[float, float]
+FloatArray = npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -55,6 +80,74 @@ class FittedTurns:
     stops: int = 0
 
 
+def _positions(segment: Segment, times_s: FloatArray) -> FloatArray:
+    """``segment.sample(t).position_xy_m`` at each time, as an ``(n, 2)`` array, to the bit:
+    the same arithmetic in the same order, on arrays."""
+    if isinstance(segment, TurnSegment):
+        out = np.empty((times_s.size, 2))
+        starts = np.asarray(segment.section_times_s)
+        k = np.maximum(np.searchsorted(starts, times_s, side="right") - 1, 0)
+        s = np.asarray(segment.sections)[k]
+        dt = times_s - starts[k]
+        out[:, 0] = s[:, 0] + dt * (s[:, 2] + dt * (s[:, 4] / 2.0 + dt * s[:, 6] / 6.0))
+        out[:, 1] = s[:, 1] + dt * (s[:, 3] + dt * (s[:, 5] / 2.0 + dt * s[:, 7] / 6.0))
+        out[times_s <= 0.0] = segment.start_xy_m
+        out[times_s >= segment.duration_s] = segment.end_xy_m
+        return out
+    if isinstance(segment, CruiseSegment):
+        along = segment.speed_m_s * np.maximum(times_s, 0.0)
+        (x0, y0), (ux, uy) = segment.start_xy_m, segment.direction_xy
+        out = np.column_stack((x0 + ux * along, y0 + uy * along))
+        out[times_s >= segment.duration_s] = segment.end_xy_m
+        return out
+    if isinstance(segment, ChainedSegment):
+        pieces = segment.pieces
+        starts = np.asarray(
+            list(itertools.accumulate((p.duration_s for p in pieces[:-1]), initial=0.0))
+        )
+        local = np.maximum(times_s, 0.0)
+        k = np.searchsorted(starts, local, side="right") - 1
+        local = local - starts[k]
+        at_end = times_s >= segment.duration_s
+        k[at_end] = len(pieces) - 1
+        local[at_end] = pieces[-1].duration_s
+        out = np.empty((times_s.size, 2))
+        for i, piece in enumerate(pieces):
+            mine = k == i
+            if mine.any():
+                out[mine] = _positions(piece, local[mine])
+        return out
+    return np.asarray([segment.sample(float(t)).position_xy_m for t in times_s], dtype=np.float64)
+
+
+def _check_times_s(duration_s: float) -> FloatArray:
+    """The times a piece is checked at: every 0.1 s or less, both ends included."""
+    steps = max(math.ceil(duration_s / _CHECK_STEP_S), 1)
+    return np.asarray(duration_s * np.arange(steps + 1) / steps, dtype=np.float64)
+
+
+def _outside_m(area: BaseGeometry, xy: FloatArray) -> FloatArray:
+    """Each point's distance outside ``area``: 0.0 inside (a prepared point-in-polygon test,
+    far cheaper than a distance), the distance only for the rest. Prepares ``area`` in place
+    (:func:`shapely.prepare`), which changes nothing but the speed of later tests."""
+    shapely.prepare(area)
+    out = np.zeros(len(xy))
+    if len(xy):
+        rest = ~shapely.contains_xy(area, xy[:, 0], xy[:, 1])
+        if rest.any():
+            out[rest] = shapely.distance(area, shapely.points(xy[rest]))
+    return out
+
+
+def _pieces_outside_m(pieces: Sequence[Segment], area: BaseGeometry) -> list[float]:
+    """How far each piece gets outside ``area``, sampled as :func:`excursions_m` samples."""
+    if not pieces:
+        return []
+    xy = [_positions(piece, _check_times_s(piece.duration_s)) for piece in pieces]
+    starts = np.cumsum([0, *(len(p) for p in xy[:-1])])
+    return [float(d) for d in np.maximum.reduceat(_outside_m(area, np.concatenate(xy)), starts)]
+
+
 def excursions_m(
     path: StopFreePath, area: BaseGeometry
 ) -> tuple[list[int], npt.NDArray[np.float64]]:
@@ -70,15 +163,13 @@ def excursions_m(
     if path.run_out is not None:
         pieces.append((len(path.segments), path.run_out))
     indices: list[int] = []
-    xy: list[tuple[float, float]] = []
+    xy: list[FloatArray] = []
     for index, piece in pieces:
-        steps = max(math.ceil(piece.duration_s / _CHECK_STEP_S), 1)
-        for k in range(steps + 1):
-            xy.append(piece.sample(piece.duration_s * k / steps).position_xy_m)
-            indices.append(index)
+        xy.append(_positions(piece, _check_times_s(piece.duration_s)))
+        indices += [index] * len(xy[-1])
     if not xy:
         return [], np.zeros(0)
-    return indices, np.asarray(shapely.distance(area, shapely.points(xy)), dtype=np.float64)
+    return indices, _outside_m(area, np.concatenate(xy))
 
 
 def _points_to_slow(kinds: Sequence[str], index: int) -> list[int]:
@@ -110,6 +201,136 @@ def _speed_for_reach(reach_m: float, limits: Limits, jerk_max_m_s3: float) -> fl
     return lo
 
 
+def _straight_change_m(v0_m_s: float, v1_m_s: float, limits: Limits, jerk_max_m_s3: float) -> float:
+    """How far a time-optimal, jerk-limited straight change from ``v0_m_s`` to ``v1_m_s`` goes.
+
+    Examples
+    --------
+    >>> round(_straight_change_m(8.0, 2.0, Limits(8.0, 3.0), 10.0), 2)
+    11.5
+    """
+    dv, a = abs(v1_m_s - v0_m_s), limits.a_max_m_s2
+    if dv >= a * a / jerk_max_m_s3:
+        duration_s = dv / a + a / jerk_max_m_s3
+    else:
+        duration_s = 2.0 * math.sqrt(dv / jerk_max_m_s3)
+    return (v0_m_s + v1_m_s) / 2.0 * duration_s  # the profile is symmetric in time
+
+
+@dataclass(frozen=True)
+class _Part:
+    """A part of the path planned on its own: the turning points whose speeds shape it, and
+    how to plan it, as (segment index, motion to check) pairs."""
+
+    points: frozenset[int]
+    plan: Callable[[], list[tuple[int, Segment]]]
+
+
+@dataclass(frozen=True)
+class _Lines:
+    """The path's turning points and lines: each line's unit vector (``None`` for a
+    connection) and whether the line lies in the turn area."""
+
+    points: list[Vec2]
+    kinds: tuple[str, ...]
+    directions: list[Vec2 | None]
+    in_area: list[bool]
+
+    @classmethod
+    def of(cls, points: list[Vec2], kinds: tuple[str, ...], area: BaseGeometry) -> _Lines:
+        directions: list[Vec2 | None] = []
+        for i, kind in enumerate(kinds):
+            # As the line pieces have it, so that velocities built here match to the bit.
+            dx, dy = points[i + 1][0] - points[i][0], points[i + 1][1] - points[i][1]
+            length = math.hypot(dx, dy)
+            directions.append((dx / length, dy / length) if kind == LINE else None)
+        shapely.prepare(area)
+        lines = shapely.linestrings([[points[i], points[i + 1]] for i in range(len(kinds))])
+        return cls(points, kinds, directions, shapely.covered_by(lines, area).tolist())
+
+    def velocity(self, line: int, speed_m_s: float) -> Vec2:
+        """The velocity along ``line`` at ``speed_m_s`` (zero past either end of the path)."""
+        if not 0 <= line < len(self.kinds):
+            return (0.0, 0.0)
+        u = self.directions[line]
+        assert u is not None
+        return (speed_m_s * u[0], speed_m_s * u[1])
+
+
+def _parts(lines: _Lines, limits: Limits, jerk_max_m_s3: float, speeds: list[float]) -> list[_Part]:
+    """The run-up, each line (with its loop onto a next line), each run of connections between
+    two lines, and the run-out, planned as :func:`~shared.trajectory.stop_free_path` plans them
+    at the current ``speeds``; in path order."""
+    points, kinds, n = lines.points, lines.kinds, len(lines.kinds)
+    v = limits.v_max_m_s
+    parts: list[_Part] = []
+
+    def line(i: int) -> list[tuple[int, Segment]]:
+        ends = (speeds[i], speeds[i + 1])
+        loop = None
+        if i + 1 < n and kinds[i + 1] == LINE:
+            loop = corner_loop(
+                i, lines.velocity(i, ends[1]), lines.velocity(i + 1, ends[1]), points[i + 1],
+                limits, jerk_max_m_s3=jerk_max_m_s3,
+            )  # fmt: skip
+        if loop is None and min(ends) >= v * (1.0 - 1e-12):
+            return []  # a plain cruise, along the line
+        if loop is None and lines.in_area[i]:
+            length_m = math.dist(points[i], points[i + 1])
+            if length_m >= 1.05 * _straight_change_m(*ends, limits, jerk_max_m_s3) + 0.01:
+                # Room for the speed change: the piece stays on its line, which is in the
+                # area. Not planned until the whole path is.
+                return []
+        piece = line_piece(i, points[i], points[i + 1], ends, limits, jerk_max_m_s3=jerk_max_m_s3)
+        return [(i, piece if loop is None else ChainedSegment([piece, loop], kind=LINE))]
+
+    def link(first: int, last: int) -> list[tuple[int, Segment]]:
+        run = connections_between(
+            points[first : last + 2],
+            lines.velocity(first - 1, speeds[first]),
+            lines.velocity(last + 1, speeds[last + 1]),
+            limits,
+            jerk_max_m_s3=jerk_max_m_s3,
+            vertex_speeds_m_s=speeds[first + 1 : last + 1],
+            first_index=first,
+        )
+        return list(enumerate(run, start=first))
+
+    def run_up() -> list[tuple[int, Segment]]:
+        u = lines.directions[0]
+        assert u is not None
+        turn = run_up_turn(
+            points[0], lines.velocity(0, speeds[0]), u, limits, jerk_max_m_s3=jerk_max_m_s3
+        )
+        return [] if turn is None else [(-1, turn)]
+
+    def run_out() -> list[tuple[int, Segment]]:
+        u = lines.directions[n - 1]
+        assert u is not None
+        turn = run_out_turn(
+            points[n], lines.velocity(n - 1, speeds[n]), u, limits, jerk_max_m_s3=jerk_max_m_s3
+        )
+        return [] if turn is None else [(n, turn)]
+
+    if kinds[0] == LINE:
+        parts.append(_Part(frozenset({0}), run_up))
+    i = 0
+    while i < n:
+        if kinds[i] == LINE:
+            parts.append(_Part(frozenset({i, i + 1}), functools.partial(line, i)))
+            i += 1
+            continue
+        last = i
+        while last + 1 < n and kinds[last + 1] != LINE:
+            last += 1
+        # The end of the line before, the vertices, the start of the line after.
+        parts.append(_Part(frozenset(range(i, last + 2)), functools.partial(link, i, last)))
+        i = last + 1
+    if kinds[-1] == LINE:
+        parts.append(_Part(frozenset({n}), run_out))
+    return parts
+
+
 def fit_turns(
     points_xy_m: Sequence[Vec2], kinds: Sequence[str], limits: Limits, area: BaseGeometry
 ) -> FittedTurns:
@@ -117,7 +338,8 @@ def fit_turns(
 
     A stretch that does not fit even with its line ends at :data:`MIN_TURN_SPEED_M_S` stops
     at them: the link between the stops is then flown along its chord, as rest to rest (and
-    accepted as the planner drew it).
+    accepted as the planner drew it). Each round plans and checks again only the parts of the
+    path whose speeds changed; the result is the same as planning the whole path every round.
 
     Raises
     ------
@@ -137,21 +359,30 @@ def fit_turns(
     >>> round(fitted.full_speed_excess_m, 1), round(fitted.path.line_cruise_fraction, 2)
     (10.2, 0.64)
     """
+    # At cruise first, as a whole: it checks the points and kinds, and plans the cruise turns.
+    cruise = stop_free_path(points_xy_m, kinds, limits)
+    jerk = cruise.jerk_max_m_s3
+    points = [check_vec2(f"points_xy_m[{i}]", p) for i, p in enumerate(points_xy_m)]
     v = limits.v_max_m_s
-    speeds = [v] * len(points_xy_m)
-    jerk = None
+    speeds = [v] * len(points)
+    parts = _parts(_Lines.of(points, cruise.kinds, area), limits, jerk, speeds)
+    outside: list[list[tuple[int, float]]] = [[] for _ in parts]
+    changed = set(range(len(points)))
     first_excess = 0.0
     for round_ in range(_ROUNDS):
-        path = stop_free_path(points_xy_m, kinds, limits, point_speeds_m_s=speeds)
-        jerk = path.jerk_max_m_s3
-        indices, outside = excursions_m(path, area)
+        redo = [k for k, part in enumerate(parts) if not changed.isdisjoint(part.points)]
+        planned = [parts[k].plan() for k in redo]
+        flat = [motion for motions in planned for _, motion in motions]
+        distances = iter(_pieces_outside_m(flat, area))
+        for k, motions in zip(redo, planned, strict=True):
+            outside[k] = [(index, next(distances)) for index, _ in motions]
         if round_ == 0:
-            first_excess = float(outside.max(initial=0.0))
+            first_excess = max((d for found in outside for _, d in found), default=0.0)
         worst: dict[int, float] = {}
-        for index, excess in zip(indices, outside.tolist(), strict=True):
+        for index, excess in itertools.chain.from_iterable(outside):
             if excess <= AREA_TOLERANCE_M:
                 continue
-            to_slow = [p for p in _points_to_slow(path.kinds, index) if speeds[p]]
+            to_slow = [p for p in _points_to_slow(cruise.kinds, index) if speeds[p]]
             if not to_slow:
                 # Stops at every point that shapes it: the motion is the straight chord the
                 # planner drew, which rest-to-rest flies too.
@@ -159,10 +390,14 @@ def fit_turns(
             for point in to_slow:
                 worst[point] = max(worst.get(point, 0.0), excess)
         if not worst:
+            # Built once, of the turns planned above (remembered by the trajectory code).
+            path = stop_free_path(points, cruise.kinds, limits, point_speeds_m_s=speeds)
             slowed = sum(1 for s in speeds if s < v)
             return FittedTurns(path, slowed, first_excess, sum(1 for s in speeds if s == 0.0))
+        changed = set()
         for point, excess in worst.items():
             now = speeds[point]
+            changed.add(point)
             if now <= MIN_TURN_SPEED_M_S * (1.0 + 1e-9):
                 speeds[point] = 0.0  # stop there: the link between stops follows its chord
                 continue
