@@ -185,9 +185,10 @@ def test_moving_start_property(
     )
     assert dv <= seg.peak_acceleration_m_s2 * (t[1] - t[0]) * (1 + 1e-6) + 1e-12
     if not seg.within_limits:  # type: ignore[attr-defined]
-        # Only starts near a limit and pushing past it: the least overshoot is small.
+        # Only starts near a limit and pushing past it: the least overshoot is small. At the
+        # speed limit itself any push goes past it (the acceleration cannot drop at once).
         assert max(seg.peak_velocity_m_s / v_max, seg.peak_acceleration_m_s2 / a_max) < 1.2
-        assert v_polar[1] > 0.5 and a_polar[1] > 0.1
+        assert v_polar[1] > 0.5 and (a_polar[1] > 0.1 or v_polar[1] > 0.99)
     else:
         assert seg.peak_velocity_m_s <= v_max * (1 + 1e-9)
         assert seg.peak_acceleration_m_s2 <= a_max * (1 + 1e-9)
