@@ -19,7 +19,7 @@ from __future__ import annotations
 import functools
 import itertools
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,7 +48,15 @@ from shared.trajectory.stop_free import (
     run_up_turn,
 )
 
-__all__ = ["AREA_TOLERANCE_M", "MIN_TURN_SPEED_M_S", "FittedTurns", "excursions_m", "fit_turns"]
+__all__ = [
+    "AREA_TOLERANCE_M",
+    "MIN_TURN_SPEED_M_S",
+    "FittedTurns",
+    "checked_pieces",
+    "excursions_m",
+    "fit_turns",
+    "points_to_slow",
+]
 
 MIN_TURN_SPEED_M_S = 0.5
 """Line ends are not passed slower than this: a turn that needs less stops there instead (the
@@ -154,6 +162,19 @@ def excursions_m(
     """How far the path gets outside ``area``: samples every 0.1 s of everything but the plain
     cruises (straight lines between two points of the field), as the segment index of each
     (-1: the run-up, ``len(segments)``: the run-out) and its distance outside."""
+    indices: list[int] = []
+    xy: list[FloatArray] = []
+    for index, piece in checked_pieces(path):
+        xy.append(_positions(piece, _check_times_s(piece.duration_s)))
+        indices += [index] * len(xy[-1])
+    if not xy:
+        return [], np.zeros(0)
+    return indices, _outside_m(area, np.concatenate(xy))
+
+
+def checked_pieces(path: StopFreePath) -> list[tuple[int, Segment]]:
+    """What is checked against the turn area: everything but the plain cruises, each with its
+    segment index (-1: the run-up, ``len(segments)``: the run-out)."""
     pieces: list[tuple[int, Segment]] = []
     if path.run_up is not None:
         pieces.append((-1, path.run_up))
@@ -162,14 +183,33 @@ def excursions_m(
     ]
     if path.run_out is not None:
         pieces.append((len(path.segments), path.run_out))
-    indices: list[int] = []
-    xy: list[FloatArray] = []
-    for index, piece in pieces:
-        xy.append(_positions(piece, _check_times_s(piece.duration_s)))
-        indices += [index] * len(xy[-1])
-    if not xy:
-        return [], np.zeros(0)
-    return indices, _outside_m(area, np.concatenate(xy))
+    return pieces
+
+
+def points_to_slow(
+    outside: Iterable[tuple[int, float]], kinds: Sequence[str], speeds: Sequence[float]
+) -> dict[int, float]:
+    """The turning points to slow, each with the largest excursion it shapes, from (segment
+    index, distance outside the area) pairs; points already at rest are not slowed again.
+
+    Examples
+    --------
+    The run-up (-1) and the loop at the end of line 0 leave the area, the turn onto line 2
+    (segment 1) only by the tolerance:
+
+    >>> points_to_slow([(-1, 0.4), (0, 1.2), (1, 0.01)], ["line", "line", "line"], [8.0] * 4)
+    {0: 0.4, 1: 1.2}
+    """
+    worst: dict[int, float] = {}
+    for index, excess in outside:
+        if excess <= AREA_TOLERANCE_M:
+            continue
+        to_slow = [p for p in _points_to_slow(kinds, index) if speeds[p]]
+        # No point to slow: it stops at every point that shapes it, and the motion is the
+        # straight chord the planner drew, which rest-to-rest flies too.
+        for point in to_slow:
+            worst[point] = max(worst.get(point, 0.0), excess)
+    return worst
 
 
 def _points_to_slow(kinds: Sequence[str], index: int) -> list[int]:
@@ -378,17 +418,7 @@ def fit_turns(
             outside[k] = [(index, next(distances)) for index, _ in motions]
         if round_ == 0:
             first_excess = max((d for found in outside for _, d in found), default=0.0)
-        worst: dict[int, float] = {}
-        for index, excess in itertools.chain.from_iterable(outside):
-            if excess <= AREA_TOLERANCE_M:
-                continue
-            to_slow = [p for p in _points_to_slow(cruise.kinds, index) if speeds[p]]
-            if not to_slow:
-                # Stops at every point that shapes it: the motion is the straight chord the
-                # planner drew, which rest-to-rest flies too.
-                continue
-            for point in to_slow:
-                worst[point] = max(worst.get(point, 0.0), excess)
+        worst = points_to_slow(itertools.chain.from_iterable(outside), cruise.kinds, speeds)
         if not worst:
             # Built once, of the turns planned above (remembered by the trajectory code).
             path = stop_free_path(points, cruise.kinds, limits, point_speeds_m_s=speeds)

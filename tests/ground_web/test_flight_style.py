@@ -27,18 +27,23 @@ def _paper_field() -> Fence:
     return Fence(exterior=tuple(GeoPoint(a, o) for a, o in zip(lats, lons, strict=True)))
 
 
-@pytest.mark.parametrize(("width_m", "lines"), [(4.0, 6), (6.0, 4)])
-def test_stop_free_on_the_paper_field_is_near_the_velocity_reversal_bound(
-    width_m: float, lines: int
-) -> None:
-    fence = _paper_field()
-    asked = PlanRequest(
+def _rest_to_rest(width_m: float) -> PlanRequest:
+    """The paper field's lines across its width, flown rest to rest at the paper's limits."""
+    return PlanRequest(
         width_m=width_m,
         bearing_deg=90.0,
         v_max_m_s=V,
         a_max_m_s2=A,
         flight_style=FlightStyle.REST_TO_REST,
     )
+
+
+@pytest.mark.parametrize(("width_m", "lines"), [(4.0, 6), (6.0, 4)])
+def test_stop_free_on_the_paper_field_is_near_the_velocity_reversal_bound(
+    width_m: float, lines: int
+) -> None:
+    fence = _paper_field()
+    asked = _rest_to_rest(width_m)
     rest = plan_fence(fence, asked)
     free = plan_fence(fence, replace(asked, flight_style=FlightStyle.STOP_FREE, turn_margin_m=13.0))
     assert rest.plan.turning_points_enu_m == free.plan.turning_points_enu_m
@@ -65,13 +70,7 @@ def test_without_a_turn_margin_the_turns_are_slowed_to_stay_inside_the_field(
     width_m: float,
 ) -> None:
     fence = _paper_field()
-    asked = PlanRequest(
-        width_m=width_m,
-        bearing_deg=90.0,
-        v_max_m_s=V,
-        a_max_m_s2=A,
-        flight_style=FlightStyle.REST_TO_REST,
-    )
+    asked = _rest_to_rest(width_m)
     rest = plan_fence(fence, asked)
     tight = plan_fence(fence, replace(asked, flight_style=FlightStyle.STOP_FREE))
     flight = tight.flight

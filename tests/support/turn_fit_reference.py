@@ -22,13 +22,13 @@ from ground_web.turn_fit import (
     _ROUNDS,
     _SAFETY,
     _STEP,
-    AREA_TOLERANCE_M,
     MIN_TURN_SPEED_M_S,
     FittedTurns,
-    _points_to_slow,
     _speed_for_reach,
+    checked_pieces,
+    points_to_slow,
 )
-from shared.trajectory import CruiseSegment, Limits, Segment, StopFreePath, stop_free_path
+from shared.trajectory import Limits, StopFreePath, stop_free_path
 from shared.trajectory.stop_free import run_up_length_m
 
 Vec2 = tuple[float, float]
@@ -38,17 +38,9 @@ def whole_path_excursions_m(
     path: StopFreePath, area: BaseGeometry
 ) -> tuple[list[int], npt.NDArray[np.float64]]:
     """Every non-cruise piece sampled one point at a time, every distance from shapely."""
-    pieces: list[tuple[int, Segment]] = []
-    if path.run_up is not None:
-        pieces.append((-1, path.run_up))
-    pieces += [
-        (i, seg) for i, seg in enumerate(path.segments) if not isinstance(seg, CruiseSegment)
-    ]
-    if path.run_out is not None:
-        pieces.append((len(path.segments), path.run_out))
     indices: list[int] = []
     xy: list[tuple[float, float]] = []
-    for index, piece in pieces:
+    for index, piece in checked_pieces(path):
         steps = max(math.ceil(piece.duration_s / _CHECK_STEP_S), 1)
         for k in range(steps + 1):
             xy.append(piece.sample(piece.duration_s * k / steps).position_xy_m)
@@ -72,15 +64,7 @@ def whole_path_fit_turns(
         indices, outside = whole_path_excursions_m(path, area)
         if round_ == 0:
             first_excess = float(outside.max(initial=0.0))
-        worst: dict[int, float] = {}
-        for index, excess in zip(indices, outside.tolist(), strict=True):
-            if excess <= AREA_TOLERANCE_M:
-                continue
-            to_slow = [p for p in _points_to_slow(path.kinds, index) if speeds[p]]
-            if not to_slow:
-                continue
-            for point in to_slow:
-                worst[point] = max(worst.get(point, 0.0), excess)
+        worst = points_to_slow(zip(indices, outside.tolist(), strict=True), path.kinds, speeds)
         if not worst:
             slowed = sum(1 for s in speeds if s < v)
             return FittedTurns(path, slowed, first_excess, sum(1 for s in speeds if s == 0.0))
