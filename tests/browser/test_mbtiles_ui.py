@@ -53,7 +53,9 @@ def test_an_mbtiles_file_loaded_in_the_ui_is_the_map_and_a_corrupt_one_changes_n
     expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
     toggle = page.get_by_role("button", name="Background tiles")
     expect(toggle).to_be_hidden()  # no tile source yet: the metric grid alone
-    assert map_colour_share(page, FARM_RGB) == 0.0
+    # No tiles yet: at most a few anti-aliased pixels of the orange turns come near the farm's
+    # colour (loaded, its tiles fill more than a fifth of the map).
+    assert map_colour_share(page, FARM_RGB) < 1e-3
 
     offline_map = page.get_by_role("button", name="Offline map")
     offline_map.click()

@@ -118,14 +118,23 @@ def test_stop_free_plan_asks_for_a_turn_margin_and_draws_the_turns(
     open_fence(page, ground, one_field_geojson)
     expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
     (fence,) = _stored_fences(ground)
-    rest_to_rest = count_pixels(page, CONNECTION_RGB)
     margin = page.get_by_label("Turn margin (m)", exact=True)
-    expect(margin).to_be_disabled()
-    page.get_by_label("Flight", exact=True).select_option("stop-free")
+    flight = page.get_by_role("table", name="Plan metrics").get_by_role(
+        "rowheader", name="Flight", exact=True
+    )
+    # Stop-free is the default: turns inside the fence do not fit at 8 m/s, so they are
+    # slowed, and the plan says so.
     expect(margin).to_be_enabled()
-    # Turns inside the fence do not fit at 8 m/s: they are slowed, and the plan says so.
+    expect(flight.locator("xpath=following-sibling::td[1]")).to_have_text("stop-free")
     expect(page.get_by_label("Plan warnings")).to_contain_text("flown slower than cruise")
     assert metric(page, "Lines at cruise speed") != "100.0 %"
+    # Rest to rest needs no turn margin: the straight connections alone are drawn.
+    page.get_by_label("Flight", exact=True).select_option("rest-to-rest")
+    expect(margin).to_be_disabled()
+    expect(flight.locator("xpath=following-sibling::td[1]")).to_have_text("rest to rest")
+    rest_to_rest = count_pixels(page, CONNECTION_RGB)
+    page.get_by_label("Flight", exact=True).select_option("stop-free")
+    expect(margin).to_be_enabled()
     margin.fill("40")
     body = _default_plan_body(fence["id"], flight_style="stop-free", turn_margin_m=40.0)
     expected = plan_via_api(ground, body)
