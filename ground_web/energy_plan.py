@@ -13,8 +13,9 @@ in the flight style of the plan:
   the trajectory the daemon flies): cruises exactly, turns and slowed line ends by composite
   Gauss-Legendre quadrature (:func:`segment_spend`). A sortie that starts part way joins the path
   from rest as the daemon does (:func:`shared.trajectory.stop_free_entry.entry`: the transit ends
-  at rest behind the line, a run-up follows); a sortie that ends part way brakes from the speed
-  of its last turning point, then flies home.
+  at rest behind the line, a run-up follows, or where the daemon would fly it the transit meets
+  the run-up at speed, :func:`shared.trajectory.stop_free_transit.approach`); a sortie that ends
+  part way brakes from the speed of its last turning point, then flies home.
 
 Outside the plan's path (:class:`FlightEnergy` says how the vehicle flies it):
 
@@ -43,6 +44,7 @@ from shared.trajectory import (
     ChainedSegment,
     CruiseSegment,
     Limits,
+    LineSegment,
     ProfileKind,
     RestToRestProfile,
     Segment,
@@ -52,7 +54,8 @@ from shared.trajectory import (
     rest_to_rest_profile,
 )
 from shared.trajectory.stop_free import run_up_length_m
-from shared.trajectory.stop_free_entry import entry
+from shared.trajectory.stop_free_entry import Entry, entry
+from shared.trajectory.stop_free_transit import approach
 
 __all__ = [
     "EnergyTable",
@@ -359,9 +362,11 @@ def _stop_free_table(
     """:func:`energy_table` of a stop-free path.
 
     The outbound part of a sortie that starts at segment ``k`` is what joining the path there
-    adds: the take-off, the transit to where the vehicle waits (at rest, as the daemon flies it)
-    and the difference between the joining flight and the path's own segment ``k`` (the run-up,
-    or a turn from rest in place of one at speed). The inbound part from turning point ``k`` is a
+    adds: the take-off, the transit to where the vehicle waits (at rest) and the difference
+    between the joining flight and the path's own segment ``k`` (the run-up, or a turn from rest
+    in place of one at speed); or, from a home on the line's axis, the transit onto the run-up at
+    speed and the rest of the joining flight. Either is what the daemon flies from a hover at
+    home. The inbound part from turning point ``k`` is a
     straight brake from its speed there and the flight home from where the brake ends; from the
     last point it is the path's run-out and the flight home.
     """
@@ -372,9 +377,15 @@ def _stop_free_table(
     outbound: list[Spend] = []
     for k in range(n):
         joined = entry(path, k, 0.0)
-        transit = move_spend(math.dist(home_xy_m, joined.rest_xy_m), limits, model)
+        at_speed = _approach_from_home(joined, home_xy_m, path)
+        if at_speed is None:
+            transit = move_spend(math.dist(home_xy_m, joined.rest_xy_m), limits, model)
+            extra = segment_spend(joined.segment, model)
+        else:
+            assert joined.onward is not None
+            transit = segment_spend(at_speed, model)
+            extra = segment_spend(joined.onward, model)
         own = segments[k] if k < n - 1 else segment_spend(path.flown_segment(k), model)
-        extra = segment_spend(joined.segment, model)
         outbound.append(
             takeoff + transit + Spend(extra.energy_wh - own.energy_wh, extra.time_s - own.time_s)
         )
@@ -390,6 +401,22 @@ def _stop_free_table(
     run_out = segment_spend(path.run_out, model) if path.run_out is not None else ZERO_SPEND
     inbound.append(run_out + home_from(path.end_xy_m))
     return EnergyTable(segments, tuple(outbound), tuple(inbound), path.kinds)
+
+
+def _approach_from_home(
+    joined: Entry, home_xy_m: tuple[float, float], path: StopFreePath
+) -> Segment | None:
+    """The daemon's transit from a hover at home onto the run-up at speed, if it flies one."""
+    if joined.run_up is None or joined.onward is None:
+        return None
+    stopping = LineSegment.rest_to_rest(home_xy_m, joined.rest_xy_m, path.limits)
+    return approach(
+        (home_xy_m, (0.0, 0.0)),
+        joined.run_up,
+        stopping,
+        path.limits,
+        jerk_max_m_s3=path.jerk_max_m_s3,
+    )
 
 
 def _brake(

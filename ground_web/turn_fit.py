@@ -46,6 +46,7 @@ from shared.trajectory.stop_free import (
     run_out_turn,
     run_up_length_m,
     run_up_turn,
+    straight_change_m,
 )
 
 __all__ = [
@@ -241,22 +242,6 @@ def _speed_for_reach(reach_m: float, limits: Limits, jerk_max_m_s3: float) -> fl
     return lo
 
 
-def _straight_change_m(v0_m_s: float, v1_m_s: float, limits: Limits, jerk_max_m_s3: float) -> float:
-    """How far a time-optimal, jerk-limited straight change from ``v0_m_s`` to ``v1_m_s`` goes.
-
-    Examples
-    --------
-    >>> round(_straight_change_m(8.0, 2.0, Limits(8.0, 3.0), 10.0), 2)
-    11.5
-    """
-    dv, a = abs(v1_m_s - v0_m_s), limits.a_max_m_s2
-    if dv >= a * a / jerk_max_m_s3:
-        duration_s = dv / a + a / jerk_max_m_s3
-    else:
-        duration_s = 2.0 * math.sqrt(dv / jerk_max_m_s3)
-    return (v0_m_s + v1_m_s) / 2.0 * duration_s  # the profile is symmetric in time
-
-
 @dataclass(frozen=True)
 class _Part:
     """A part of the path planned on its own: the turning points whose speeds shape it, and
@@ -317,7 +302,7 @@ def _parts(lines: _Lines, limits: Limits, jerk_max_m_s3: float, speeds: list[flo
             return []  # a plain cruise, along the line
         if loop is None and lines.in_area[i]:
             length_m = math.dist(points[i], points[i + 1])
-            if length_m >= 1.05 * _straight_change_m(*ends, limits, jerk_max_m_s3) + 0.01:
+            if length_m >= 1.05 * straight_change_m(*ends, limits, jerk_max_m_s3) + 0.01:
                 # Room for the speed change: the piece stays on its line, which is in the
                 # area. Not planned until the whole path is.
                 return []

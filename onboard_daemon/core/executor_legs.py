@@ -15,6 +15,7 @@ landing with the mission unfinished; a resume takes off and flies to the breakpo
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 from onboard_daemon.core.energy_guard import EnergyWatch
@@ -37,12 +38,17 @@ from shared.messages import (
     StartBehaviour,
 )
 from shared.trajectory import Limits
-from shared.trajectory.stop_free_entry import entry
+from shared.trajectory.stop_free_entry import Entry, entry
+from shared.trajectory.stop_free_transit import approach
 
 __all__ = ["ExecutorLegs", "flies_at_once"]
 
 #: Along a segment, the state is saved again after the vehicle has flown this far.
 _SAVE_EVERY_M = 10.0
+# A commanded start accelerating less than this is steady (a hover, a cruise): an approach at
+# speed plans from its position and velocity alone.
+_STEADY_M_S2 = 0.05
+_MOVING_M_S = 1e-6
 
 
 class ExecutorLegs(ExecutorState):
@@ -173,9 +179,10 @@ class ExecutorLegs(ExecutorState):
 
     def _transit_leg(self, plan: MissionPlan, state: LegState, target: ResumePoint) -> Leg:
         if plan.flight is not None and target.segment_index < plan.segment_count:
-            # Stop-free: to where the vehicle waits to join the path at speed (a run-up).
+            # Stop-free: to where the vehicle waits to join the path at speed (a run-up), or
+            # onto the run-up without waiting where that keeps to the same ground.
             joined = entry(plan.flight, target.segment_index, target.distance_along_m)
-            return self._leg_from_state(
+            stopping = self._leg_from_state(
                 plan,
                 LegKind.TRANSIT,
                 joined.index,
@@ -183,6 +190,7 @@ class ExecutorLegs(ExecutorState):
                 state,
                 target_xy_m=joined.rest_xy_m,
             )
+            return self._transit_at_speed(plan, joined, state, stopping) or stopping
         i = min(target.segment_index, plan.segment_count - 1)
         offset = target.distance_along_m if i == target.segment_index else plan.segments[i].length_m
         return self._leg_from_state(
@@ -193,6 +201,29 @@ class ExecutorLegs(ExecutorState):
             state,
             target_xy_m=plan.point_at(i, offset),
         )
+
+    @staticmethod
+    def _transit_at_speed(
+        plan: MissionPlan, joined: Entry, state: LegState, stopping: Leg
+    ) -> Leg | None:
+        """``stopping`` flown onto the run-up at speed (:func:`approach`), or ``None`` where the
+        start is accelerating (a change mid-turn), the approach strays from ``stopping``'s
+        ground or the altitude change would outlast it."""
+        if joined.run_up is None or joined.onward is None or plan.flight is None:
+            return None
+        if any(abs(a) > _STEADY_M_S2 for a in state.acceleration_ned_m_s2[:2]):
+            return None
+        velocity = (state.velocity_ned_m_s[0], state.velocity_ned_m_s[1])
+        horizontal = approach(
+            (state.xy_m, velocity),
+            joined.run_up,
+            stopping.horizontal,
+            plan.limits,
+            jerk_max_m_s3=plan.flight.jerk_max_m_s3,
+        )
+        if horizontal is None or stopping.vertical.duration_s > horizontal.duration_s:
+            return None
+        return replace(stopping, horizontal=horizontal)
 
     def _segment_from_state(self, plan: MissionPlan, index: int, state: LegState) -> Leg:
         """Continue segment ``index`` to its end from any commanded state (on or near it).
@@ -235,9 +266,15 @@ class ExecutorLegs(ExecutorState):
         )
 
     def _segment_leg(
-        self, index: int, start_xy: tuple[float, float] | None, t0_s: float
+        self,
+        index: int,
+        start_xy: tuple[float, float] | None,
+        t0_s: float,
+        *,
+        at_speed: bool = False,
     ) -> Leg | None:
-        """The leg flying segment ``index`` (from ``start_xy`` on it, default its start)."""
+        """The leg flying segment ``index`` (from ``start_xy`` on it, default its start);
+        ``at_speed``: a stop-free transit arrived there at the path's speed, past the run-up."""
         plan = self._plan
         assert plan is not None
         if index >= plan.segment_count:
@@ -254,7 +291,8 @@ class ExecutorLegs(ExecutorState):
                     LegKind.SEGMENT, index, 0.0, plan.flight.flown_segment(index), down, t0_s
                 )
             joined = entry(plan.flight, index, self._resume.distance_along_m)
-            return Leg(LegKind.SEGMENT, joined.index, 0.0, joined.segment, down, t0_s)
+            flown = joined.onward if at_speed and joined.onward is not None else joined.segment
+            return Leg(LegKind.SEGMENT, joined.index, 0.0, flown, down, t0_s)
         return Leg.rest_to_rest(
             segment_index=index,
             start_xy_m=start,
@@ -296,7 +334,8 @@ class ExecutorLegs(ExecutorState):
                 # From a resume point: the photos behind it were taken, or are not flown now.
                 skip = first_at_or_after(plan.mission.photos, ResumePoint(i, leg.offset_m))
                 self._photo_next = max(self._photo_next, skip)
-                nxt = self._segment_leg(i, start, leg.end_s)
+                moving = math.hypot(*leg.horizontal.end_velocity_xy_m_s) > _MOVING_M_S
+                nxt = self._segment_leg(i, start, leg.end_s, at_speed=moving)
                 if nxt is None:
                     self._finish_mission()
                     return

@@ -394,18 +394,31 @@ def run_out_turn(
     )  # fmt: skip
 
 
-def _straight_up_m(limits: Limits, jerk_max_m_s3: float) -> float:
-    """Distance a jerk-limited, time-optimal run from rest to ``v_max`` takes (1-D)."""
-    v, a, j = limits.v_max_m_s, limits.a_max_m_s2, jerk_max_m_s3
-    if v >= a * a / j:  # acceleration reaches a_max: ramp, hold, ramp down; symmetric in time
-        return v / 2.0 * (v / a + a / j)
-    return v * math.sqrt(v / j)  # acceleration peaks at sqrt(v j) after sqrt(v / j)
+def straight_change_m(v0_m_s: float, v1_m_s: float, limits: Limits, jerk_max_m_s3: float) -> float:
+    """How far a time-optimal, jerk-limited straight change from ``v0_m_s`` to ``v1_m_s`` goes.
+
+    Under ``|a| <= a_max`` and ``|jerk| <= jerk_max`` the profile is symmetric in time, so its
+    mean speed is the mean of the two speeds.
+
+    Examples
+    --------
+    >>> round(straight_change_m(8.0, 2.0, Limits(8.0, 3.0), 10.0), 2)
+    11.5
+    >>> round(straight_change_m(0.0, 8.0, Limits(8.0, 3.0), 10.0), 2)  # a run-up to cruise
+    11.87
+    """
+    dv, a = abs(v1_m_s - v0_m_s), limits.a_max_m_s2
+    if dv >= a * a / jerk_max_m_s3:  # the acceleration reaches a_max: ramp, hold, ramp down
+        duration_s = dv / a + a / jerk_max_m_s3
+    else:  # it peaks at sqrt(dv j) half way
+        duration_s = 2.0 * math.sqrt(dv / jerk_max_m_s3)
+    return (v0_m_s + v1_m_s) / 2.0 * duration_s
 
 
 def run_up_length_m(speed_m_s: float, limits: Limits, jerk_max_m_s3: float) -> float:
     """How far behind a point a run from rest to ``speed_m_s`` there starts (a hair more than
     the straight, time-optimal run needs: never short of speed)."""
-    return _straight_up_m(Limits(speed_m_s, limits.a_max_m_s2), jerk_max_m_s3) + 1e-6
+    return straight_change_m(0.0, speed_m_s, limits, jerk_max_m_s3) + 1e-6
 
 
 def _point_speeds(given: Sequence[float] | None, count: int, v_max_m_s: float) -> tuple[float, ...]:

@@ -37,13 +37,18 @@ class Entry:
 
     ``segment`` starts at rest at ``rest_xy_m``, passes the joining point ``offset_m`` along
     mission segment ``index`` and ends in the state the path's segment ``index`` ends in (after
-    the last segment: at rest, the run-out included).
+    the last segment: at rest, the run-out included). For a line joined at speed, ``run_up`` is
+    its first piece, the straight run from rest to the joining point, and ``onward`` the rest,
+    from the joining point at speed (a transit that arrives there at speed flies that); else
+    ``run_up`` is ``None`` and ``onward`` is ``segment``.
     """
 
     index: int
     offset_m: float
     rest_xy_m: Vec2
     segment: Segment
+    run_up: Segment | None = None
+    onward: Segment | None = None
 
 
 def entry(path: StopFreePath, index: int, offset_m: float) -> Entry:
@@ -100,19 +105,18 @@ def _line_entry(path: StopFreePath, index: int, offset_m: float) -> Entry:
     ux, uy = line_direction(line)
     pieces: list[Segment] = []
     rest = joining
+    run_up: Segment | None = None
     if state.speed_m_s > 0.0:  # (the line may start at rest: a stop the station chose)
         lead_m = run_up_length_m(state.speed_m_s, path.limits, path.jerk_max_m_s3)
         rest = (joining[0] - lead_m * ux, joining[1] - lead_m * uy)
         try:
-            pieces.append(  # remembered: the transit plans it, its arrival asks again
-                _turn(
-                    rest,
-                    _ZERO,
-                    joining,
-                    state.velocity_xy_m_s,
-                    path.limits,
-                    jerk_max_m_s3=path.jerk_max_m_s3,
-                )
+            run_up = _turn(  # remembered: the transit plans it, its arrival asks again
+                rest,
+                _ZERO,
+                joining,
+                state.velocity_xy_m_s,
+                path.limits,
+                jerk_max_m_s3=path.jerk_max_m_s3,
             )
         except TrajectoryError as error:
             raise TrajectoryError(f"segment {index} (line): the run-up: {error}") from error
@@ -121,9 +125,16 @@ def _line_entry(path: StopFreePath, index: int, offset_m: float) -> Entry:
     flown = path.segments[index]
     if isinstance(flown, ChainedSegment):  # the line's end loops back onto the next line
         pieces.extend(flown.pieces[1:])
-    if not pieces:  # joined at the very end of a line that ends at rest
-        pieces.append(_at_rest(joining, path))
-    return Entry(index, offset, rest, _with_run_out(path, index, pieces, LINE))
+    if run_up is None:
+        if not pieces:  # joined at the very end of a line that ends at rest
+            pieces.append(_at_rest(joining, path))
+        whole = _with_run_out(path, index, pieces, LINE)
+        return Entry(index, offset, rest, whole, onward=whole)
+    last = index == len(path.segments) - 1 and path.run_out is not None
+    # (Nothing onward: joined at the very end of a line that the next segment leaves at rest.)
+    onward = _with_run_out(path, index, pieces, LINE) if pieces or last else None
+    whole = _with_run_out(path, index, [run_up, *pieces], LINE)
+    return Entry(index, offset, rest, whole, run_up=run_up, onward=onward)
 
 
 def _connection_entry(path: StopFreePath, index: int, offset_m: float) -> Entry:
@@ -140,11 +151,11 @@ def _connection_entry(path: StopFreePath, index: int, offset_m: float) -> Entry:
     if math.dist(joining, flown.end_xy_m) <= _AT_END_M:  # the path's last point: nothing to fly
         from shared.trajectory.segments import LineSegment  # noqa: PLC0415 (a rare case)
 
-        return Entry(
-            index, offset, joining, LineSegment.rest_to_rest(joining, joining, path.limits)
-        )
+        still = LineSegment.rest_to_rest(joining, joining, path.limits)
+        return Entry(index, offset, joining, still, onward=still)
     seg = _connection(index, (joining, _ZERO), end, path.limits, path.jerk_max_m_s3)
-    return Entry(index, offset, joining, _with_run_out(path, index, [seg], CONNECTION))
+    whole = _with_run_out(path, index, [seg], CONNECTION)
+    return Entry(index, offset, joining, whole, onward=whole)
 
 
 def _at_rest(point: Vec2, path: StopFreePath) -> Segment:

@@ -19,8 +19,16 @@ from ground_web.energy_plan import FlightEnergy, energy_table, move_spend, segme
 from ground_web.settings import DEFAULT_ENERGY
 from onboard_daemon.core.phases import Phase
 from shared.energy import EnergyModel
-from shared.trajectory import TURN_JERK_M_S3, Limits, Segment, plan_turn, stop_free_path
+from shared.trajectory import (
+    TURN_JERK_M_S3,
+    Limits,
+    LineSegment,
+    Segment,
+    plan_turn,
+    stop_free_path,
+)
 from shared.trajectory.stop_free_entry import entry
+from shared.trajectory.stop_free_transit import approach
 from tests.onboard_daemon.core.test_executor_stop_free import _mission
 from tests.support.executor_harness import ZIGZAG, Record, swap_and_resume, zigzag_flight
 
@@ -98,7 +106,8 @@ def _flown_coverage(records: Sequence[Record], model: EnergyModel) -> tuple[floa
 
 
 def test_each_sortie_costs_what_the_executor_flies() -> None:
-    """Three sorties (segments 0-1, 2-3, 4) flown stop-free by the real executor."""
+    """Three sorties (segments 0-1, 2-3, 4) flown stop-free by the real executor: the first from
+    a home on line 0's axis, which meets the run-up at speed; the others stop before it."""
     path = stop_free_path(ZIGZAG, KINDS, LIMITS)
     home = (0.0, 0.0)
     table = energy_table(
@@ -123,8 +132,18 @@ def test_each_sortie_costs_what_the_executor_flies() -> None:
         )
         flown_wh, flown_s = _flown_coverage(flight.records[start:], DEFAULT_ENERGY)
         # Predicted: what joining the path adds, the segments, and (last sortie) the run-out.
-        transit = move_spend(
-            math.dist(home, entry(path, first, 0.0).rest_xy_m), LIMITS, DEFAULT_ENERGY
+        # The transit is not coverage: the flown coverage starts where it ends.
+        joined_at = entry(path, first, 0.0)
+        assert joined_at.run_up is not None
+        stopping = LineSegment.rest_to_rest(home, joined_at.rest_xy_m, LIMITS)
+        at_speed = approach(
+            (home, (0.0, 0.0)), joined_at.run_up, stopping, LIMITS, jerk_max_m_s3=TURN_JERK_M_S3
+        )
+        assert (at_speed is not None) is (n == 1)
+        transit = (
+            segment_spend(at_speed, DEFAULT_ENERGY)
+            if at_speed is not None
+            else move_spend(stopping.length_m, LIMITS, DEFAULT_ENERGY)
         )
         takeoff_wh = DEFAULT_ENERGY.energy_wh(10.0 / climb, 0.0)
         joined = table.outbound[first].energy_wh - takeoff_wh - transit.energy_wh

@@ -18,14 +18,20 @@ from ground_web.flight_style import turn_area_enu
 from ground_web.turn_fit import (
     AREA_TOLERANCE_M,
     FittedTurns,
+    _outside_m,
     _points_to_slow,
     _positions,
-    _straight_change_m,
     excursions_m,
     fit_turns,
 )
 from shared.trajectory import ChainedSegment, CruiseSegment, Limits, Segment
-from shared.trajectory.stop_free import connections_between, corner_loop, line_piece
+from shared.trajectory.stop_free import (
+    connections_between,
+    corner_loop,
+    line_piece,
+    straight_change_m,
+)
+from shared.trajectory.stop_free_entry import entry
 from tests.support.fields import FIELDS
 from tests.support.turn_fit_reference import whole_path_excursions_m, whole_path_fit_turns
 
@@ -77,6 +83,35 @@ def test_real_fields_get_the_speeds_of_the_whole_path_fitting(file_name: str, fe
     indices, outside = excursions_m(local.path, area)
     expected_indices, expected = whole_path_excursions_m(local.path, area)
     assert indices == expected_indices and outside.tolist() == expected.tolist()
+
+
+@pytest.mark.parametrize(
+    ("file_name", "feature"),
+    [("isoxml_py.geojson", "isoxml_blt"), ("fiboa_cli.geojson", "fiboa_jecam_36")],
+)
+def test_joining_from_rest_stays_within_the_guard_tolerance_of_the_turn_area(
+    file_name: str, feature: str
+) -> None:
+    """A resume, a restart or a sortie joins the path from rest: a run-up behind a point of a
+    line, or a turn from rest onto a connection's end. The station fits the path's turns, not
+    these joins, so they are measured here, on real fields with no margin (the tightest turn
+    area): every line joined at its start, 1 m and 5 m along and half way, and every connection
+    at its start and half way, stays within 0.5 m of the turn area. (The daemon's geofence
+    guard allows 1 m beyond; measured: 0.29 m at most, a run-up 5 m into a slowed line.)"""
+    data = (FIELDS / file_name).read_bytes()
+    field = load_fence(data, file_name, feature=feature).polygon_enu()
+    points, kinds = _plan(field, 4.0, Direction.auto())
+    area = turn_area_enu(field, 0.0)
+    path = fit_turns(points, kinds, LIMITS, area).path
+    worst_m = 0.0
+    for i, kind in enumerate(path.kinds):
+        half_m = 0.5 * math.dist(points[i], points[i + 1])
+        offsets = (0.0, 1.0, 5.0, half_m) if kind == "line" else (0.0, half_m)
+        for offset_m in offsets:
+            joined = entry(path, i, offset_m)
+            times = np.linspace(0.0, joined.segment.duration_s, 400)
+            worst_m = max(worst_m, float(_outside_m(area, _positions(joined.segment, times)).max()))
+    assert worst_m <= 0.5
 
 
 @settings(max_examples=10, deadline=None)
@@ -149,7 +184,7 @@ def test_a_line_with_room_for_its_speed_change_stays_on_its_line(
 ) -> None:
     # Why the fitting need not plan such a line before the whole path: it cannot leave the area.
     u = (math.cos(bearing), math.sin(bearing))
-    length_m = 1.05 * _straight_change_m(v0, v1, LIMITS, 10.0) * room + 0.01
+    length_m = 1.05 * straight_change_m(v0, v1, LIMITS, 10.0) * room + 0.01
     end = (10.0 + length_m * u[0], -5.0 + length_m * u[1])
     piece = line_piece(0, (10.0, -5.0), end, (v0, v1), LIMITS)
     xy = _positions(piece, np.linspace(0.0, piece.duration_s, 200)) - (10.0, -5.0)

@@ -272,3 +272,101 @@ def test_battery_sorties_stop_free_brake_home_at_the_break_and_run_up_again() ->
             swap_and_resume(flight, f"resume-{n}")
     assert flight.records[-1].out.phase is Phase.DONE
     assert flight.event_codes().count(MISSION_COMPLETED) == 1
+
+
+def _transit_ends(flight: Flight, since: int = 0) -> list[tuple[float, float]]:
+    """(time, speed) of the last reference of each transit since record ``since`` (a tick
+    before the transit's end: within ``A * DT`` of its end speed)."""
+    ends = []
+    records = flight.records[since:]
+    for a, b in itertools.pairwise(records):
+        if a.out.phase is Phase.TRANSIT and b.out.phase is not Phase.TRANSIT:
+            ref = a.out.reference
+            assert ref is not None
+            ends.append((a.t_s, math.hypot(*ref.velocity_ned_m_s[:2])))
+    return ends
+
+
+def _line_0_done_s(flight: Flight) -> float:
+    """How long from the transit's start until the reference reached the end of line 0 (north
+    60 m: line 0 gets there first)."""
+    refs = flight.references()
+    started_s = next(t for t, o in refs if o.phase is Phase.TRANSIT)
+    for t, o in refs:
+        ref = o.reference
+        assert ref is not None
+        if o.phase is Phase.COVERAGE and ref.position_ned_m[0] >= 60.0 - 1e-6:
+            return t - started_s
+    raise AssertionError("line 0 was not flown to its end")
+
+
+def _longest_still(speeds: list[float], since_m_s: float = 0.5) -> int:
+    """The most ticks in a row below 0.05 m/s once the speed first exceeded ``since_m_s``."""
+    moving = next(i for i, s in enumerate(speeds) if s > since_m_s)
+    longest = run = 0
+    for s in speeds[moving:]:
+        run = run + 1 if s < 0.05 else 0
+        longest = max(longest, run)
+    return longest
+
+
+def test_a_start_on_line_0s_axis_meets_the_run_up_at_speed(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The vehicle takes off at the origin, on line 0's axis 10 m short of its start (1.9 m
+    ahead of where a run-up to cruise starts): the transit backs up and runs onto the line,
+    reaching coverage at cruise. The same flight with
+    the transit that stops at the run-up's start (as before) reaches the end of line 0 later."""
+    flight = zigzag_flight()
+    fly_to_coverage(flight, _mission())
+    ((_, speed),) = _transit_ends(flight)
+    assert speed == pytest.approx(V, abs=A * DT)
+    flight.until_phase(Phase.DONE, max_s=300.0)
+    _within_limits_and_continuous(flight)
+    assert flight.event_codes().count("mission.completed") == 1
+
+    monkeypatch.setattr("onboard_daemon.core.executor_legs.approach", lambda *a, **k: None)
+    stopping = zigzag_flight()
+    fly_to_coverage(stopping, _mission())
+    ((_, speed),) = _transit_ends(stopping)
+    assert speed == pytest.approx(0.0, abs=A * DT)
+    stopping.until_phase(Phase.DONE, max_s=300.0)
+    # Backing up and running up without the wait saves 0.29 s here, as the trajectory module
+    # has it for a start 1.9 m ahead of the run-up's start (tests/shared).
+    saved_s = _line_0_done_s(stopping) - _line_0_done_s(flight)
+    assert saved_s == pytest.approx(0.29, abs=2 * DT)
+
+
+def test_a_resume_on_a_line_backs_up_onto_it_without_waiting() -> None:
+    flight = zigzag_flight()
+    fly_to_coverage(flight, _mission())
+    flight.run_for(3.0)
+    flight.command(CommandKind.PAUSE, "c-pause")
+    flight.run_for(8.0)
+    out = flight.command(CommandKind.RESUME, "c-resume")
+    assert out.acks[0].result is AckResult.ACCEPTED
+    resumed = len(flight.records)
+    flight.until_phase(Phase.DONE, max_s=300.0)
+    _within_limits_and_continuous(flight, resumed)
+    (_, speed), *_ = _transit_ends(flight, resumed)
+    assert speed == pytest.approx(V, abs=A * DT)  # into coverage at cruise, past the run-up
+    # Backing up along the line: the reference is still only at the reversal, for a tick or
+    # two; a transit that stops before the run-up is still for some ten.
+    speeds = [
+        math.hypot(*o.reference.velocity_ned_m_s[:2])
+        for _, o in flight.references(resumed)
+        if o.reference is not None and o.phase is Phase.TRANSIT
+    ]
+    assert _longest_still(speeds) <= 2
+    assert max(abs(p[1]) for p in flight.positions(resumed)[: len(speeds)]) < 1e-6
+
+
+def test_a_start_beside_the_line_stops_before_the_run_up_as_before() -> None:
+    """Taking off 10 m east of line 0's axis: no room for a turn onto it at speed."""
+    flight = zigzag_flight()
+    flight.vehicle.position_ned_m = (0.0, 10.0, 0.0)
+    fly_to_coverage(flight, _mission())
+    ((_, speed),) = _transit_ends(flight)
+    assert speed == pytest.approx(0.0, abs=A * DT)
+    flight.until_phase(Phase.DONE, max_s=300.0)
+    assert flight.event_codes().count("mission.completed") == 1
