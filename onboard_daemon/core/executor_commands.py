@@ -145,19 +145,18 @@ class ExecutorCommands(ExecutorSorties):
         plan, leg = self._plan, self._leg
         assert plan is not None and leg is not None
         state = self._commanded_state()
-        if leg.kind is LegKind.SEGMENT and plan.flight is not None:
-            # Stop-free: brake straight ahead, in the turn area past a line's end if need be (a
-            # stop on the line would brake harder than the limits); resume joins at speed again.
-            along = None
-            if plan.kinds[leg.segment_index] is SegmentKind.LINE:
-                along = _direction(plan.segments[leg.segment_index])
+        if leg.kind is LegKind.SEGMENT:
+            # Brake along the segment: rest-to-rest segments and stop-free lines are straight (a
+            # stop-free turn brakes straight ahead).
+            straight = plan.flight is None or plan.kinds[leg.segment_index] is SegmentKind.LINE
+            along = _direction(plan.segments[leg.segment_index]) if straight else None
             target = brake_target(state, plan.limits, along)
-            offset = 0.0
-        elif leg.kind is LegKind.SEGMENT:
-            along = _direction(plan.segments[leg.segment_index])
-            target = brake_target(state, plan.limits, along)
-            # Stop on the line, never past its end: resume then continues the same segment.
-            target = plan.point_at(leg.segment_index, plan.offset_of(leg.segment_index, target))
+            if plan.flight is None:
+                # Stop on the line, never past its end: resume then continues the same segment.
+                # (Stop-free brakes into the turn area past a line's end if need be: a stop on
+                # the line would brake harder than the limits; resume joins at speed again.)
+                i = leg.segment_index
+                target = plan.point_at(i, plan.offset_of(i, target))
             offset = 0.0
         else:
             target = brake_target(state, plan.limits)
