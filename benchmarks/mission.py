@@ -42,6 +42,7 @@ from ground_web.demo_stack import (
     truth_now_s,
 )
 from ground_web.fences import Fence, load_fence
+from ground_web.flight_style import flown_path_latlon
 from ground_web.track_coverage import TruthTrack, read_truth_log
 from onboard_daemon import cli_profile
 from shared.geo import GeoPoint, LocalFrame
@@ -132,29 +133,25 @@ def path_deviation_m(
     """(mean, max) distance from the planned path of the ground truth, and of the estimate.
 
     The planned path is the stop-free trajectory (sampled every 20 ms, run-up and run-out
-    included) for a stop-free plan, the polyline of the turning points for a rest-to-rest one. The vehicle tracks its estimate, so
-    the estimate's figure is the tracking; the truth's adds the estimator's error. Both in the
-    simulator's local frame (its home), over ``t_range_s``.
+    included) for a stop-free plan, the polyline of the turning points for a rest-to-rest one.
+    The vehicle tracks its estimate, so the estimate's figure is the tracking; the truth's adds
+    the estimator's error. Both in the simulator's local frame (its home), over ``t_range_s``.
     """
-    from shared.trajectory import Limits, stop_free_path
-
     rows = np.genfromtxt(truth_csv, delimiter=",", names=True, dtype=None, encoding="utf-8")
     frame = LocalFrame(GeoPoint(float(rows["lat_deg"][0]), float(rows["lon_deg"][0])))
-    pts = plan["turning_points"]
-    east, north = frame.to_enu([p["lat"] for p in pts], [p["lon"] for p in pts])
-    points = list(zip(east.tolist(), north.tolist(), strict=True))
-    if plan.get("flight_style") == "stop-free":
-        path = stop_free_path(
-            points, [s["kind"] for s in plan["segments"]], Limits(V_MAX_M_S, A_MAX_M_S2),
-            point_speeds_m_s=plan.get("point_speeds_m_s") or None,
-        )  # fmt: skip
-        # The whole trajectory, run-up and run-out included: the time window's ends reach a
-        # little into them, and there the vehicle flies on straight beyond the first and last
-        # turning point, which is on the path, not off it.
-        steps = int(path.duration_s / 0.02)
-        planned = [path.sample(path.duration_s * k / steps).position_xy_m for k in range(steps + 1)]
-    else:
-        planned = points
+    body = {
+        "turning_points": plan["turning_points"],
+        "segment_kinds": [s["kind"] for s in plan["segments"]],
+        "limits": {"v_max_m_s": V_MAX_M_S, "a_max_m_s2": A_MAX_M_S2},
+        "flight_style": plan.get("flight_style"),
+        "point_speeds_m_s": plan.get("point_speeds_m_s"),
+    }
+    # The whole trajectory, run-up and run-out included: the time window's ends reach a little
+    # into them, and there the vehicle flies on straight beyond the first and last turning
+    # point, which is on the path, not off it. (Rest-to-rest: the turning points.)
+    latlon = flown_path_latlon(body, 0.02, whole=True)
+    east, north = frame.to_enu([p[0] for p in latlon], [p[1] for p in latlon])
+    planned = list(zip(east.tolist(), north.tolist(), strict=True))
     line = shapely.LineString(planned)
     t = rows["t_s"]
     keep = (t >= t_range_s[0]) & (t <= t_range_s[1])
