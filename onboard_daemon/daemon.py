@@ -53,6 +53,7 @@ from onboard_daemon.core.tracker import TrackerGains, TrackerKind
 from onboard_daemon.settings import DaemonSettings, SettingsError, load_settings
 from onboard_daemon.state_store import StateStore, StateStoreError, StoredState
 from onboard_daemon.telemetry_body import ExecutorState, telemetry_body
+from onboard_daemon.ticker import every
 from onboard_daemon.watchdog import SafetyWatchdog, WatchdogLimits
 from shared.geo import GeoPoint, LocalFrame
 from shared.messages import (
@@ -395,12 +396,7 @@ class Daemon:
             self.store.save(StoredState(mission, progress, time.time()))
 
     async def _telemetry_task(self) -> None:
-        period = 1.0 / self.settings.telemetry_rate_hz
-        loop = asyncio.get_running_loop()
-        next_t = loop.time()
-        while True:
-            next_t += period
-            await asyncio.sleep(max(next_t - loop.time(), 0.0))
+        async for _ in every(1.0 / self.settings.telemetry_rate_hz):
             body = self.telemetry()
             if body is not None:
                 self.link.send_telemetry(body)

@@ -28,6 +28,7 @@ from typing import Any
 from websockets.asyncio.client import ClientConnection, connect
 from websockets.exceptions import ConnectionClosed, InvalidHandshake
 
+from onboard_daemon.ticker import every
 from shared.geo import GeoPoint, LocalFrame, bearing_deg_from_enu
 from shared.messages import (
     CAMERA_CAPTURED,
@@ -335,11 +336,7 @@ class ScriptedDaemon:
 
     async def _telemetry_loop(self) -> None:
         period_s = 1.0 / self.script.telemetry_hz
-        loop = asyncio.get_running_loop()
-        next_t = loop.time()
-        while True:
-            next_t += period_s
-            await asyncio.sleep(max(0.0, next_t - loop.time()))
+        async for _ in every(period_s):
             was = self.phase
             body = self._step(period_s)
             captures, self._captures = self._captures, []
