@@ -283,19 +283,18 @@ async def main_async(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     pre = argparse.ArgumentParser(add_help=False)
-    pre.add_argument("--vehicle", choices=["sim", "px4"], default="sim")
-    chosen, rest = pre.parse_known_args(argv)
-    if chosen.vehicle == "px4":
-        from benchmarks.flight_px4 import main as px4_main  # its own options: --vehicle px4 -h
-
-        return px4_main(rest)
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument(
+    pre.add_argument(
         "--vehicle",
         choices=["sim", "px4"],
         default="sim",
         help="sim (this benchmark) or px4: PX4 SITL beside the simulator (see --vehicle px4 -h)",
     )
+    chosen, rest = pre.parse_known_args(argv)
+    if chosen.vehicle == "px4":
+        from benchmarks.flight_px4 import main as px4_main  # its own options: --vehicle px4 -h
+
+        return px4_main(rest)
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], parents=[pre])
     parser.add_argument(
         "--conditions", nargs="+", default=list(CONDITIONS), choices=list(CONDITIONS)
     )
