@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 import shapely
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, given, reject, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Point, Polygon, box
 from shapely.ops import unary_union
@@ -189,13 +189,16 @@ def _path_length(plan: CoveragePlan) -> float:
 
 def _grid_and_default(
     field: Polygon, width_m: float, bearing_deg: float
-) -> tuple[CoveragePlan, CoveragePlan] | None:
-    """The field planned on the one grid and by the default placement; None if no line fits."""
+) -> tuple[CoveragePlan, CoveragePlan]:
+    """The field planned on the one grid and by the default placement.
+
+    A field no line fits is no example: Hypothesis is told so and draws another.
+    """
     params = CoverageParams(width_m, Direction.bearing(bearing_deg))
     try:
         before = plan_coverage(field, params, grid_placement)
     except CoverageError:
-        return None
+        reject()
     return before, plan_coverage(field, params)
 
 
@@ -204,10 +207,7 @@ def _grid_and_default(
 def test_convex_fields_that_reach_the_target_keep_their_plan(
     field: Polygon, width_m: float, bearing_deg: float
 ) -> None:
-    plans = _grid_and_default(field, width_m, bearing_deg)
-    if plans is None:
-        return
-    before, after = plans
+    before, after = _grid_and_default(field, width_m, bearing_deg)
     assert after.metrics.coverage_fraction >= before.metrics.coverage_fraction - 1e-9
     if before.metrics.coverage_fraction >= FILL_AIM:
         assert after.metrics.lines == before.metrics.lines
@@ -219,10 +219,7 @@ def test_convex_fields_that_reach_the_target_keep_their_plan(
 def test_concave_fields_never_lose_coverage_and_stay_inside(
     field: Polygon, width_m: float, bearing_deg: float
 ) -> None:
-    plans = _grid_and_default(field, width_m, bearing_deg)
-    if plans is None:
-        return
-    before, after = plans
+    before, after = _grid_and_default(field, width_m, bearing_deg)
     square, _ = measured(field, after, width_m)
     assert square >= before.metrics.coverage_fraction - 1e-6
     assert after.metrics.coverage_fraction == pytest.approx(square, abs=1e-6)
