@@ -38,6 +38,7 @@ import _repo  # noqa: F401  (the repository on sys.path, for tests.support)
 from benchmarks._cli import add_flight_options, run
 from ground_web.demo_stack import SIM_VEHICLE_DRAG_PER_S, SIM_VEHICLE_RESPONSE_LAG_S
 from onboard_daemon.core.phases import Phase
+from onboard_daemon.loop_timing import TimingSummary
 from shared.messages import AckResult
 from tests.onboard_daemon.adapters.daemon_harness import (
     FieldPiece,
@@ -65,11 +66,7 @@ class FlightResult:
     p95_error_m: float
     mission_time_s: float
     planned_time_s: float
-    jitter_p50_ms: float
-    jitter_p99_ms: float
-    lateness_p99_ms: float
-    compute_p99_ms: float
-    skipped_ticks: int
+    timing: TimingSummary  # the control loop's, over the mission
     watchdog_trips: int
     drag_fit_per_s: float | None  # what the daemon fitted in cruise (improved tracker)
 
@@ -133,11 +130,7 @@ async def fly(
         p95_error_m=errors[int(0.95 * (len(errors) - 1))],
         mission_time_s=elapsed,
         planned_time_s=plan.remaining_duration_s[0],
-        jitter_p50_ms=timing.period_error_p50_ms,
-        jitter_p99_ms=timing.period_error_p99_ms,
-        lateness_p99_ms=timing.lateness_p99_ms,
-        compute_p99_ms=timing.compute_p99_ms,
-        skipped_ticks=timing.skipped,
+        timing=timing,
         watchdog_trips=trips,
         drag_fit_per_s=None if fit is None else fit.drag_per_s,
     )
@@ -166,13 +159,14 @@ def print_table(results: list[FlightResult], piece: FieldPiece) -> None:
     print(header)
     print("-" * len(header))
     for r in results:
+        t = r.timing
         print(
             f"{r.condition:>8} {r.tracker:>9} {r.mean_error_m:7.3f} {r.p95_error_m:6.3f} "
             f"{r.max_error_m:6.3f} {r.mission_time_s:7.1f} {r.planned_time_s:7.1f} "
-            f"{r.jitter_p50_ms:7.2f} {r.jitter_p99_ms:7.2f} {r.lateness_p99_ms:8.2f} "
-            f"{r.compute_p99_ms:7.2f} {r.skipped_ticks:4d} {r.watchdog_trips:2d}  {_verdict(r)}"
+            f"{t.period_error_p50_ms:7.2f} {t.period_error_p99_ms:7.2f} {t.lateness_p99_ms:8.2f} "
+            f"{t.compute_p99_ms:7.2f} {t.skipped:4d} {r.watchdog_trips:2d}  {_verdict(r)}"
         )
-    worst = max((r.jitter_p99_ms for r in results), default=math.nan)
+    worst = max((r.timing.period_error_p99_ms for r in results), default=math.nan)
     print(
         f"\nloop period jitter p99 (worst flight) {worst:.2f} ms: "
         f"{'PASS' if worst <= JITTER_P99_TARGET_MS else 'FAIL'} (<= {JITTER_P99_TARGET_MS} ms); "
