@@ -14,7 +14,7 @@ from onboard_daemon.core.executor import EVENT_CODES
 from shared.messages import MISSION_COMPLETED, CommandKind, Phase
 from tests.support.executor_harness import (
     Flight,
-    fly_to_coverage,
+    flight_in_coverage,
     zigzag_flight,
     zigzag_mission,
 )
@@ -36,8 +36,7 @@ def _first_end(flight: Flight) -> tuple[int, str] | None:
 
 
 def test_a_completed_mission_ends_the_flight_at_its_completion_event() -> None:
-    flight = zigzag_flight()
-    fly_to_coverage(flight, zigzag_mission())
+    flight = flight_in_coverage(zigzag_mission())
     flight.until_phase(Phase.DONE, max_s=600.0)
     end = _first_end(flight)
     assert end is not None
@@ -50,8 +49,7 @@ def test_a_completed_mission_ends_the_flight_at_its_completion_event() -> None:
 
 
 def test_an_abort_in_flight_ends_the_flight_when_the_phase_is_done() -> None:
-    flight = zigzag_flight()
-    fly_to_coverage(flight, zigzag_mission())
+    flight = flight_in_coverage(zigzag_mission())
     flight.run_for(2.0)
     flight.command(CommandKind.ABORT, "c-abort")
     flight.run_for(1.0)

@@ -355,6 +355,13 @@ def zigzag_flight(dt_s: float = 0.02, **config: Any) -> Flight:
     return Flight(executor, PerfectVehicle(), dt_s=dt_s)
 
 
+def flight_in_coverage(mission: Mission, dt_s: float = 0.02, **config: Any) -> Flight:
+    """:func:`zigzag_flight` with ``mission`` accepted and coverage begun (:func:`fly_to_coverage`)."""
+    flight = zigzag_flight(dt_s, **config)
+    fly_to_coverage(flight, mission)
+    return flight
+
+
 def zigzag_mission(**kw: Any) -> Mission:
     """:data:`ZIGZAG` as a mission that arms and takes off by itself (``kw`` overrides)."""
     kw.setdefault("start_behaviour", "arm_and_takeoff")

@@ -19,7 +19,7 @@ from shared.messages import AckResult, Command, CommandKind, MissionLimits
 from tests.support.executor_harness import (
     Flight,
     PerfectVehicle,
-    fly_to_coverage,
+    flight_in_coverage,
     zigzag_flight,
     zigzag_mission,
 )
@@ -36,8 +36,7 @@ def _through_json(saved: PersistedMission) -> PersistedMission:
 
 
 def test_outputs_ask_to_persist_at_segment_ends_and_phase_changes() -> None:
-    flight = zigzag_flight(DT)
-    fly_to_coverage(flight, zigzag_mission())
+    flight = flight_in_coverage(zigzag_mission(), DT)
     flight.until_phase(Phase.DONE, max_s=300.0)
     saves = [r.out.persist for r in flight.records if r.out.persist is not None]
     indices = [s.resume.segment_index for s in saves]
@@ -46,8 +45,7 @@ def test_outputs_ask_to_persist_at_segment_ends_and_phase_changes() -> None:
 
 
 def test_restart_mid_mission_reports_waits_and_resumes_from_the_stored_point() -> None:
-    flight = zigzag_flight(DT)
-    fly_to_coverage(flight, zigzag_mission())
+    flight = flight_in_coverage(zigzag_mission(), DT)
     flight.run(lambda o: o.progress.segment_index == 2, max_s=120.0)
     flight.run_for(3.0)
     saved = flight.executor.persisted()

@@ -30,6 +30,7 @@ from shared.messages import (
 from tests.support.executor_harness import (
     Flight,
     PerfectVehicle,
+    flight_in_coverage,
     fly_to_coverage,
     mission_from_ned,
     sortie_mission,
@@ -66,15 +67,13 @@ def _each_photo_once_at_its_point(flight: Flight) -> None:
 
 def _on_line_2(along_m: float) -> Flight:
     """A flight of the photo mission, ``along_m`` into its second line (segment 2)."""
-    flight = zigzag_flight()
-    fly_to_coverage(flight, zigzag_mission(photos=PHOTOS))
+    flight = flight_in_coverage(zigzag_mission(photos=PHOTOS))
     flight.run(lambda o: o.progress.segment_index == 2 and o.progress.distance_along_m > along_m)
     return flight
 
 
 def test_every_photo_is_triggered_once_in_order_at_its_point() -> None:
-    flight = zigzag_flight()
-    fly_to_coverage(flight, zigzag_mission(photos=PHOTOS))
+    flight = flight_in_coverage(zigzag_mission(photos=PHOTOS))
     _each_photo_once_at_its_point(flight)
     captured = [e for e in flight.events() if e.code == CAMERA_CAPTURED]
     assert [e.capture.index for e in captured if e.capture] == list(range(len(PHOTOS)))
@@ -85,8 +84,7 @@ def test_every_photo_is_triggered_once_in_order_at_its_point() -> None:
 def test_photos_change_nothing_that_is_flown() -> None:
     flights = []
     for photos in ((), PHOTOS):
-        flight = zigzag_flight()
-        fly_to_coverage(flight, zigzag_mission(photos=photos))
+        flight = flight_in_coverage(zigzag_mission(photos=photos))
         _done(flight)
         flights.append(flight.positions())
     assert flights[0] == flights[1]
@@ -230,8 +228,7 @@ def test_the_photos_taken_are_saved_and_older_state_reads_none_taken() -> None:
 def test_a_failing_photo_step_is_one_event_and_the_flight_goes_on(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    plain = zigzag_flight()
-    fly_to_coverage(plain, zigzag_mission(photos=PHOTOS))
+    plain = flight_in_coverage(zigzag_mission(photos=PHOTOS))
     _done(plain)
     flight = zigzag_flight()
 

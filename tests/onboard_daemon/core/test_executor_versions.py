@@ -15,7 +15,7 @@ from shared.trajectory import TrajectoryError
 from tests.support.executor_harness import (
     ZIGZAG,
     Flight,
-    fly_to_coverage,
+    flight_in_coverage,
     mission_from_ned,
     zigzag_flight,
 )
@@ -38,8 +38,7 @@ def _assert_smooth(flight: Flight, since: int, v_max: float, a_max: float) -> No
 
 
 def test_same_version_again_is_a_duplicate_and_changes_nothing() -> None:
-    flight = zigzag_flight()
-    fly_to_coverage(flight, _m())
+    flight = flight_in_coverage(_m())
     flight.run_for(3.0)
     before = flight.records[-1].out
     out = flight.mission(_m())
@@ -50,8 +49,7 @@ def test_same_version_again_is_a_duplicate_and_changes_nothing() -> None:
 
 
 def test_older_version_is_refused_with_a_reason() -> None:
-    flight = zigzag_flight()
-    fly_to_coverage(flight, _m(version=3))
+    flight = flight_in_coverage(_m(version=3))
     out = flight.mission(_m(version=2))
     ack = out.acks[0]
     assert ack.result is AckResult.REFUSED and ack.version == 2
@@ -60,8 +58,7 @@ def test_older_version_is_refused_with_a_reason() -> None:
 
 
 def test_new_version_mid_flight_switches_smoothly_to_the_new_path_start() -> None:
-    flight = zigzag_flight()
-    fly_to_coverage(flight, _m())
+    flight = flight_in_coverage(_m())
     flight.run_for(5.0)  # at cruise speed on segment 0
     speed = math.hypot(*flight.records[-1].out.reference.velocity_ned_m_s[:2])  # type: ignore[union-attr]
     assert speed > 4.0
@@ -80,8 +77,7 @@ def test_new_version_mid_flight_switches_smoothly_to_the_new_path_start() -> Non
 
 
 def test_new_version_with_the_same_path_continues_the_current_segment() -> None:
-    flight = zigzag_flight()
-    fly_to_coverage(flight, _m(v_max=3.0))
+    flight = flight_in_coverage(_m(v_max=3.0))
     flight.run_for(6.0)
     here = flight.records[-1].out.progress
     out = flight.mission(_m(version=2, v_max=6.0))
@@ -97,8 +93,7 @@ def test_new_version_with_the_same_path_continues_the_current_segment() -> None:
 
 
 def test_change_limits_command_mid_segment_keeps_segment_and_version() -> None:
-    flight = zigzag_flight()
-    fly_to_coverage(flight, _m())
+    flight = flight_in_coverage(_m())
     flight.run_for(5.0)
     here = flight.records[-1].out.progress
     limits = MissionLimits(v_max_m_s=2.0, a_max_m_s2=1.0)
@@ -117,8 +112,7 @@ def test_change_limits_command_mid_segment_keeps_segment_and_version() -> None:
 
 
 def test_a_mission_that_cannot_be_flown_is_refused_and_nothing_changes() -> None:
-    flight = zigzag_flight()
-    fly_to_coverage(flight, _m())
+    flight = flight_in_coverage(_m())
     far = _m([(30_000.0, 0.0), (30_050.0, 0.0)], version=2)
     out = flight.mission(far)
     assert out.acks[0].result is AckResult.REFUSED
@@ -140,8 +134,7 @@ def test_turning_point_outside_the_fence_is_refused_naming_it() -> None:
 
 
 def test_another_mission_id_replaces_the_current_one() -> None:
-    flight = zigzag_flight()
-    fly_to_coverage(flight, _m())
+    flight = flight_in_coverage(_m())
     out = flight.mission(_m(OTHER, mission_id="m-2"))
     assert out.acks[0].result is AckResult.ACCEPTED and out.phase is Phase.TRANSIT
     assert flight.executor.mission_id == "m-2"
@@ -152,8 +145,7 @@ def test_another_mission_id_replaces_the_current_one() -> None:
 
 
 def test_new_version_while_paused_stays_paused_and_resume_flies_it() -> None:
-    flight = zigzag_flight()
-    fly_to_coverage(flight, _m())
+    flight = flight_in_coverage(_m())
     flight.run_for(3.0)
     flight.command(CommandKind.PAUSE, "p")
     flight.run_for(4.0)
@@ -166,8 +158,7 @@ def test_new_version_while_paused_stays_paused_and_resume_flies_it() -> None:
 
 
 def test_new_mission_after_done_starts_from_the_hover() -> None:
-    flight = zigzag_flight()
-    fly_to_coverage(flight, _m([(10.0, 0.0), (30.0, 0.0)], kinds=["line"]))
+    flight = flight_in_coverage(_m([(10.0, 0.0), (30.0, 0.0)], kinds=["line"]))
     flight.until_phase(Phase.DONE, max_s=60.0)
     assert flight.vehicle.in_air  # end behaviour hold
     out = flight.mission(_m(OTHER, mission_id="m-2"))
@@ -180,8 +171,7 @@ def test_new_mission_after_done_starts_from_the_hover() -> None:
 def test_a_switch_that_fails_half_way_leaves_the_old_mission_flying(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    flight = zigzag_flight()
-    fly_to_coverage(flight, _m())
+    flight = flight_in_coverage(_m())
     flight.run_for(3.0)
     before = flight.records[-1].out
 

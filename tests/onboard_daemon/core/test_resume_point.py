@@ -19,8 +19,7 @@ from onboard_daemon.core.progress import ResumePoint, advance_flown, earlier
 from shared.messages import CommandKind
 from tests.support.executor_harness import (
     Flight,
-    fly_to_coverage,
-    zigzag_flight,
+    flight_in_coverage,
     zigzag_mission,
 )
 
@@ -36,8 +35,7 @@ def _freeze(flight: Flight, seconds: float) -> None:
 
 @pytest.mark.parametrize("frozen_s", [3.0, 30.0])
 def test_a_hold_after_a_freeze_resumes_where_the_vehicle_stopped(frozen_s: float) -> None:
-    flight = zigzag_flight(DT)
-    fly_to_coverage(flight, zigzag_mission())
+    flight = flight_in_coverage(zigzag_mission(), DT)
     flight.run(lambda o: o.progress.distance_along_m > 20.0, max_s=60.0)
     stopped_n = flight.vehicle.position_ned_m[0]
     _freeze(flight, frozen_s)
@@ -61,8 +59,7 @@ def test_a_hold_after_a_freeze_resumes_where_the_vehicle_stopped(frozen_s: float
 
 
 def test_a_restart_after_a_freeze_resumes_where_the_vehicle_stopped() -> None:
-    flight = zigzag_flight(DT)
-    fly_to_coverage(flight, zigzag_mission())
+    flight = flight_in_coverage(zigzag_mission(), DT)
     flight.run(lambda o: o.progress.segment_index == 2 and o.progress.distance_along_m > 10.0)
     stopped_e = flight.vehicle.position_ned_m[0]
     # Frozen, then the state saved on the next tick is what a killed daemon restarts from.
@@ -75,8 +72,7 @@ def test_a_restart_after_a_freeze_resumes_where_the_vehicle_stopped() -> None:
 
 
 def test_the_resume_point_follows_the_reference_when_the_vehicle_keeps_up() -> None:
-    flight = zigzag_flight(DT)
-    fly_to_coverage(flight, zigzag_mission())
+    flight = flight_in_coverage(zigzag_mission(), DT)
     out = flight.run(lambda o: o.progress.distance_along_m > 25.0, max_s=60.0)
     persisted = flight.executor.persisted()
     assert persisted is not None and persisted.resume.segment_index == 0
@@ -125,8 +121,7 @@ def test_flown_lies_between_the_last_flown_and_the_reference(
 
 def test_the_saved_state_follows_the_vehicle_along_a_line() -> None:
     # A restart resumes from the last save: it is at most 10 m (and a tick) behind the vehicle.
-    flight = zigzag_flight(DT)
-    fly_to_coverage(flight, zigzag_mission())
+    flight = flight_in_coverage(zigzag_mission(), DT)
     since = len(flight.records)
     flight.run(lambda o: o.progress.segment_index == 0 and o.progress.distance_along_m > 45.0)
     saves = [r.out.persist for r in flight.records[since:] if r.out.persist is not None]

@@ -24,6 +24,7 @@ from onboard_daemon.core.safety import (
 )
 from shared.messages import AckResult, CommandKind, EndBehaviour, EventLevel, MissionLimits
 from tests.support.executor_harness import (
+    flight_in_coverage,
     fly_to_coverage,
     zigzag_flight,
     zigzag_mission,
@@ -41,8 +42,7 @@ def _m(**kw: Any) -> Any:
 
 
 def test_pilot_takeover_stops_commanding_and_never_fights() -> None:
-    flight = zigzag_flight()
-    fly_to_coverage(flight, _m())
+    flight = flight_in_coverage(_m())
     flight.run_for(4.0)
     interrupted = flight.records[-1].out.progress
     flight.vehicle.flight_mode = "posctl"  # the pilot flips the switch
@@ -73,8 +73,7 @@ def test_pilot_takeover_stops_commanding_and_never_fights() -> None:
 
 @pytest.mark.parametrize("mode", ["hold", "return", "land", "unknown"])
 def test_px4_leaving_offboard_by_itself_is_not_overridden(mode: str) -> None:
-    flight = zigzag_flight()
-    fly_to_coverage(flight, _m())
+    flight = flight_in_coverage(_m())
     flight.vehicle.flight_mode = mode  # a PX4 failsafe or the watchdog's hold
     out = flight.step()
     assert out.phase is Phase.FAILSAFE_HOLD and out.reference is None
@@ -125,8 +124,7 @@ def test_position_mode_on_the_ground_is_not_a_takeover() -> None:
 
 
 def test_landing_under_pilot_control_keeps_the_mission_resumable() -> None:
-    flight = zigzag_flight()
-    fly_to_coverage(flight, _m())
+    flight = flight_in_coverage(_m())
     flight.vehicle.flight_mode = "posctl"
     flight.step()
     flight.vehicle.in_air = flight.vehicle.armed = False
@@ -150,8 +148,7 @@ def test_landing_under_pilot_control_keeps_the_mission_resumable() -> None:
 def test_low_battery_runs_the_configured_action_once(
     action: EndBehaviour, phase: Phase, request_kind: RequestKind
 ) -> None:
-    flight = zigzag_flight(low_battery_fraction=0.25, low_battery_action=action)
-    fly_to_coverage(flight, _m())
+    flight = flight_in_coverage(_m(), low_battery_fraction=0.25, low_battery_action=action)
     flight.run_for(2.0)
     flight.vehicle.battery_fraction = 0.24
     out = flight.step()
@@ -163,8 +160,7 @@ def test_low_battery_runs_the_configured_action_once(
 
 
 def test_low_battery_return_then_resume_after_a_battery_swap() -> None:
-    flight = zigzag_flight(low_battery_fraction=0.25)
-    fly_to_coverage(flight, _m())
+    flight = flight_in_coverage(_m(), low_battery_fraction=0.25)
     flight.run(lambda o: o.progress.segment_index == 2, max_s=120.0)
     flight.run_for(3.0)
     where = flight.records[-1].out.progress
@@ -184,8 +180,9 @@ def test_low_battery_return_then_resume_after_a_battery_swap() -> None:
 
 
 def test_link_loss_with_continue_keeps_flying_the_stored_mission() -> None:
-    flight = zigzag_flight(link_loss_action=LinkLossAction.CONTINUE, link_loss_timeout_s=5.0)
-    fly_to_coverage(flight, _m())
+    flight = flight_in_coverage(
+        _m(), link_loss_action=LinkLossAction.CONTINUE, link_loss_timeout_s=5.0
+    )
     flight.vehicle.link_up = False
     out = flight.until_phase(Phase.DONE, max_s=300.0)
     assert out.progress.progress_fraction == 1.0
@@ -197,8 +194,7 @@ def test_link_loss_with_continue_keeps_flying_the_stored_mission() -> None:
 
 
 def test_link_loss_hold_after_the_timeout() -> None:
-    flight = zigzag_flight(link_loss_action=LinkLossAction.HOLD, link_loss_timeout_s=5.0)
-    fly_to_coverage(flight, _m())
+    flight = flight_in_coverage(_m(), link_loss_action=LinkLossAction.HOLD, link_loss_timeout_s=5.0)
     flight.vehicle.link_up = False
     lost_at = flight.t_s
     out = flight.until_phase(Phase.FAILSAFE_HOLD, max_s=30.0)
@@ -211,8 +207,9 @@ def test_link_loss_hold_after_the_timeout() -> None:
 
 
 def test_link_loss_shorter_than_the_timeout_changes_nothing() -> None:
-    flight = zigzag_flight(link_loss_action=LinkLossAction.RETURN, link_loss_timeout_s=5.0)
-    fly_to_coverage(flight, _m())
+    flight = flight_in_coverage(
+        _m(), link_loss_action=LinkLossAction.RETURN, link_loss_timeout_s=5.0
+    )
     flight.vehicle.link_up = False
     flight.run_for(4.0)
     flight.vehicle.link_up = True
@@ -223,8 +220,9 @@ def test_link_loss_shorter_than_the_timeout_changes_nothing() -> None:
 
 
 def test_link_loss_return_after_the_timeout() -> None:
-    flight = zigzag_flight(link_loss_action=LinkLossAction.RETURN, link_loss_timeout_s=3.0)
-    fly_to_coverage(flight, _m())
+    flight = flight_in_coverage(
+        _m(), link_loss_action=LinkLossAction.RETURN, link_loss_timeout_s=3.0
+    )
     flight.vehicle.link_up = False
     out = flight.until_phase(Phase.ENDING, max_s=10.0)
     assert [r.kind for r in out.requests] == [RequestKind.RETURN]
@@ -234,8 +232,7 @@ def test_link_loss_return_after_the_timeout() -> None:
 
 
 def test_measured_breach_holds() -> None:
-    flight = zigzag_flight(fence_tolerance_m=1.0)
-    fly_to_coverage(flight, _m(fence_margin_m=2.0))
+    flight = flight_in_coverage(_m(fence_margin_m=2.0), fence_tolerance_m=1.0)
     flight.run_for(2.0)
     n, _, d = flight.vehicle.position_ned_m
     flight.vehicle.position_ned_m = (n, -8.5, d)  # 3.5 m outside: beyond margin + tolerance
@@ -247,8 +244,7 @@ def test_measured_breach_holds() -> None:
 
 
 def test_small_excursions_within_margin_and_tolerance_are_fine() -> None:
-    flight = zigzag_flight(fence_tolerance_m=1.0)
-    fly_to_coverage(flight, _m(fence_margin_m=2.0))
+    flight = flight_in_coverage(_m(fence_margin_m=2.0), fence_tolerance_m=1.0)
     n, _, d = flight.vehicle.position_ned_m
     flight.vehicle.position_ned_m = (n, -7.5, d)  # 2.5 m outside, allowed 3.0
     assert flight.step().phase is Phase.COVERAGE
@@ -326,8 +322,7 @@ def test_link_loss_due_boundaries() -> None:
 
 
 def test_a_limit_change_that_would_overshoot_the_fence_is_refused() -> None:
-    flight = zigzag_flight()
-    fly_to_coverage(flight, _m(fence_margin_m=2.0))
+    flight = flight_in_coverage(_m(fence_margin_m=2.0))
     flight.run(lambda o: o.progress.distance_along_m > 25.0, max_s=30.0)  # cruising, 25 m to go
     gentle = MissionLimits(v_max_m_s=5.0, a_max_m_s2=0.3)  # would need ~68 m to stop
     out = flight.command(CommandKind.CHANGE_LIMITS, "too-gentle", gentle)
