@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 import schemathesis
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, given, reject, settings
 from hypothesis.errors import Unsatisfiable
 from schemathesis import GenerationMode, checks
 
@@ -36,6 +36,14 @@ def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Ground]:
     ground.stop()
 
 
+def _sent_as_generated(case: schemathesis.Case) -> bool:  # type: ignore[type-arg]
+    """False for a query parameter whose value is an empty list or object: the HTTP client
+    leaves it out, so a negative case reaches the server without what made it invalid (seen:
+    ``GET /api/plans`` with ``{"limit": 1, "": []}`` sent as ``?limit=1`` and rightly
+    answered, then reported as invalid data accepted)."""
+    return not any(value in ([], {}) for value in (case.query or {}).values())
+
+
 @pytest.mark.parametrize("mode", list(GenerationMode), ids=lambda m: m.value)
 @pytest.mark.parametrize("operation", _OPERATIONS, ids=lambda op: f"{op.method.upper()} {op.path}")
 def test_no_server_errors(served: Ground, operation: object, mode: GenerationMode) -> None:
@@ -49,6 +57,8 @@ def test_no_server_errors(served: Ground, operation: object, mode: GenerationMod
         database=None,
     )
     def check(case: schemathesis.Case) -> None:  # type: ignore[type-arg]
+        if mode is GenerationMode.NEGATIVE and not _sent_as_generated(case):
+            reject()
         response = case.call_and_validate(
             base_url=served.base_url,
             headers={"Authorization": f"Bearer {OPERATOR_TOKEN}"},
