@@ -28,6 +28,7 @@ from shared.trajectory import Limits
 from tests.support.executor_harness import (
     ZIGZAG,
     Flight,
+    flight_in_coverage,
     fly_to_coverage,
     swap_and_resume,
     zigzag_flight,
@@ -76,9 +77,18 @@ def _within_limits_and_continuous(flight: Flight, since: int = 0) -> None:
         assert math.hypot(*b.acceleration_ned_m_s2[:2]) <= A + 1e-6
 
 
+def _pause_and_resume(flight: Flight) -> int:
+    """Pause, hover 8 s, resume; the index of the first record after the resume."""
+    out = flight.command(CommandKind.PAUSE, "c-pause")
+    assert out.acks[0].result is AckResult.ACCEPTED and out.phase is Phase.PAUSED
+    flight.run_for(8.0)
+    out = flight.command(CommandKind.RESUME, "c-resume")
+    assert out.acks[0].result is AckResult.ACCEPTED
+    return len(flight.records)
+
+
 def test_lines_are_flown_at_cruise_and_turns_never_stop() -> None:
-    flight = zigzag_flight()
-    fly_to_coverage(flight, _mission())
+    flight = flight_in_coverage(_mission())
     start = len(flight.records)
     flight.until_phase(Phase.DONE, max_s=300.0)
     _within_limits_and_continuous(flight, start)
@@ -113,18 +123,12 @@ def test_the_turns_stay_in_the_turn_area_and_a_margin_too_small_is_refused() -> 
 
 
 def test_pause_on_a_line_then_resume_rejoins_at_cruise_where_it_stopped() -> None:
-    flight = zigzag_flight()
-    fly_to_coverage(flight, _mission())
+    flight = flight_in_coverage(_mission())
     flight.run_for(3.0)  # on line 0, at cruise
-    out = flight.command(CommandKind.PAUSE, "c-pause")
-    assert out.acks[0].result is AckResult.ACCEPTED and out.phase is Phase.PAUSED
-    flight.run_for(8.0)
-    held = flight.records[-1].out.reference
+    resumed = _pause_and_resume(flight)
+    held = flight.records[resumed - 2].out.reference  # the last tick of the hover
     assert held is not None and math.hypot(*held.velocity_ned_m_s) < 1e-9
     stopped = held.position_ned_m
-    out = flight.command(CommandKind.RESUME, "c-resume")
-    assert out.acks[0].result is AckResult.ACCEPTED
-    resumed = len(flight.records)
     flight.until_phase(Phase.DONE, max_s=300.0)
     _within_limits_and_continuous(flight, resumed)
     line0 = [(n, s) for n, e, s, _ in _on_lines(flight, resumed) if abs(e) < 1e-6]
@@ -137,17 +141,11 @@ def test_pause_on_a_line_then_resume_rejoins_at_cruise_where_it_stopped() -> Non
 
 
 def test_pause_in_a_turn_brakes_ahead_and_resume_joins_the_next_line() -> None:
-    flight = zigzag_flight()
-    fly_to_coverage(flight, _mission())
+    flight = flight_in_coverage(_mission())
     flight.run(
         lambda o: o.reference is not None and o.reference.position_ned_m[0] > 62.0, max_s=60.0
     )
-    out = flight.command(CommandKind.PAUSE, "c-pause")
-    assert out.acks[0].result is AckResult.ACCEPTED
-    flight.run_for(8.0)
-    out = flight.command(CommandKind.RESUME, "c-resume")
-    assert out.acks[0].result is AckResult.ACCEPTED
-    resumed = len(flight.records)
+    resumed = _pause_and_resume(flight)
     flight.until_phase(Phase.DONE, max_s=300.0)
     _within_limits_and_continuous(flight, resumed)
     lines = {round(e) for _, e, s, _ in _on_lines(flight, resumed) if s >= V - 1e-6}
@@ -157,8 +155,7 @@ def test_pause_in_a_turn_brakes_ahead_and_resume_joins_the_next_line() -> None:
 
 
 def test_change_limits_mid_line_rejoins_at_the_new_cruise_speed() -> None:
-    flight = zigzag_flight()
-    fly_to_coverage(flight, _mission())
+    flight = flight_in_coverage(_mission())
     flight.run_for(2.0)
     limits = MissionLimits(v_max_m_s=5.0, a_max_m_s2=A)
     out = flight.command(CommandKind.CHANGE_LIMITS, "c-lim", limits)
@@ -172,8 +169,7 @@ def test_change_limits_mid_line_rejoins_at_the_new_cruise_speed() -> None:
 
 
 def test_a_restart_mid_line_resumes_by_running_up_to_the_stored_point() -> None:
-    flight = zigzag_flight()
-    fly_to_coverage(flight, _mission())
+    flight = flight_in_coverage(_mission())
     flight.run_for(5.5)  # the run-up (3 s) and some 20 m of line 0: saved every 10 m
     stored = next(r.out.persist for r in reversed(flight.records) if r.out.persist is not None)
     assert stored.resume.segment_index == 0 and stored.resume.distance_along_m > 9.0
@@ -317,8 +313,7 @@ def test_a_start_on_line_0s_axis_meets_the_run_up_at_speed(
     ahead of where a run-up to cruise starts): the transit backs up and runs onto the line,
     reaching coverage at cruise. The same flight with
     the transit that stops at the run-up's start (as before) reaches the end of line 0 later."""
-    flight = zigzag_flight()
-    fly_to_coverage(flight, _mission())
+    flight = flight_in_coverage(_mission())
     ((_, speed),) = _transit_ends(flight)
     assert speed == pytest.approx(V, abs=A * DT)
     flight.until_phase(Phase.DONE, max_s=300.0)
@@ -326,8 +321,7 @@ def test_a_start_on_line_0s_axis_meets_the_run_up_at_speed(
     assert flight.event_codes().count("mission.completed") == 1
 
     monkeypatch.setattr("onboard_daemon.core.executor_legs.approach", lambda *a, **k: None)
-    stopping = zigzag_flight()
-    fly_to_coverage(stopping, _mission())
+    stopping = flight_in_coverage(_mission())
     ((_, speed),) = _transit_ends(stopping)
     assert speed == pytest.approx(0.0, abs=A * DT)
     stopping.until_phase(Phase.DONE, max_s=300.0)
@@ -338,14 +332,9 @@ def test_a_start_on_line_0s_axis_meets_the_run_up_at_speed(
 
 
 def test_a_resume_on_a_line_backs_up_onto_it_without_waiting() -> None:
-    flight = zigzag_flight()
-    fly_to_coverage(flight, _mission())
+    flight = flight_in_coverage(_mission())
     flight.run_for(3.0)
-    flight.command(CommandKind.PAUSE, "c-pause")
-    flight.run_for(8.0)
-    out = flight.command(CommandKind.RESUME, "c-resume")
-    assert out.acks[0].result is AckResult.ACCEPTED
-    resumed = len(flight.records)
+    resumed = _pause_and_resume(flight)
     flight.until_phase(Phase.DONE, max_s=300.0)
     _within_limits_and_continuous(flight, resumed)
     (_, speed), *_ = _transit_ends(flight, resumed)
