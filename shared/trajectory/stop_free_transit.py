@@ -3,16 +3,20 @@
 A vehicle joining a stop-free path from elsewhere (the take-off point, a pause, a change of
 mission) can fly to where :func:`~shared.trajectory.stop_free_entry.entry` has it wait, stop
 there, and run up along the line to the joining point. That is always possible, and it flies over
-known ground: a straight transit, then the line's backward extension. Stopping
-costs time, though: up to 3.8 s per transit at 8 m/s and 3 m/s^2.
+known ground: a straight transit, then the line's backward extension. Stopping costs time,
+though: up to 3.8 s per transit at 8 m/s and 3 m/s^2.
 
-:func:`approach` flies the same ground without the stop: one motion from the start state onto
-the run-up, met at a speed along the line, that reaches the joining point at its speed. It is
-accepted only where every point of it stays within ``corridor_m`` of the stopping transit and
-run-up, so it never flies over ground the stopping one would not: the space a turn needs is
-taken from the corridor, and where the corridor is too narrow for a turn at any of the speeds
-tried (a start beside the line's axis), the vehicle stops as before. The start
-must be at constant velocity (no acceleration): a hover, or cruise.
+:func:`approach` flies the same ground without the stop: one turn from the start state to the
+joining point at the path's speed. It is accepted only where every point of it stays within
+``corridor_m`` of the stopping transit and run-up, so it never flies over ground the stopping
+one would not. From a start on the line's axis (behind the joining point, or ahead of it after a
+pause's brake) that is a straight motion along the line; from beside the axis the turn onto the
+line needs room the corridor does not give, and the vehicle stops as before. The start must be
+at constant velocity (no acceleration): a hover, or cruise.
+
+It is planned in the daemon's control loop, whose setpoints the safety watchdog wants every
+0.2 s: one turn is planned, and only for a start near the axis and near the joining point (the
+farthest such plan took 23 ms on a desktop core).
 """
 
 from __future__ import annotations
@@ -24,14 +28,12 @@ import numpy as np
 import numpy.typing as npt
 
 from shared.trajectory.base import Limits, Segment, TrajectoryError, Vec2
-from shared.trajectory.composite import ChainedSegment
-from shared.trajectory.stop_free import _connection, _turn, straight_change_m
+from shared.trajectory.stop_free import _turn
 
 __all__ = [
     "ACROSS_M_S",
     "BESIDE_TRIED_M",
     "FARTHEST_TRIED_M",
-    "MEETING_SPEEDS",
     "TRANSIT_CORRIDOR_M",
     "approach",
     "corridor_excess_m",
@@ -40,14 +42,11 @@ __all__ = [
 #: How far a transit that does not stop may stray from the one that does (metres). Below the
 #: daemon's geofence tolerance (1 m), and small beside a working width.
 TRANSIT_CORRIDOR_M = 0.5
-#: The speeds tried where the approach meets the run-up, as fractions of the joining speed,
-#: fastest first (the first that keeps to the corridor is flown).
-MEETING_SPEEDS = (1.0, 0.75, 0.5, 0.25)
 #: The farthest beside the line's axis a start is tried from (metres): beyond, the turn onto
-#: the line leaves any corridor of a metre or so, and trying costs up to 0.2 s of turn planning.
+#: the line leaves a corridor of a metre or so anyway.
 BESIDE_TRIED_M = 2.0
-#: The farthest from the joining point a start is tried from (metres): bounds the planning
-#: (some 50 ms at most on a desktop core), and a longer transit is mostly cruise anyway.
+#: The farthest from the joining point a start is tried from (metres): the planning stays
+#: short, and a longer transit is mostly cruise anyway.
 FARTHEST_TRIED_M = 100.0
 #: The most a start may move across the line and still be tried: hover noise, not a turn.
 ACROSS_M_S = 0.5
@@ -98,14 +97,15 @@ def approach(
     jerk_max_m_s3: float,
     corridor_m: float = TRANSIT_CORRIDOR_M,
 ) -> Segment | None:
-    """The quickest transit from ``start`` onto ``run_up``'s end state without stopping.
+    """The transit from ``start`` to ``run_up``'s end state in one turn, without stopping.
 
     ``start`` is the vehicle's (position, velocity), at no acceleration; ``run_up`` the straight
     run from rest to the joining point at speed (:attr:`Entry.run_up
     <shared.trajectory.stop_free_entry.Entry>`); ``stopping`` the transit that stops where the
-    run-up starts. The motion meets the run-up at one of :data:`MEETING_SPEEDS` of the joining
-    speed, the fastest whose whole path keeps within ``corridor_m`` of ``stopping`` and
-    ``run_up``, and then speeds up along it. ``None`` where none does, or none is quicker.
+    run-up starts. ``None`` where the turn strays more than ``corridor_m`` from ``stopping`` and
+    ``run_up``, is not quicker, or cannot be planned; and at once, without planning, for a
+    start more than :data:`BESIDE_TRIED_M` beside the line's axis, :data:`FARTHEST_TRIED_M`
+    from the joining point, or moving across the axis faster than :data:`ACROSS_M_S`.
 
     Examples
     --------
@@ -135,45 +135,19 @@ def approach(
     if speed <= 0.0:
         return None
     ux, uy = velocity[0] / speed, velocity[1] / speed
-    # Off the line's axis the corridor has no room for the turn onto the line, and each try
-    # plans a few turns in the control loop: only a start near the axis, not moving across
-    # it, is tried.
+    # Off the line's axis the corridor has no room for the turn onto the line, and the plan
+    # costs time in the control loop: only a start near the axis, not moving across it.
     (sx, sy), (vx, vy) = start
     beside_m = abs((sx - joining[0]) * uy - (sy - joining[1]) * ux)
     far_m = math.hypot(sx - joining[0], sy - joining[1])
     if far_m > FARTHEST_TRIED_M or beside_m > BESIDE_TRIED_M or abs(vx * uy - vy * ux) > ACROSS_M_S:
         return None
-    reference = [stopping, run_up]
-    stopping_s = stopping.duration_s + run_up.duration_s
-    for fraction in MEETING_SPEEDS:
-        meet_m_s = fraction * speed
-        back_m = (
-            0.0 if fraction == 1.0 else straight_change_m(meet_m_s, speed, limits, jerk_max_m_s3)
-        )
-        back_m += 1e-6 if back_m else 0.0  # a hair more than the change needs: never short
-        meeting = (joining[0] - back_m * ux, joining[1] - back_m * uy)
-        try:
-            pieces: list[Segment] = [
-                _connection(
-                    0, start, (meeting, (meet_m_s * ux, meet_m_s * uy)), limits, jerk_max_m_s3
-                )
-            ]
-            if fraction < 1.0:
-                pieces.append(
-                    _turn(
-                        meeting,
-                        (meet_m_s * ux, meet_m_s * uy),
-                        joining,
-                        velocity,
-                        limits,
-                        jerk_max_m_s3=jerk_max_m_s3,
-                    )
-                )
-        except TrajectoryError:
-            continue
-        flown = pieces[0] if len(pieces) == 1 else ChainedSegment(pieces, kind="connection")
-        if flown.duration_s >= stopping_s:
-            continue
-        if corridor_excess_m(flown, reference, corridor_m) == 0.0:
-            return flown
-    return None
+    try:
+        flown = _turn(*start, joining, velocity, limits, jerk_max_m_s3=jerk_max_m_s3)
+    except TrajectoryError:
+        return None
+    if flown.duration_s >= stopping.duration_s + run_up.duration_s:
+        return None
+    if corridor_excess_m(flown, [stopping, run_up], corridor_m) > 0.0:
+        return None
+    return flown
