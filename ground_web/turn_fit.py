@@ -34,10 +34,10 @@ from shared.trajectory import (
     Limits,
     Segment,
     StopFreePath,
-    TurnSegment,
     stop_free_path,
 )
 from shared.trajectory.base import check_vec2
+from shared.trajectory.sampling import positions_xy_m
 from shared.trajectory.stop_free import (
     LINE,
     connections_between,
@@ -89,46 +89,6 @@ class FittedTurns:
     stops: int = 0
 
 
-def _positions(segment: Segment, times_s: FloatArray) -> FloatArray:
-    """``segment.sample(t).position_xy_m`` at each time, as an ``(n, 2)`` array, to the bit:
-    the same arithmetic in the same order, on arrays."""
-    if isinstance(segment, TurnSegment):
-        out = np.empty((times_s.size, 2))
-        starts = np.asarray(segment.section_times_s)
-        k = np.maximum(np.searchsorted(starts, times_s, side="right") - 1, 0)
-        s = np.asarray(segment.sections)[k]
-        dt = times_s - starts[k]
-        out[:, 0] = s[:, 0] + dt * (s[:, 2] + dt * (s[:, 4] / 2.0 + dt * s[:, 6] / 6.0))
-        out[:, 1] = s[:, 1] + dt * (s[:, 3] + dt * (s[:, 5] / 2.0 + dt * s[:, 7] / 6.0))
-        out[times_s <= 0.0] = segment.start_xy_m
-        out[times_s >= segment.duration_s] = segment.end_xy_m
-        return out
-    if isinstance(segment, CruiseSegment):
-        along = segment.speed_m_s * np.maximum(times_s, 0.0)
-        (x0, y0), (ux, uy) = segment.start_xy_m, segment.direction_xy
-        out = np.column_stack((x0 + ux * along, y0 + uy * along))
-        out[times_s >= segment.duration_s] = segment.end_xy_m
-        return out
-    if isinstance(segment, ChainedSegment):
-        pieces = segment.pieces
-        starts = np.asarray(
-            list(itertools.accumulate((p.duration_s for p in pieces[:-1]), initial=0.0))
-        )
-        local = np.maximum(times_s, 0.0)
-        k = np.searchsorted(starts, local, side="right") - 1
-        local = local - starts[k]
-        at_end = times_s >= segment.duration_s
-        k[at_end] = len(pieces) - 1
-        local[at_end] = pieces[-1].duration_s
-        out = np.empty((times_s.size, 2))
-        for i, piece in enumerate(pieces):
-            mine = k == i
-            if mine.any():
-                out[mine] = _positions(piece, local[mine])
-        return out
-    return np.asarray([segment.sample(float(t)).position_xy_m for t in times_s], dtype=np.float64)
-
-
 def _check_times_s(duration_s: float) -> FloatArray:
     """The times a piece is checked at: every 0.1 s or less, both ends included."""
     steps = max(math.ceil(duration_s / _CHECK_STEP_S), 1)
@@ -152,7 +112,7 @@ def _pieces_outside_m(pieces: Sequence[Segment], area: BaseGeometry) -> list[flo
     """How far each piece gets outside ``area``, sampled as :func:`excursions_m` samples."""
     if not pieces:
         return []
-    xy = [_positions(piece, _check_times_s(piece.duration_s)) for piece in pieces]
+    xy = [positions_xy_m(piece, _check_times_s(piece.duration_s)) for piece in pieces]
     starts = np.cumsum([0, *(len(p) for p in xy[:-1])])
     return [float(d) for d in np.maximum.reduceat(_outside_m(area, np.concatenate(xy)), starts)]
 
@@ -166,7 +126,7 @@ def excursions_m(
     indices: list[int] = []
     xy: list[FloatArray] = []
     for index, piece in checked_pieces(path):
-        xy.append(_positions(piece, _check_times_s(piece.duration_s)))
+        xy.append(positions_xy_m(piece, _check_times_s(piece.duration_s)))
         indices += [index] * len(xy[-1])
     if not xy:
         return [], np.zeros(0)

@@ -28,6 +28,7 @@ import numpy as np
 import numpy.typing as npt
 
 from shared.trajectory.base import Limits, Segment, TrajectoryError, Vec2
+from shared.trajectory.sampling import positions_xy_m
 from shared.trajectory.stop_free import _turn
 
 __all__ = [
@@ -56,8 +57,7 @@ _FloatArray = npt.NDArray[np.float64]
 
 def _samples(segment: Segment) -> _FloatArray:
     n = max(math.ceil(segment.duration_s / _SAMPLE_S), 1)
-    times = np.linspace(0.0, segment.duration_s, n + 1)
-    return np.array([segment.sample(float(t)).position_xy_m for t in times], dtype=np.float64)
+    return positions_xy_m(segment, np.linspace(0.0, segment.duration_s, n + 1))
 
 
 def corridor_excess_m(flown: Segment, reference: Sequence[Segment], corridor_m: float) -> float:

@@ -20,11 +20,11 @@ from ground_web.turn_fit import (
     FittedTurns,
     _outside_m,
     _points_to_slow,
-    _positions,
     excursions_m,
     fit_turns,
 )
 from shared.trajectory import ChainedSegment, CruiseSegment, Limits, Segment
+from shared.trajectory.sampling import positions_xy_m
 from shared.trajectory.stop_free import (
     connections_between,
     corner_loop,
@@ -110,7 +110,9 @@ def test_joining_from_rest_stays_within_the_guard_tolerance_of_the_turn_area(
         for offset_m in offsets:
             joined = entry(path, i, offset_m)
             times = np.linspace(0.0, joined.segment.duration_s, 400)
-            worst_m = max(worst_m, float(_outside_m(area, _positions(joined.segment, times)).max()))
+            worst_m = max(
+                worst_m, float(_outside_m(area, positions_xy_m(joined.segment, times)).max())
+            )
     assert worst_m <= 0.5
 
 
@@ -169,7 +171,7 @@ def test_the_vectorised_sampling_is_the_segments_own_to_the_bit() -> None:
             ([-1.0, 0.0], np.linspace(0.0, seg.duration_s, 97), [seg.duration_s, 1e9])
         )
         expected = [seg.sample(float(t)).position_xy_m for t in times]
-        assert [tuple(p) for p in _positions(seg, times).tolist()] == expected
+        assert [tuple(p) for p in positions_xy_m(seg, times).tolist()] == expected
 
 
 @settings(max_examples=40, deadline=None)
@@ -187,7 +189,7 @@ def test_a_line_with_room_for_its_speed_change_stays_on_its_line(
     length_m = 1.05 * straight_change_m(v0, v1, LIMITS, 10.0) * room + 0.01
     end = (10.0 + length_m * u[0], -5.0 + length_m * u[1])
     piece = line_piece(0, (10.0, -5.0), end, (v0, v1), LIMITS)
-    xy = _positions(piece, np.linspace(0.0, piece.duration_s, 200)) - (10.0, -5.0)
+    xy = positions_xy_m(piece, np.linspace(0.0, piece.duration_s, 200)) - (10.0, -5.0)
     along, across = xy @ u, xy @ (-u[1], u[0])
     assert along.min() >= -1e-6 and along.max() <= length_m + 1e-6
     assert np.abs(across).max() <= 1e-6
