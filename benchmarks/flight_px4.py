@@ -55,6 +55,7 @@ from benchmarks._cli import add_flight_options, run
 from ground_web.demo_stack import SIM_VEHICLE_DRAG_PER_S, SIM_VEHICLE_RESPONSE_LAG_S
 from onboard_daemon.adapters.mavsdk_vehicle import MavsdkVehicle
 from onboard_daemon.core.phases import Phase
+from onboard_daemon.core.tracker import TrackerGains
 from shared.messages import AckResult, Mission
 from tests.onboard_daemon.adapters.daemon_harness import (
     TOKEN,
@@ -436,6 +437,12 @@ def _mission(piece: FieldPiece, mission_id: str, tracker: str, args: argparse.Na
     return mission
 
 
+def _gain_settings(args: argparse.Namespace) -> dict[str, float]:
+    """The daemon settings for ``--kp`` / ``--kv`` where given (else the daemon's defaults)."""
+    given = {"tracker_kp_per_s2": args.kp, "tracker_kv_per_s": args.kv}
+    return {name: value for name, value in given.items() if value is not None}
+
+
 async def fly_px4(
     wind: str, tracker: str, piece: FieldPiece, args: argparse.Namespace, fit: StepFit
 ) -> Figures:
@@ -451,6 +458,8 @@ async def fly_px4(
             vehicle_response_lag_s=fit.response_lag_s,
             thrust_weight=PX4_THRUST_WEIGHT,
             max_acceleration_m_s2=PX4_MAX_ACCELERATION_M_S2,
+            tracker_velocity_blend_rad_s=args.velocity_blend_rad_s,
+            **_gain_settings(args),
         ) as h:
             if args.ki > 0.0:
                 # No daemon setting for it: the loop's config is swapped before the flight.
@@ -481,6 +490,8 @@ async def fly_sim(
             seed=args.seed,
             vehicle_drag_per_s=fit.drag_per_s if fitted else SIM_VEHICLE_DRAG_PER_S,
             vehicle_response_lag_s=fit.response_lag_s if fitted else SIM_VEHICLE_RESPONSE_LAG_S,
+            tracker_velocity_blend_rad_s=args.velocity_blend_rad_s,
+            **_gain_settings(args),
         ) as h:
             return await _measure(h, mission, "simulator", wind, tracker)
 
@@ -607,6 +618,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--drag-per-s", type=float, default=1.0)
     parser.add_argument(
         "--ki", type=float, default=0.0, help="improved tracker's position integral (1/s^3)"
+    )
+    parser.add_argument("--kp", type=float, help="trackers' position gain (1/s^2)")
+    parser.add_argument("--kv", type=float, help="trackers' velocity gain (1/s)")
+    parser.add_argument(
+        "--velocity-blend-rad-s",
+        type=float,
+        default=TrackerGains().velocity_blend_rad_s,
+        help="improved tracker: how fast its velocity's slow part comes from the position"
+        " (0: the estimate's velocity as it is; default %(default)s)",
     )
     return run(parser, argv, main_async)
 

@@ -154,6 +154,7 @@ class Daemon:
                     kv_per_s=settings.tracker_kv_per_s,
                     drag_per_s=settings.vehicle_drag_per_s,
                     observer_rad_s=settings.tracker_observer_rad_s,
+                    velocity_blend_rad_s=settings.tracker_velocity_blend_rad_s,
                     response_lag_s=settings.vehicle_response_lag_s,
                 ),
             ),

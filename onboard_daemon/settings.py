@@ -95,6 +95,8 @@ class DaemonSettings(BaseSettings):
     tracker_kp_per_s2: float = Field(_GAINS.kp_per_s2, gt=0, le=20)
     tracker_kv_per_s: float = Field(_GAINS.kv_per_s, gt=0, le=20)
     tracker_observer_rad_s: float = Field(_GAINS.observer_rad_s, ge=0, le=20)
+    # How fast the improved tracker takes its velocity's slow part from the position (0: off).
+    tracker_velocity_blend_rad_s: float = Field(_GAINS.velocity_blend_rad_s, ge=0, le=20)
 
     # Safety
     setpoint_timeout_s: float = Field(0.2, gt=0, le=5)

@@ -28,6 +28,10 @@ It has no integral action: a steady disturbance ``d`` (drag, wind) leaves a stea
   estimate does not wind up while the output saturates; it is also clamped to
   ``disturbance_max_m_s2``. :mod:`onboard_daemon.core.wind_estimate` turns it into the
   operator's wind readout (``d / drag_per_s``);
+* a velocity consistent with the position (:mod:`onboard_daemon.core.consistent_velocity`):
+  the estimate's velocity with its slow part taken from the estimate's position, so that a
+  velocity the position does not bear out (EKF2 on PX4 SITL: up to 0.9 m/s for seconds) does
+  not steer the vehicle off the path. The observer, the speed cap and the calibration use it;
 * an optional integral of the position error (``ki_per_s3``) for biases the velocity does not show,
   integrated only while the output is not saturated (conditional integration) and clamped;
 * a velocity-aware saturation: given ``speed_max_m_s`` (the mission's v_max), the acceleration
@@ -64,6 +68,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from onboard_daemon.core.consistent_velocity import ConsistentVelocity, VelocityBlend
 from shared.checks import check_fields, check_number
 from shared.messages import TrackerChoice
 
@@ -119,22 +124,25 @@ def _check(name: str, value: float, *, positive: bool = False) -> None:
 class TrackerGains:
     """Gains; horizontal ones apply to north and east alike.
 
-    Defaults: ``kp 1.5``, ``kv 2.5`` as flown on PX4 SITL; the observer and lag suit a small
+    Defaults: ``kp 3``, ``kv 3.5`` as flown on PX4 SITL (with the velocity filter; without it
+    EKF2's velocity errors made stiffer gains fly worse); the observer and lag suit a small
     quadrotor. ``drag_per_s`` is the linear drag per unit mass (for PX4's SIH model
-    ``SIH_KDV / SIH_MASS``); zero disables the feed-forward.
+    ``SIH_KDV / SIH_MASS``); zero disables the feed-forward. ``velocity_blend_rad_s`` is how fast
+    the improved tracker takes its velocity's slow part from the position
+    (:mod:`onboard_daemon.core.consistent_velocity`); zero uses the estimate's velocity as is.
 
     Examples
     --------
     >>> TrackerGains().kp_per_s2
-    1.5
+    3.0
     >>> TrackerGains(kv_per_s=-1.0)
     Traceback (most recent call last):
     ...
     onboard_daemon.core.tracker.TrackerError: kv_per_s must be a finite number >= 0, got -1.0
     """
 
-    kp_per_s2: float = 1.5
-    kv_per_s: float = 2.5
+    kp_per_s2: float = 3.0
+    kv_per_s: float = 3.5
     ka: float = 1.0
     kp_z_per_s2: float = 1.0
     kv_z_per_s: float = 2.0
@@ -145,6 +153,7 @@ class TrackerGains:
     ki_per_s3: float = 0.0
     integral_max_m_s2: float = 2.0
     speed_gain_per_s: float = 2.0
+    velocity_blend_rad_s: float = 3.0
 
     def __post_init__(self) -> None:
         check_fields(self, error=TrackerError)
@@ -248,7 +257,7 @@ class Tracker:
     >>> ref = Reference((1.0, 0.0, -10.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     >>> out = tracker.update(ref, Measurement((0.0, 0.0, -10.0), (0.0, 0.0, 0.0)), 0.02)
     >>> out.acceleration_ned_m_s2, out.saturated
-    ((1.5, 0.0, 0.0), False)
+    ((3.0, 0.0, 0.0), False)
     >>> tracker.update(ref, Measurement((math.nan, 0.0, -10.0), (0.0, 0.0, 0.0)), 0.02).input_fault
     True
     """
@@ -269,6 +278,7 @@ class Tracker:
         self._last_cmd = (0.0, 0.0)  # last horizontal setpoint sent
         self._cruise_s = 0.0  # how long the reference has been in steady cruise
         self._observed_s = 0.0  # observer time since the last full reset
+        self._velocity = ConsistentVelocity(VelocityBlend(rate_rad_s=gains.velocity_blend_rad_s))
         self.calibration = DragCalibration()
 
     @property
@@ -290,6 +300,7 @@ class Tracker:
         self._v_hat = None
         self._a_applied = self._last_cmd if keep_disturbance else (0.0, 0.0)
         self._cruise_s = 0.0  # the estimate must settle again before it calibrates anything
+        self._velocity.reset(keep_bias=keep_disturbance)
         if not keep_disturbance:
             self._dist_n = self._dist_e = self._int_n = self._int_e = 0.0
             self._last_cmd = (0.0, 0.0)
@@ -324,6 +335,9 @@ class Tracker:
         g = self.gains
         improved = self.kind is TrackerKind.IMPROVED
         step = 0.0 < dt_s <= MAX_STEP_S  # False for NaN too
+        if improved:
+            vn, ve = self._velocity.update((p[0], p[1]), (v[0], v[1]), dt_s if step else 0.0)
+            v = (vn, ve, v[2])
         if improved and step:
             self._observe(v, dt_s)
             self._observed_s += dt_s

@@ -33,6 +33,9 @@ from shared.trajectory import (
 DT = 0.02
 HOVER = Reference((0.0, 0.0, -10.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 LAWN = [(0.0, 0.0), (30.0, 0.0), (30.0, 4.0), (0.0, 4.0)]
+# For the ticks that hold the measured position still while the velocity reads a cruise: the
+# velocity filter would (rightly) take the standing position's word over the velocity's.
+_STILL_POSITION_GAINS = TrackerGains(velocity_blend_rad_s=0.0)
 
 
 def _lawn() -> MissionTrajectory:
@@ -70,13 +73,13 @@ def test_improved_form_with_drag_and_lag_lead() -> None:
     # First tick: no disturbance estimate yet. a = a_ref + kp e + kv e_v + drag v_ref + lag j_ref;
     # the vertical axis takes no lead.
     n, e, d = out.acceleration_ned_m_s2
-    assert n == pytest.approx(0.5 + 1.5 * 0.5 + 0.2 * 2.0 + 0.15 * 4.0)
+    assert n == pytest.approx(0.5 + gains.kp_per_s2 * 0.5 + 0.2 * 2.0 + 0.15 * 4.0)
     assert e == pytest.approx(0.15 * -2.0)
     assert d == 0.0
     paper = make_tracker(TrackerKind.PAPER, gains).update(
         ref, Measurement((0.5, 0.0, -10.0), (2.0, 0.0, 0.0)), DT
     )
-    assert paper.acceleration_ned_m_s2 == pytest.approx((0.5 + 1.5 * 0.5, 0.0, 0.0))
+    assert paper.acceleration_ned_m_s2 == pytest.approx((0.5 + gains.kp_per_s2 * 0.5, 0.0, 0.0))
 
 
 class _NoJerk:
@@ -134,7 +137,7 @@ def test_constant_wind_along_the_mission() -> None:
     params = PlantParams(drag_per_s=1.0, wind_ned_m_s=(0.0, 3.6, 0.0), response_lag_s=0.15)
     gains = TrackerGains(drag_per_s=1.0)
     paper, improved = _paper_and_improved(params, gains, extra_s=10.0)
-    assert paper.error_m[-1] == pytest.approx(3.6 / 1.5, rel=1e-2)
+    assert paper.error_m[-1] == pytest.approx(3.6 / gains.kp_per_s2, rel=1e-2)
     assert improved.error_m[-1] < 1e-2
     assert improved.rms_error_m < paper.rms_error_m / 3
 
@@ -204,7 +207,10 @@ def test_integral_variant_removes_wind_without_the_observer() -> None:
 
 
 def test_integral_does_not_wind_up_while_saturated() -> None:
-    gains = TrackerGains(observer_rad_s=0.0, ki_per_s3=1.0, integral_max_m_s2=2.0)
+    # The measured position jumps here, which the velocity filter would (rightly) read as motion.
+    gains = TrackerGains(
+        observer_rad_s=0.0, ki_per_s3=1.0, integral_max_m_s2=2.0, velocity_blend_rad_s=0.0
+    )
     tracker = make_tracker("improved", gains)
     far = Reference((500.0, 0.0, -10.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     here = Measurement((0.0, 0.0, -10.0), (0.0, 0.0, 0.0))
@@ -364,7 +370,7 @@ def test_tracker_calibrates_the_drag_in_settled_cruise(model_drag: float) -> Non
 
 
 def test_calibration_waits_for_the_estimate_to_settle_again_after_a_reset() -> None:
-    tracker = make_tracker("improved")
+    tracker = make_tracker("improved", _STILL_POSITION_GAINS)
     cruise = Reference((0.0, 0.0, -10.0), (5.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     moving = Measurement((0.0, 0.0, -10.0), (5.0, 0.0, 0.0))
     for _ in range(100):  # 2 s of cruise: the last 0.5 s feeds the calibration
@@ -471,8 +477,10 @@ def test_px4_plant_paper_tracker_is_the_baseline_it_was() -> None:
     w = 3.0 / math.sqrt(2.0)
     paper, paper_dev, _ = _px4_run("paper", (w, w))
     _, improved_dev, _ = _px4_run("improved", (w, w))
-    # No drag feed-forward, no wind estimate: a steady error of ~ drag * (v + w) / kp.
-    assert max(paper_dev) > 1.0 > 10.0 * max(improved_dev)
+    # No drag feed-forward, no wind estimate: the wind across each line (w, drag 1 /s) leaves a
+    # steady error of drag * w / kp.
+    assert max(paper_dev) == pytest.approx(w / TrackerGains().kp_per_s2, rel=0.1)
+    assert max(improved_dev) < max(paper_dev) / 10.0
     assert paper.rate == () or set(paper.rate) == {1.0}
 
 
@@ -514,12 +522,13 @@ def test_speed_cap_brakes_a_vehicle_above_v_max_and_leaves_the_cross_axis() -> N
     assert capped.acceleration_ned_m_s2[0] == pytest.approx(4.0)
     assert capped.saturated
     assert math.hypot(*free.acceleration_ned_m_s2[:2]) == pytest.approx(9.0)  # at the limit
-    assert capped.acceleration_ned_m_s2[1] == pytest.approx(1.5)  # kp * 1 m across: untouched
+    kp = TrackerGains().kp_per_s2
+    assert capped.acceleration_ned_m_s2[1] == pytest.approx(kp)  # kp * 1 m across: untouched
 
 
 def test_cruise_at_v_max_with_the_speed_cap_still_feeds_the_drag_calibration() -> None:
     # Estimate noise around v_max makes the cap trim small amounts on and off; that is cruise.
-    tracker = make_tracker("improved")
+    tracker = make_tracker("improved", _STILL_POSITION_GAINS)
     cruise = Reference((0.0, 0.0, -10.0), (5.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     for k in range(100):  # 2 s of cruise, the speed 2 cm/s either side of v_max
         moving = Measurement((0.0, 0.0, -10.0), (5.0 + (0.02 if k % 2 else -0.02), 0.0, 0.0))
@@ -537,7 +546,7 @@ def test_cruise_at_v_max_with_the_speed_cap_still_feeds_the_drag_calibration() -
 def test_a_vehicle_lagging_its_reference_at_v_max_still_feeds_the_drag_calibration() -> None:
     # A stop-free line after a gust: the vehicle at v_max, half a metre behind; the cap holds it
     # at v_max against the position feedback, and the velocity is steady: cruise.
-    tracker = make_tracker("improved")
+    tracker = make_tracker("improved", _STILL_POSITION_GAINS)
     ahead = Reference((0.5, 0.0, -10.0), (5.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     at_v_max = Measurement((0.0, 0.0, -10.0), (5.0, 0.0, 0.0))
     for _ in range(100):
