@@ -447,7 +447,7 @@ class MissionExecutor(ExecutorCommands):
             self._track_flown(plan, leg, vehicle)
             if photos:
                 self._track_photos(plan, leg, vehicle)
-        self._advance_legs()
+        self._advance_legs(vehicle)
         if photos and on_segment and (self._leg is None or self._leg.kind is LegKind.HOME):
             # The mission or the sortie ended as the reference reached its end; the vehicle
             # is a tracking lag short of it.

@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from enum import StrEnum
 
+from onboard_daemon.core.arrival import ArrivalPolicy
 from onboard_daemon.core.energy_guard import EnergyPolicy
 from onboard_daemon.core.flight_modes import FlightMode
 from onboard_daemon.core.legs import LegState
@@ -138,6 +139,9 @@ class ExecutorConfig:
     photo_lead_s
         The camera's delay from the trigger to the exposure: a photo is triggered when the
         vehicle's estimate, carried forward by its age and this, reaches the photo point.
+    arrival
+        When a transit that stops hands over to the line: once the vehicle is near its end
+        (:mod:`onboard_daemon.core.arrival`).
 
     Examples
     --------
@@ -166,6 +170,7 @@ class ExecutorConfig:
     energy: EnergyPolicy = field(default_factory=EnergyPolicy)
     camera_timeout_s: float = 2.0
     photo_lead_s: float = 0.0
+    arrival: ArrivalPolicy = field(default_factory=ArrivalPolicy)
 
     def __post_init__(self) -> None:
         check_fields(

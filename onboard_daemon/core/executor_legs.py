@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+from onboard_daemon.core.arrival import Arrival
 from onboard_daemon.core.energy_guard import EnergyWatch
 from onboard_daemon.core.executor_io import RequestKind, VehicleSnapshot
 from onboard_daemon.core.executor_state import ExecutorState, estimate_sample
@@ -321,21 +322,43 @@ class ExecutorLegs(ExecutorState):
             self._flown_saved = flown
             self._pending.persist = True
 
-    def _advance_legs(self) -> None:
+    def _watch_arrival(self, leg: Leg, vehicle: VehicleSnapshot) -> Arrival:
+        """This tick's view of the transit ``leg``: how near the vehicle is to its reference."""
+        watched = self._arrival
+        arrival = watched[1] if watched is not None and watched[0] is leg else Arrival(self._now_s)
+        ref = leg.sample(self._leg_s).position_ned_m
+        p = vehicle.position_ned_m
+        arrival = arrival.watch(
+            self._now_s, math.hypot(p[0] - ref[0], p[1] - ref[1]), self.config.arrival
+        )
+        self._arrival = (leg, arrival)
+        return arrival
+
+    def _advance_legs(self, vehicle: VehicleSnapshot) -> None:
         plan, leg = self._plan, self._leg
         assert plan is not None and leg is not None
+        arrival = self._watch_arrival(leg, vehicle) if leg.kind is LegKind.TRANSIT else None
         while leg.finished(self._leg_s) and leg.kind is not LegKind.BRAKE:
             i = leg.segment_index
             if leg.kind is LegKind.HOME:
                 self._end_with(EndBehaviour.LAND, "home: landing at the end of the sortie")
                 return
             if leg.kind is LegKind.TRANSIT:
+                moving = math.hypot(*leg.horizontal.end_velocity_xy_m_s) > _MOVING_M_S
+                t0_s = leg.end_s
+                if not moving and arrival is not None:
+                    # Hover at the transit's end until the vehicle is there (core/arrival.py).
+                    arrival = arrival.arrived_at(self._now_s)
+                    self._arrival = (leg, arrival)
+                    if not arrival.settled(self._now_s, self.config.arrival):
+                        return
+                    if arrival.arrived_s != self._now_s:
+                        t0_s = self._leg_s  # it waited: the line starts now, not in the past
                 start = plan.point_at(i, leg.offset_m) if i < plan.segment_count else leg.end_xy_m
                 # From a resume point: the photos behind it were taken, or are not flown now.
                 skip = first_at_or_after(plan.mission.photos, ResumePoint(i, leg.offset_m))
                 self._photo_next = max(self._photo_next, skip)
-                moving = math.hypot(*leg.horizontal.end_velocity_xy_m_s) > _MOVING_M_S
-                nxt = self._segment_leg(i, start, leg.end_s, at_speed=moving)
+                nxt = self._segment_leg(i, start, t0_s, at_speed=moving)
                 if nxt is None:
                     self._finish_mission()
                     return

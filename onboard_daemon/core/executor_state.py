@@ -20,6 +20,7 @@ import math
 from collections import OrderedDict
 from dataclasses import dataclass, field, replace
 
+from onboard_daemon.core.arrival import Arrival
 from onboard_daemon.core.energy_guard import EnergyWatch
 from onboard_daemon.core.executor_io import (
     ZERO3,
@@ -130,6 +131,7 @@ class ExecutorState:
         # Legs run on the reference clock (onboard_daemon.core.timescale), timeouts on _now_s.
         self.reference_clock = ReferenceClock()
         self._leg_s = 0.0
+        self._arrival: tuple[Leg, Arrival] | None = None  # the transit being watched, if any
 
     # --- read-only state -------------------------------------------------------------------
 
