@@ -97,6 +97,8 @@ class ControlLoopConfig:
     tracker_gains: TrackerGains = field(default_factory=TrackerGains)
     offboard_setpoint_wait_s: float = 1.0
     max_extrapolation_s: float = 0.05
+    #: A GNSS ground speed older than this is not used by the speed cap (a receiver sends 5-10 Hz).
+    gnss_timeout_s: float = 0.5
     time_scaling: TimeScaling = field(default_factory=TimeScaling)
 
     @property
@@ -175,8 +177,13 @@ def compute_setpoint(
         measurement = Measurement(position, v)
         # A long gap (the loop was late) must not look like one huge integration step.
         step = 0.0 if dt_s is None else min(dt_s, 4.0 * config.period_s)
+        gnss_fresh = tel.gnss_t_s is not None and now_s - tel.gnss_t_s <= config.gnss_timeout_s
         accel = tracker.update(
-            reference, measurement, step, speed_max_m_s=speed_max_m_s
+            reference,
+            measurement,
+            step,
+            speed_max_m_s=speed_max_m_s,
+            ground_speed_m_s=tel.gnss_speed_m_s if gnss_fresh else None,
         ).acceleration_ned_m_s2
     else:
         accel = (0.0, 0.0, 0.0)

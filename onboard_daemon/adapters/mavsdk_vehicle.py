@@ -56,6 +56,7 @@ from shared.messages import Capture
 
 __all__ = ["MavsdkVehicle", "capture_from_mavsdk", "flight_mode_from_mavsdk"]
 
+_FIX_3D = 3  # MAVSDK FixType.FIX_3D; DGPS and RTK fixes are above it
 log = logging.getLogger(__name__)
 T = TypeVar("T")
 #: Longest wait for a blocking command (arm, takeoff, offboard start, hold...) to return.
@@ -167,6 +168,7 @@ class MavsdkVehicle:
         self._mavsdk: Mavsdk | None = None
         self._system: System | None = None
         self._telemetry_plugin: TelemetryAsync | None = None
+        self._gnss_3d_fix = False
         self._offboard: Offboard | None = None
         self._action: Action | None = None
         self._commands = DaemonThreadPool(3, "mavsdk-command")
@@ -241,6 +243,8 @@ class MavsdkVehicle:
             group.create_task(self._stream(tel.subscribe_health(), self._on_health))
             group.create_task(self._stream(tel.subscribe_home(), self._on_home))
             group.create_task(self._stream(tel.subscribe_heading(), self._on_heading))
+            group.create_task(self._stream(tel.subscribe_gps_info(), self._on_gps_info))
+            group.create_task(self._stream(tel.subscribe_raw_gps(), self._on_raw_gps))
             group.create_task(self._resolve_origin())
 
     async def _stream(self, source: AsyncIterator[T], handle: Callable[[T], None]) -> None:
@@ -270,6 +274,19 @@ class MavsdkVehicle:
             rel_alt_m=_finite(pos.relative_altitude_m),
             global_t_s=self._clock(),
         )
+
+    def _on_gps_info(self, info: Any) -> None:
+        try:
+            self._gnss_3d_fix = int(info.fix_type) >= _FIX_3D
+        except (TypeError, ValueError):
+            self._gnss_3d_fix = False
+
+    def _on_raw_gps(self, raw: Any) -> None:
+        # GPS_RAW_INT: the receiver's Doppler ground speed, independent of the estimator's; with
+        # a 3D fix only (GPS_RAW_INT's fix type reaches MAVSDK's GpsInfo, not its RawGps).
+        speed = _finite(raw.velocity_m_s)
+        usable = self._gnss_3d_fix and speed is not None and speed >= 0.0
+        self.telemetry.update(gnss_speed_m_s=speed if usable else None, gnss_t_s=self._clock())
 
     def _on_mode(self, mode: Any) -> None:
         self.telemetry.update(

@@ -72,6 +72,9 @@ class VehicleTelemetry:
     armable: bool = False
     home: GeoPoint | None = None
     origin: GeoPoint | None = None
+    #: The GNSS receiver's own ground speed (Doppler), with a 3D fix only, and when it came.
+    gnss_speed_m_s: float | None = None
+    gnss_t_s: float | None = None
 
     def position_age_s(self, now_s: float) -> float:
         """Seconds since the last local position arrived (inf if never)."""

@@ -28,6 +28,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from shared.checks import check_fields
+
 __all__ = ["ConsistentVelocity", "VelocityBlend"]
 
 Vec2 = tuple[float, float]
@@ -35,11 +37,23 @@ Vec2 = tuple[float, float]
 
 @dataclass(frozen=True, slots=True)
 class VelocityBlend:
-    """The filter's parameters; ``rate_rad_s`` 0 passes the velocity through unchanged."""
+    """The filter's parameters; ``rate_rad_s`` 0 passes the velocity through unchanged.
+
+    Examples
+    --------
+    >>> VelocityBlend(jump_m=0.0)
+    Traceback (most recent call last):
+    ...
+    ValueError: VelocityBlend.jump_m must be a finite number > 0, got 0.0
+    """
 
     rate_rad_s: float = 3.0
     bias_max_m_s: float = 1.5
     jump_m: float = 2.0
+
+    def __post_init__(self) -> None:
+        check_fields(self, ("rate_rad_s",), where="VelocityBlend.")
+        check_fields(self, ("bias_max_m_s", "jump_m"), positive=True, where="VelocityBlend.")
 
 
 class ConsistentVelocity:

@@ -318,10 +318,15 @@ class Tracker:
         dt_s: float,
         *,
         speed_max_m_s: float | None = None,
+        ground_speed_m_s: float | None = None,
     ) -> TrackerOutput:
         """One control tick: the setpoint for now, then the state update for the next tick.
 
         ``speed_max_m_s`` (improved tracker) caps the horizontal ground speed it commands.
+        ``ground_speed_m_s``, a ground speed measured apart from the estimate (a GNSS receiver's
+        Doppler speed), makes the cap hold whichever of the two reads higher: an estimate that
+        under-reads the speed for seconds (EKF2 on PX4 SITL, by up to 0.3 m/s) would otherwise
+        let the vehicle run past v_max.
         """
         p_ref, v_ref, a_ref = (
             reference.position_ned_m,
@@ -351,7 +356,7 @@ class Tracker:
             ae += lead * j_ref[1] + g.drag_per_s * v_ref[1] - self._dist_e + self._int_e
         speed_cut = 0.0
         if improved and speed_max_m_s is not None and math.isfinite(speed_max_m_s):
-            an, ae, speed_cut = self._cap_speed(an, ae, v, speed_max_m_s)
+            an, ae, speed_cut = self._cap_speed(an, ae, v, speed_max_m_s, ground_speed_m_s)
         (an, ae, az), clamped = self._clamp(an, ae, az)
         saturated = clamped or speed_cut > 0.0
         # Cruising at v_max the cap trims noise-sized amounts on and off, or holds a vehicle that
@@ -373,7 +378,12 @@ class Tracker:
         return TrackerOutput((an, ae, az), saturated)
 
     def _cap_speed(
-        self, an: float, ae: float, v: Vec3, speed_max_m_s: float
+        self,
+        an: float,
+        ae: float,
+        v: Vec3,
+        speed_max_m_s: float,
+        ground_speed_m_s: float | None = None,
     ) -> tuple[float, float, float]:
         """Cap the acceleration felt along the velocity so the speed settles at most at v_max.
 
@@ -383,7 +393,9 @@ class Tracker:
         speed = math.hypot(vn, ve)
         if speed < 1e-3:
             return an, ae, 0.0
-        un, ue = vn / speed, ve / speed
+        un, ue = vn / speed, ve / speed  # the estimate's direction, whatever speed is capped
+        if ground_speed_m_s is not None and math.isfinite(ground_speed_m_s):
+            speed = max(speed, ground_speed_m_s)
         g = self.gains
         # What the vehicle will feel, by the observer's model (drag and the estimated wind).
         felt_along = (an - g.drag_per_s * vn + self._dist_n) * un + (

@@ -112,3 +112,27 @@ def test_the_mission_speed_limit_reaches_the_improved_tracker() -> None:
     )
     assert free[0] > 0.0
     assert capped[0] < 0.0  # the felt acceleration along v is -2 (5 - 6) m/s^2, drag 0 here
+
+
+def test_a_fresh_gnss_ground_speed_reaches_the_speed_cap_and_a_stale_one_does_not() -> None:
+    # The estimate reads 4.8 m/s, the receiver 5.3: the cap brakes on the receiver's speed.
+    ref = Reference((3.0, 0.0, -5.0), (5.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    config = ControlLoopConfig(max_horizontal_m_s2=9.0)
+
+    def north(gnss_t_s: float | None) -> float:
+        tel = VehicleTelemetry(
+            position_ned_m=(0.0, 0.0, -5.0),
+            velocity_ned_m_s=(4.8, 0.0, 0.0),
+            position_t_s=1.0,
+            gnss_speed_m_s=5.3,
+            gnss_t_s=gnss_t_s,
+        )
+        tracker = make_tracker("improved")
+        return compute_setpoint(
+            tracker, ref, tel, 1.0, dt_s=0.02, config=config, speed_max_m_s=5.0
+        )[0]
+
+    # Felt along v: a - 0 (no drag model) <= 2 (5 - speed): 0.4 on the estimate, -0.6 on GNSS.
+    assert north(None) == pytest.approx(0.4)
+    assert north(1.0 - config.gnss_timeout_s - 0.01) == pytest.approx(0.4)  # stale
+    assert north(0.95) == pytest.approx(-0.6)

@@ -10,7 +10,13 @@ from hypothesis import strategies as st
 
 from onboard_daemon.core.consistent_velocity import ConsistentVelocity, VelocityBlend
 from onboard_daemon.core.plant import Plant, PlantParams, fly
-from onboard_daemon.core.tracker import Measurement, TrackerGains, TrackerLimits, make_tracker
+from onboard_daemon.core.tracker import (
+    Measurement,
+    Reference,
+    TrackerGains,
+    TrackerLimits,
+    make_tracker,
+)
 from shared.trajectory import Limits, MissionTrajectory
 
 DT = 0.02
@@ -132,3 +138,55 @@ def test_the_improved_tracker_holds_the_line_on_a_biased_velocity() -> None:
     # (plus what the observer makes of it); with it the position decides.
     assert _line_error_m(0.0) > 0.4
     assert _line_error_m(3.0) < 0.05
+
+
+class _SlowEstimatePlant(Plant):
+    """An estimate that reads ``under_m_s`` slower along north than the vehicle flies, position
+    and velocity alike (a drifting EKF), with the true ground speed as a GNSS receiver's."""
+
+    def __init__(self, params: PlantParams, under_m_s: float) -> None:
+        super().__init__(params)
+        self.under = under_m_s
+
+    def measure(self) -> Measurement:
+        s = self.state
+        (pn, pe, pd), (vn, ve, vd) = s.position_ned_m, s.velocity_ned_m_s
+        return Measurement((pn - self.under * s.t_s, pe, pd), (vn - self.under, ve, vd))
+
+    def gnss_speed_m_s(self) -> float:
+        v = self.state.velocity_ned_m_s
+        return math.hypot(v[0], v[1])
+
+
+def _top_true_speed_m_s(*, with_gnss: bool) -> float:
+    line = MissionTrajectory.from_waypoints([(0.0, 0.0), (80.0, 0.0)], Limits(5.0, 2.5))
+    tracker = make_tracker(
+        "improved",
+        TrackerGains(drag_per_s=1.0, response_lag_s=0.1),
+        TrackerLimits.from_thrust_weight(2.0),
+    )
+    plant = _SlowEstimatePlant(PlantParams.px4_sih(), 0.3)
+    top = 0.0
+    for k in range(int(line.duration_s / DT)):
+        ref = line.sample(k * DT)
+        (rn, re), (vn, ve), (an, ae) = (
+            ref.position_xy_m,
+            ref.velocity_xy_m_s,
+            ref.acceleration_xy_m_s2,
+        )
+        out = tracker.update(
+            Reference((rn, re, 0.0), (vn, ve, 0.0), (an, ae, 0.0)),
+            plant.measure(),
+            DT,
+            speed_max_m_s=5.0,
+            ground_speed_m_s=plant.gnss_speed_m_s() if with_gnss else None,
+        )
+        plant.step(out.acceleration_ned_m_s2, DT)
+        top = max(top, plant.gnss_speed_m_s())
+    return top
+
+
+def test_a_gnss_ground_speed_keeps_a_slow_reading_estimate_from_running_past_v_max() -> None:
+    # The estimate under-reads by 0.3 m/s: capped on it alone, the vehicle flies 5.3 m/s.
+    assert _top_true_speed_m_s(with_gnss=False) > 5.25
+    assert _top_true_speed_m_s(with_gnss=True) < 5.02
