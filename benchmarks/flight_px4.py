@@ -75,8 +75,9 @@ WIND_FROM_DEG = 225.0  # from the south-west: the air moves north-east, SIH_WIND
 #: The SIH quad: 4 x SIH_T_MAX 5 N on SIH_MASS 1 kg; MPC_TILTMAX_AIR 45 deg allows g tan 45.
 PX4_THRUST_WEIGHT = 2.0
 PX4_MAX_ACCELERATION_M_S2 = 9.0
-#: PX4 targets, improved tracker: (mean, max) path deviation in m; speed never above v_max.
-TARGETS = {"0": (0.10, 0.25), "3": (0.10, 0.25), "5": (None, 0.5)}
+#: PX4 targets, improved tracker: (mean, max) path deviation in m, and whether the true speed
+#: must stay within v_max (the 5 m/s wind's target; the table shows the top speed of every row).
+TARGETS = {"0": (0.10, 0.25, False), "3": (0.10, 0.25, False), "5": (None, 0.5, True)}
 SPEED_MARGIN_M_S = 0.1  # what "never exceeds v_max" allows for estimate noise
 DUMP: list[tuple[float, ...]] | None = [] if os.environ.get("FLIGHT_DUMP") else None
 
@@ -437,7 +438,7 @@ def _mission(piece: FieldPiece, mission_id: str, tracker: str, args: argparse.Na
     return mission
 
 
-def _gain_settings(args: argparse.Namespace) -> dict[str, float]:
+def _gain_settings(args: argparse.Namespace) -> dict[str, Any]:
     """The daemon settings for ``--kp`` / ``--kv`` where given (else the daemon's defaults)."""
     given = {"tracker_kp_per_s2": args.kp, "tracker_kv_per_s": args.kv}
     return {name: value for name, value in given.items() if value is not None}
@@ -499,10 +500,12 @@ async def fly_sim(
 def _verdict(px4: Figures | None, v_max: float) -> str:
     if px4 is None or px4.tracker != "improved":
         return ""
-    mean_t, max_t = TARGETS[px4.wind_m_s]
+    mean_t, max_t, speed_t = TARGETS[px4.wind_m_s]
     ok = px4.path_max_m < max_t and (mean_t is None or px4.path_mean_m < mean_t)
-    ok = ok and px4.top_speed_m_s <= v_max + SPEED_MARGIN_M_S
-    want = f"max<{max_t}" + ("" if mean_t is None else f", mean<{mean_t}") + f", v<={v_max:g}"
+    if speed_t:
+        ok = ok and px4.top_speed_m_s <= v_max + SPEED_MARGIN_M_S
+    want = f"max<{max_t}" + ("" if mean_t is None else f", mean<{mean_t}")
+    want += f", v<={v_max:g}" if speed_t else ""
     return f"{'PASS' if ok else 'FAIL'} ({want})"
 
 

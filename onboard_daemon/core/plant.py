@@ -29,7 +29,15 @@ from onboard_daemon.core.timescale import (
 from onboard_daemon.core.tracker import GRAVITY_M_S2, Measurement, Reference, Tracker
 from shared.checks import check_fields
 
-__all__ = ["Plant", "PlantError", "PlantParams", "PlantState", "TrackingRun", "fly"]
+__all__ = [
+    "Plant",
+    "PlantError",
+    "PlantParams",
+    "PlantState",
+    "TrackingRun",
+    "fly",
+    "planar_reference",
+]
 
 Vec3 = tuple[float, float, float]
 
@@ -274,6 +282,25 @@ class TrackingRun:
         return max(self.speed_m_s, default=0.0)
 
 
+def planar_reference(sample: ReferenceSample, down_m: float = 0.0) -> Reference:
+    """A planar trajectory sample as the tracker's reference, at ``down_m``, jerk included.
+
+    Examples
+    --------
+    >>> from shared.trajectory import Limits, MissionTrajectory
+    >>> line = MissionTrajectory.from_waypoints([(0.0, 0.0), (20.0, 0.0)], Limits(5.0, 3.0))
+    >>> planar_reference(line.sample(0.0), -10.0).position_ned_m
+    (0.0, 0.0, -10.0)
+    """
+    (rn, re), (vn, ve), (an, ae), (jn, je) = (
+        sample.position_xy_m,
+        sample.velocity_xy_m_s,
+        sample.acceleration_xy_m_s2,
+        sample.jerk_xy_m_s3,
+    )
+    return Reference((rn, re, down_m), (vn, ve, 0.0), (an, ae, 0.0), (jn, je, 0.0))
+
+
 def fly(
     trajectory: SupportsSample,
     tracker: Tracker,
@@ -327,13 +354,9 @@ def fly(
         if time_scaling is not None and tau > end_s:
             break
         ref = trajectory.sample(tau)
-        (rn, re), (vn, ve), (an, ae), (jn, je) = (
-            ref.position_xy_m,
-            ref.velocity_xy_m_s,
-            ref.acceleration_xy_m_s2,
-            ref.jerk_xy_m_s3,
-        )
-        nominal = Reference((rn, re, down_m), (vn, ve, 0.0), (an, ae, 0.0), (jn, je, 0.0))
+        nominal = planar_reference(ref, down_m)
+        vn, ve = ref.velocity_xy_m_s
+        rn, re = ref.position_xy_m
         measurement = plant.measure()
         out = tracker.update(clock.scale(nominal), measurement, dt_s, speed_max_m_s=speed_max_m_s)
         if time_scaling is not None:

@@ -9,10 +9,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from onboard_daemon.core.consistent_velocity import ConsistentVelocity, VelocityBlend
-from onboard_daemon.core.plant import Plant, PlantParams, fly
+from onboard_daemon.core.plant import Plant, PlantParams, fly, planar_reference
 from onboard_daemon.core.tracker import (
     Measurement,
-    Reference,
     TrackerGains,
     TrackerLimits,
     make_tracker,
@@ -168,14 +167,8 @@ def _top_true_speed_m_s(*, with_gnss: bool) -> float:
     plant = _SlowEstimatePlant(PlantParams.px4_sih(), 0.3)
     top = 0.0
     for k in range(int(line.duration_s / DT)):
-        ref = line.sample(k * DT)
-        (rn, re), (vn, ve), (an, ae) = (
-            ref.position_xy_m,
-            ref.velocity_xy_m_s,
-            ref.acceleration_xy_m_s2,
-        )
         out = tracker.update(
-            Reference((rn, re, 0.0), (vn, ve, 0.0), (an, ae, 0.0)),
+            planar_reference(line.sample(k * DT)),
             plant.measure(),
             DT,
             speed_max_m_s=5.0,
