@@ -39,8 +39,10 @@ It has no integral action: a steady disturbance ``d`` (drag, wind) leaves a stea
   model, is capped at ``speed_gain_per_s (v_max - |v|)``. An acceleration clamp alone does not
   bound the speed: in a tailwind, or catching up with a reference it fell behind, the vehicle
   would otherwise fly well past v_max. The component across the velocity is left alone, so
-  cross-track corrections still go through. (A reference that runs away is the time scaling's
-  business, :mod:`onboard_daemon.core.timescale`.)
+  cross-track corrections still go through. ``|v|`` is the higher of the estimate's speed and,
+  when given, a ground speed measured apart from it (the GNSS receiver's Doppler speed), so an
+  estimate that under-reads for seconds cannot let the vehicle run past v_max. (A reference
+  that runs away is the time scaling's business, :mod:`onboard_daemon.core.timescale`.)
 
 The observer alone removes steady errors; the feed-forward removes most of the transient ones,
 and works best with the vehicle's true drag (a wrong value costs some transient accuracy, never
