@@ -38,8 +38,8 @@ from typing import Any, TypeVar
 
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk, MavsdkError, System
 from mavsdk.asyncio.plugins.offboard import AccelerationNed
+from mavsdk.asyncio.plugins.telemetry import FixType, TelemetryAsync
 from mavsdk.asyncio.plugins.telemetry import FlightMode as MavFlightMode
-from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 from mavsdk.plugins.action import Action
 from mavsdk.plugins.camera import Camera
 from mavsdk.plugins.offboard import Offboard
@@ -56,7 +56,6 @@ from shared.messages import Capture
 
 __all__ = ["MavsdkVehicle", "capture_from_mavsdk", "flight_mode_from_mavsdk"]
 
-_FIX_3D = 3  # MAVSDK FixType.FIX_3D; DGPS and RTK fixes are above it
 log = logging.getLogger(__name__)
 T = TypeVar("T")
 #: Longest wait for a blocking command (arm, takeoff, offboard start, hold...) to return.
@@ -277,7 +276,7 @@ class MavsdkVehicle:
 
     def _on_gps_info(self, info: Any) -> None:
         try:
-            self._gnss_3d_fix = int(info.fix_type) >= _FIX_3D
+            self._gnss_3d_fix = int(info.fix_type) >= FixType.FIX_3D.value  # DGPS, RTK above
         except (TypeError, ValueError):
             self._gnss_3d_fix = False
 

@@ -155,7 +155,7 @@ class TrackerGains:
     ki_per_s3: float = 0.0
     integral_max_m_s2: float = 2.0
     speed_gain_per_s: float = 2.0
-    velocity_blend_rad_s: float = 3.0
+    velocity_blend_rad_s: float = VelocityBlend().rate_rad_s
 
     def __post_init__(self) -> None:
         check_fields(self, error=TrackerError)
