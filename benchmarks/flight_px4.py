@@ -439,8 +439,13 @@ def _mission(piece: FieldPiece, mission_id: str, tracker: str, args: argparse.Na
 
 
 def _gain_settings(args: argparse.Namespace) -> dict[str, Any]:
-    """The daemon settings for ``--kp`` / ``--kv`` where given (else the daemon's defaults)."""
-    given = {"tracker_kp_per_s2": args.kp, "tracker_kv_per_s": args.kv}
+    """The daemon settings for ``--kp`` / ``--kv`` / ``--cruise-margin-m-s`` where given (else
+    the daemon's defaults)."""
+    given = {
+        "tracker_kp_per_s2": args.kp,
+        "tracker_kv_per_s": args.kv,
+        "cruise_margin_m_s": args.cruise_margin_m_s,
+    }
     return {name: value for name, value in given.items() if value is not None}
 
 
@@ -624,6 +629,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--kp", type=float, help="trackers' position gain (1/s^2)")
     parser.add_argument("--kv", type=float, help="trackers' velocity gain (1/s)")
+    parser.add_argument(
+        "--cruise-margin-m-s",
+        type=float,
+        help="how far under v_max the daemon plans the path (default: the daemon's, 0.15)",
+    )
     parser.add_argument(
         "--velocity-blend-rad-s",
         type=float,

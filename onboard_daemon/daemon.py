@@ -121,6 +121,7 @@ class Daemon:
                 energy=settings.energy_policy(),
                 camera_timeout_s=settings.camera_timeout_s,
                 photo_lead_s=settings.camera_trigger_lead_s,
+                cruise_margin_m_s=settings.cruise_margin_m_s,
             )
         )
         self.watchdog = SafetyWatchdog(
@@ -250,8 +251,10 @@ class Daemon:
     ) -> Ack:
         # A stop-free path can take a second to plan on a large field: in a worker thread,
         # so the 50 Hz loop keeps streaming setpoints meanwhile.
-        tolerance_m = self.executor.config.fence_tolerance_m
-        flight = await asyncio.to_thread(_build_flight, *to_build, tolerance_m)
+        config = self.executor.config
+        flight = await asyncio.to_thread(
+            _build_flight, *to_build, config.fence_tolerance_m, config.cruise_margin_m_s
+        )
         now_s = asyncio.get_running_loop().time()
         snap = self.loop.snapshot(now_s)
         if snap is None:
@@ -335,9 +338,14 @@ class Daemon:
         stored_mission = persisted.mission
         if stored_mission.flight_style is FlightStyle.STOP_FREE:  # planned off the loop
             limits = None if persisted.limits is None else limits_from_message(persisted.limits)
-            tolerance_m = self.executor.config.fence_tolerance_m
+            config = self.executor.config
             flight = await asyncio.to_thread(
-                _build_flight, stored_mission, snap.origin, limits, tolerance_m
+                _build_flight,
+                stored_mission,
+                snap.origin,
+                limits,
+                config.fence_tolerance_m,
+                config.cruise_margin_m_s,
             )
             snap = await self._wait_for_snapshot()
         now_s = asyncio.get_running_loop().time()
@@ -519,11 +527,21 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _build_flight(
-    mission: Mission, origin: GeoPoint, limits: Limits | None, fence_tolerance_m: float
+    mission: Mission,
+    origin: GeoPoint,
+    limits: Limits | None,
+    fence_tolerance_m: float,
+    cruise_margin_m_s: float,
 ) -> PreparedFlight | MissionError:
     """The checked stop-free path, or the error that says why there is none (for the ack)."""
     try:
-        prepared = stop_free_flight(mission, origin, limits, fence_tolerance_m=fence_tolerance_m)
+        prepared = stop_free_flight(
+            mission,
+            origin,
+            limits,
+            fence_tolerance_m=fence_tolerance_m,
+            cruise_margin_m_s=cruise_margin_m_s,
+        )
     except MissionError as exc:
         return exc
     assert prepared is not None  # only stop-free missions are built

@@ -97,6 +97,13 @@ class DaemonSettings(BaseSettings):
     tracker_observer_rad_s: float = Field(_GAINS.observer_rad_s, ge=0, le=20)
     # How fast the improved tracker takes its velocity's slow part from the position (0: off).
     tracker_velocity_blend_rad_s: float = Field(_GAINS.velocity_blend_rad_s, ge=0, le=20)
+    cruise_margin_m_s: float = Field(
+        0.15,
+        ge=0,
+        le=1,
+        description="the path is planned this much under the mission's v_max (at most 3 %"
+        " of it) so that the tracker's overshoot stays under v_max; 0 plans at v_max",
+    )
 
     # Safety
     setpoint_timeout_s: float = Field(0.2, gt=0, le=5)

@@ -142,6 +142,10 @@ class ExecutorConfig:
     arrival
         When a transit that stops hands over to the line: once the vehicle is near its end
         (:mod:`onboard_daemon.core.arrival`).
+    cruise_margin_m_s
+        The path is planned this much under the mission's v_max (at most 3 % of it), so
+        that the tracker's overshoot stays under v_max
+        (:func:`~onboard_daemon.core.mission.cruise_limits`); 0 plans at v_max.
 
     Examples
     --------
@@ -171,6 +175,7 @@ class ExecutorConfig:
     camera_timeout_s: float = 2.0
     photo_lead_s: float = 0.0
     arrival: ArrivalPolicy = field(default_factory=ArrivalPolicy)
+    cruise_margin_m_s: float = 0.0
 
     def __post_init__(self) -> None:
         check_fields(
@@ -189,6 +194,11 @@ class ExecutorConfig:
             positive=True,
             where="ExecutorConfig.",
         )
+        margin = self.cruise_margin_m_s
+        if not (isinstance(margin, int | float) and 0.0 <= margin <= 1.0):
+            raise ValueError(
+                f"ExecutorConfig.cruise_margin_m_s must be in [0, 1] m/s, got {margin!r}"
+            )
         lead = self.photo_lead_s
         if not (isinstance(lead, int | float) and 0.0 <= lead <= 1.0):
             raise ValueError(f"ExecutorConfig.photo_lead_s must be in [0, 1] s, got {lead!r}")

@@ -73,6 +73,7 @@ class ExecutorLegs(ExecutorState):
             max_distance_m=self.config.max_mission_distance_m,
             fence_tolerance_m=self.config.fence_tolerance_m,
             flight=self._prepared,
+            cruise_margin_m_s=self.config.cruise_margin_m_s,
         )
         if plan.home_xy_m is not None:
             # The flight home must not trip the far-from-field guard half way.
@@ -115,7 +116,7 @@ class ExecutorLegs(ExecutorState):
             area=self._mission_area(plan),
             reference_ned_m=at_measurement,
             reference_velocity_ned_m_s=reference_now.velocity_ned_m_s,
-            v_max_m_s=plan.limits.v_max_m_s,
+            v_max_m_s=plan.speed_limit_m_s,
             v_max_vertical_m_s=self.config.vertical_limits.v_max_m_s,
             limits=self.config.plausibility,
         )

@@ -35,6 +35,7 @@ __all__ = [
     "MissionError",
     "MissionPlan",
     "PreparedFlight",
+    "cruise_limits",
     "limits_from_message",
     "stop_free_flight",
 ]
@@ -63,11 +64,41 @@ def limits_from_message(limits: MissionLimits) -> Limits:
     return Limits(limits.v_max_m_s, limits.a_max_m_s2)
 
 
+#: The cruise margin takes at most this fraction of v_max: a slow mission keeps its speed, and
+#: the lines stay inside the 5 % band the ground station counts as cruise (ground_web.cruise_share).
+_MAX_MARGIN_FRACTION = 0.03
+
+
+def cruise_limits(limits: Limits, margin_m_s: float) -> Limits:
+    """The limits the path is planned with: v_max less the cruise margin.
+
+    A tracker that follows a reference cruising at v_max overshoots it a little, catching up
+    after a turn or in a gust, and its speed estimate lags the truth; so the plan cruises
+    ``margin_m_s`` under the limit (at most 3 % of it), and the tracker's speed cap holds
+    the limit itself. ``margin_m_s`` 0 plans at v_max.
+
+    Examples
+    --------
+    >>> cruise_limits(Limits(5.0, 2.5), 0.15)
+    Limits(v_max_m_s=4.85, a_max_m_s2=2.5)
+    >>> cruise_limits(Limits(2.0, 1.0), 0.15)  # 3 % of v_max at most
+    Limits(v_max_m_s=1.94, a_max_m_s2=1.0)
+    """
+    if not (math.isfinite(margin_m_s) and margin_m_s >= 0.0):
+        raise MissionError(f"the cruise margin must be a finite number >= 0, got {margin_m_s}")
+    if margin_m_s == 0.0:
+        return limits
+    margin = min(margin_m_s, _MAX_MARGIN_FRACTION * limits.v_max_m_s)
+    return Limits(round(limits.v_max_m_s - margin, 9), limits.a_max_m_s2)
+
+
 @dataclass(frozen=True)
 class MissionPlan:
     """The mission in the local frame: points, segments, their lengths and durations.
 
-    ``cumulative_length_m[i]`` is the path length before segment ``i`` (``[n]`` is the total);
+    ``limits`` are the limits it is planned with, ``speed_limit_m_s`` the v_max they were made
+    from (:func:`cruise_limits`, ``cruise_margin_m_s``): the speed the tracker and the guards
+    hold. ``cumulative_length_m[i]`` is the path length before segment ``i`` (``[n]`` is the total);
     ``remaining_duration_s[i]`` the flight time of segments ``i..n-1``. ``home_xy_m`` is the
     mission's landing point between battery sorties (None: the take-off point), ``energy`` the
     vehicle's energy model if the mission carries one, ``sortie_starts`` the segments where
@@ -90,6 +121,8 @@ class MissionPlan:
     cumulative_length_m: tuple[float, ...]
     remaining_duration_s: tuple[float, ...]
     fence: FenceGuard | None
+    speed_limit_m_s: float
+    cruise_margin_m_s: float
     home_xy_m: Vec2 | None = None
     energy: EnergyModel | None = None
     flight: StopFreePath | None = None  # the stop-free style's path; None: rest to rest
@@ -113,8 +146,12 @@ class MissionPlan:
         max_distance_m: float = 20_000.0,
         fence_tolerance_m: float = 1.0,
         flight: PreparedFlight | MissionError | None = None,
+        cruise_margin_m_s: float = 0.0,
     ) -> MissionPlan:
         """Project ``mission`` around ``origin`` and plan every segment.
+
+        ``limits`` (default: the mission's) are planned with ``cruise_margin_m_s`` taken off
+        v_max (:func:`cruise_limits`).
 
         ``flight`` is the stop-free path if the caller built and checked it already, or the
         error that raised (:func:`stop_free_flight`, off the control loop: it can take a second
@@ -163,7 +200,8 @@ class MissionPlan:
                         f" {fence.outside_by_m(point):.2f} m outside the fence"
                         f" (margin {fence.margin_m} m)"
                     )
-        use_limits = limits if limits is not None else limits_from_message(mission.limits)
+        given = limits if limits is not None else limits_from_message(mission.limits)
+        use_limits = cruise_limits(given, cruise_margin_m_s)
         try:
             segments = tuple(
                 LineSegment.rest_to_rest(a, b, use_limits, kind.value)
@@ -195,6 +233,8 @@ class MissionPlan:
             home_xy_m=home,
             energy=None if mission.energy is None else EnergyModel(**mission.energy.model_dump()),
             flight=stop_free,
+            speed_limit_m_s=given.v_max_m_s,
+            cruise_margin_m_s=cruise_margin_m_s,
         )
 
     def with_limits(
@@ -207,6 +247,7 @@ class MissionPlan:
             limits=limits,
             fence_tolerance_m=self.fence.tolerance_m if self.fence else 1.0,
             flight=flight,
+            cruise_margin_m_s=self.cruise_margin_m_s,
         )
 
     @property
@@ -272,9 +313,11 @@ def stop_free_flight(
     limits: Limits | None = None,
     *,
     fence_tolerance_m: float = 1.0,
+    cruise_margin_m_s: float = 0.0,
 ) -> PreparedFlight | None:
     """The stop-free path of ``mission`` around ``origin``, checked against its turn area (None
-    for the rest-to-rest style).
+    for the rest-to-rest style); ``limits`` and ``cruise_margin_m_s`` as for
+    :meth:`MissionPlan.build`.
 
     For :meth:`MissionPlan.build`'s ``flight``: pure, and safe to run in a worker thread (on a
     large field, building and checking the path takes a second or more).
@@ -295,7 +338,8 @@ def stop_free_flight(
     except GeoError as exc:
         raise MissionError(f"cannot project the turning points: {exc}") from exc
     points = tuple((float(n), float(e)) for n, e in zip(north, east, strict=True))
-    use_limits = limits if limits is not None else limits_from_message(mission.limits)
+    given = limits if limits is not None else limits_from_message(mission.limits)
+    use_limits = cruise_limits(given, cruise_margin_m_s)
     fence = _fence_guard(mission, frame, fence_tolerance_m)
     return PreparedFlight(_checked_flight(mission, points, use_limits, fence, None), fence)
 

@@ -8,7 +8,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from onboard_daemon.core.mission import MissionError, MissionPlan, stop_free_flight
+from onboard_daemon.core.mission import (
+    MissionError,
+    MissionPlan,
+    cruise_limits,
+    stop_free_flight,
+)
 from shared.geo import GeoPoint, LocalFrame
 from shared.messages import LatLon, Mission, MissionLimits
 from shared.trajectory import Limits, rest_to_rest_duration_s
@@ -95,6 +100,43 @@ def test_with_limits_keeps_the_path() -> None:
     slow = plan.with_limits(Limits(2.0, 1.0))
     assert slow.same_path(plan) and slow.limits == Limits(2.0, 1.0)
     assert slow.remaining_duration_s[0] > plan.remaining_duration_s[0]
+
+
+def test_the_cruise_margin_plans_under_v_max_and_keeps_v_max_as_the_limit() -> None:
+    mission = mission_from_ned([(0.0, 0.0), (60.0, 0.0), (60.0, 5.0)], v_max=5.0)
+    at_limit = MissionPlan.build(mission, ORIGIN)
+    under = MissionPlan.build(mission, ORIGIN, cruise_margin_m_s=0.15)
+    assert at_limit.limits.v_max_m_s == 5.0 and at_limit.speed_limit_m_s == 5.0
+    assert under.limits.v_max_m_s == pytest.approx(4.85) and under.speed_limit_m_s == 5.0
+    peak = max(
+        abs(under.segments[0].sample(k * 0.01).velocity_xy_m_s[0])
+        for k in range(int(under.segments[0].duration_s / 0.01))
+    )
+    assert peak == pytest.approx(4.85, abs=1e-6)
+    # A change of limits keeps the margin: the new v_max is the limit, the plan under it.
+    slow = under.with_limits(Limits(3.0, 2.0))
+    assert slow.speed_limit_m_s == 3.0 and slow.limits == Limits(2.91, 2.0)  # 3 % at most
+
+
+def test_the_cruise_margin_takes_at_most_3_percent_and_refuses_nonsense() -> None:
+    assert cruise_limits(Limits(1.0, 1.0), 0.15) == Limits(0.97, 1.0)
+    assert cruise_limits(Limits(5.0, 1.0), 0.0) == Limits(5.0, 1.0)
+    for bad in (-0.1, math.nan, math.inf):
+        with pytest.raises(MissionError, match="cruise margin"):
+            cruise_limits(Limits(5.0, 1.0), bad)
+
+
+def test_a_stop_free_path_prepared_with_the_cruise_margin_is_used() -> None:
+    mission = _stop_free()
+    prepared = stop_free_flight(mission, ORIGIN, cruise_margin_m_s=0.2)
+    assert prepared is not None and prepared.path.limits.v_max_m_s == pytest.approx(7.8)
+    plan = MissionPlan.build(mission, ORIGIN, flight=prepared, cruise_margin_m_s=0.2)
+    assert plan.flight is prepared.path
+    # Prepared without it, the path is planned again, under the margin.
+    plain = stop_free_flight(mission, ORIGIN)
+    assert plain is not None
+    again = MissionPlan.build(mission, ORIGIN, flight=plain, cruise_margin_m_s=0.2)
+    assert again.flight is not plain.path and again.flight == prepared.path
 
 
 def test_zero_length_segments_are_allowed() -> None:

@@ -1,0 +1,46 @@
+"""The cruise margin end to end with the in-process fake vehicle: the daemon plans under the
+mission's v_max by its ``cruise_margin_m_s`` and its speed cap holds v_max itself."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from onboard_daemon import control_loop
+from onboard_daemon.core.phases import Phase
+from onboard_daemon.settings import DaemonSettings, SettingsError, load_settings
+from shared.messages import AckResult
+from tests.onboard_daemon.test_daemon_messages import _ack, _mission, running_with_fake
+
+pytestmark = pytest.mark.timeout(120)
+
+
+async def test_the_plan_cruises_under_v_max_and_the_cap_holds_v_max(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    caps: list[float | None] = []
+    real = control_loop.compute_setpoint
+
+    def spy(*args: Any, **kwargs: Any) -> Any:
+        caps.append(kwargs.get("speed_max_m_s"))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(control_loop, "compute_setpoint", spy)
+    async with running_with_fake(tmp_path, cruise_margin_m_s=0.05) as (daemon, ground, *_):
+        assert daemon.executor.config.cruise_margin_m_s == 0.05
+        mission = _mission()  # v_max 3 m/s
+        assert (await _ack(ground, mission)).result is AckResult.ACCEPTED
+        plan = daemon.executor.plan
+        assert plan is not None
+        assert plan.limits.v_max_m_s == pytest.approx(2.95) and plan.speed_limit_m_s == 3.0
+        await ground.wait_for(lambda: daemon.executor.phase is Phase.DONE, 60)
+    held = {c for c in caps if c is not None}
+    assert held == {3.0}, held
+
+
+def test_the_cruise_margin_setting_defaults_and_is_checked() -> None:
+    assert DaemonSettings().cruise_margin_m_s == 0.15
+    with pytest.raises(SettingsError, match="cruise_margin_m_s"):
+        load_settings(cruise_margin_m_s=-0.1)
