@@ -43,6 +43,12 @@ It has no integral action: a steady disturbance ``d`` (drag, wind) leaves a stea
   when given, a ground speed measured apart from it (the GNSS receiver's Doppler speed), so an
   estimate that under-reads for seconds cannot let the vehicle run past v_max. (A reference
   that runs away is the time scaling's business, :mod:`onboard_daemon.core.timescale`.)
+  With it goes a bound on catching up: a vehicle behind its reference along the path is fed
+  back no more of that lag than makes it aim at the reference speed plus half the room left to
+  v_max (``kp e / kv <= (v_max - |v_ref|) / 2``). On PX4 SITL the vehicle fell 0.7 m behind in
+  each run-up and then caught up at 0.3 m/s over a reference cruising under v_max, past v_max
+  itself: the cap reads a speed estimate that is a few tenths off, the bound does not need one.
+  The lag is made up where the reference slows (a turn, a stop); the path is unaffected.
 
 The observer alone removes steady errors; the feed-forward removes most of the transient ones,
 and works best with the vehicle's true drag (a wrong value costs some transient accuracy, never
@@ -95,6 +101,8 @@ GRAVITY_M_S2 = 9.80665
 #: A tick later than this after the previous one (a stalled loop) does not update the estimates:
 #: a prediction over such a gap means nothing. The setpoint is still computed.
 MAX_STEP_S = 0.5
+#: Catching up, the vehicle aims at most this share of the way from the reference speed to v_max.
+CATCH_UP_FRACTION = 0.5
 #: Cruise (constant reference velocity of at least this speed) must have lasted this long before a
 #: tick feeds the drag calibration: the observer (poles at -2 rad/s) has settled by then.
 CALIBRATION_SETTLE_S = 1.5
@@ -349,6 +357,8 @@ class Tracker:
             self._observe(v, dt_s)
             self._observed_s += dt_s
         en, ee, ez = p_ref[0] - p[0], p_ref[1] - p[1], p_ref[2] - p[2]
+        if improved and speed_max_m_s is not None and math.isfinite(speed_max_m_s):
+            en, ee = self._bound_catch_up(en, ee, v_ref, speed_max_m_s)
         an = g.ka * a_ref[0] + g.kp_per_s2 * en + g.kv_per_s * (v_ref[0] - v[0])
         ae = g.ka * a_ref[1] + g.kp_per_s2 * ee + g.kv_per_s * (v_ref[1] - v[1])
         az = g.ka * a_ref[2] + g.kp_z_per_s2 * ez + g.kv_z_per_s * (v_ref[2] - v[2])
@@ -367,7 +377,8 @@ class Tracker:
         held = (
             speed_cut > 0.0
             and speed_max_m_s is not None
-            and (abs(math.hypot(v[0], v[1]) - speed_max_m_s) <= _CAP_HOLD_FRACTION * speed_max_m_s)
+            and abs(_capped_speed(v, ground_speed_m_s) - speed_max_m_s)
+            <= _CAP_HOLD_FRACTION * speed_max_m_s
         )
         steady_cap = not clamped and (speed_cut < _CRUISE_CAP_NOISE_M_S2 or held)
         if not math.isfinite(an + ae + az):  # overflow of huge but finite inputs
@@ -378,6 +389,23 @@ class Tracker:
             self._calibrate(reference, v, dt_s, saturated=not steady_cap)
         self._last_cmd = (an, ae)
         return TrackerOutput((an, ae, az), saturated)
+
+    def _bound_catch_up(
+        self, en: float, ee: float, v_ref: Vec3, speed_max_m_s: float
+    ) -> tuple[float, float]:
+        """The position error with its along-track lag bounded (see the module notes)."""
+        speed = math.hypot(v_ref[0], v_ref[1])
+        g = self.gains
+        if speed < 1e-3 or g.kp_per_s2 <= 0.0:
+            return en, ee
+        un, ue = v_ref[0] / speed, v_ref[1] / speed
+        behind = en * un + ee * ue
+        room_m_s = max(speed_max_m_s - speed, 0.0) * CATCH_UP_FRACTION
+        bound = g.kv_per_s / g.kp_per_s2 * room_m_s
+        if behind <= bound:
+            return en, ee
+        cut = behind - bound
+        return en - cut * un, ee - cut * ue
 
     def _cap_speed(
         self,
@@ -396,8 +424,7 @@ class Tracker:
         if speed < 1e-3:
             return an, ae, 0.0
         un, ue = vn / speed, ve / speed  # the estimate's direction, whatever speed is capped
-        if ground_speed_m_s is not None and math.isfinite(ground_speed_m_s):
-            speed = max(speed, ground_speed_m_s)
+        speed = _capped_speed(v, ground_speed_m_s)
         g = self.gains
         # What the vehicle will feel, by the observer's model (drag and the estimated wind).
         felt_along = (an - g.drag_per_s * vn + self._dist_n) * un + (
@@ -486,6 +513,14 @@ class Tracker:
         if norm > g.integral_max_m_s2:
             n, e = n * g.integral_max_m_s2 / norm, e * g.integral_max_m_s2 / norm
         self._int_n, self._int_e = n, e
+
+
+def _capped_speed(v: Vec3, ground_speed_m_s: float | None) -> float:
+    """The speed the cap holds: the estimate's, or the ground speed measured apart if higher."""
+    speed = math.hypot(v[0], v[1])
+    if ground_speed_m_s is not None and math.isfinite(ground_speed_m_s):
+        speed = max(speed, ground_speed_m_s)
+    return speed
 
 
 def make_tracker(

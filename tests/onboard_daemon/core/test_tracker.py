@@ -513,8 +513,10 @@ def test_px4_plant_improved_never_exceeds_v_max_and_cross_track_is_bounded(
 
 
 def test_speed_cap_brakes_a_vehicle_above_v_max_and_leaves_the_cross_axis() -> None:
+    # A resting target 20 m ahead (the end of a transit): the position feedback asks for all the
+    # acceleration there is, the cap for braking.
     tracker = make_tracker("improved", TrackerGains(drag_per_s=1.0), PX4_LIMITS)
-    ref = Reference((20.0, 1.0, -10.0), (5.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    ref = Reference((20.0, 1.0, -10.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     fast = Measurement((0.0, 0.0, -10.0), (6.0, 0.0, -0.0))
     capped = tracker.update(ref, fast, DT, speed_max_m_s=5.0)
     free = make_tracker("improved", TrackerGains(drag_per_s=1.0), PX4_LIMITS).update(ref, fast, DT)
@@ -534,22 +536,49 @@ def test_cruise_at_v_max_with_the_speed_cap_still_feeds_the_drag_calibration() -
         moving = Measurement((0.0, 0.0, -10.0), (5.0 + (0.02 if k % 2 else -0.02), 0.0, 0.0))
         tracker.update(cruise, moving, DT, speed_max_m_s=5.0)
     assert tracker.calibration.samples == 26
-    # Fallen behind a reference 20 m ahead at 5.5 m/s: the cap cuts metres per second squared.
-    behind = Reference((20.0, 0.0, -10.0), (5.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-    fast = Measurement((0.0, 0.0, -10.0), (5.5, 0.0, 0.0))
-    assert tracker.update(behind, fast, DT, speed_max_m_s=5.0).saturated
+    # The GNSS ground speed reads 5.6 m/s while the estimate reads v_max: the cap cuts metres per
+    # second squared, and that braking is not cruise, whatever the estimate says.
+    on_time = Measurement((0.0, 0.0, -10.0), (5.0, 0.0, 0.0))
+    assert tracker.update(cruise, on_time, DT, speed_max_m_s=5.0, ground_speed_m_s=5.6).saturated
     for _ in range(10):
-        tracker.update(behind, fast, DT, speed_max_m_s=5.0)
-    assert tracker.calibration.samples == 26  # braking is not cruise
+        tracker.update(cruise, on_time, DT, speed_max_m_s=5.0, ground_speed_m_s=5.6)
+    assert tracker.calibration.samples == 26
 
 
 def test_a_vehicle_lagging_its_reference_at_v_max_still_feeds_the_drag_calibration() -> None:
-    # A stop-free line after a gust: the vehicle at v_max, half a metre behind; the cap holds it
-    # at v_max against the position feedback, and the velocity is steady: cruise.
+    # A stop-free line after a gust: the vehicle at v_max, half a metre behind. With no room
+    # left to v_max there is no lag to chase: nothing is asked beyond holding the speed, and the
+    # velocity is steady: cruise.
     tracker = make_tracker("improved", _STILL_POSITION_GAINS)
     ahead = Reference((0.5, 0.0, -10.0), (5.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     at_v_max = Measurement((0.0, 0.0, -10.0), (5.0, 0.0, 0.0))
     for _ in range(100):
         out = tracker.update(ahead, at_v_max, DT, speed_max_m_s=5.0)
-    assert out.saturated  # the cap cuts what the lag asks for
+    assert not out.saturated and out.acceleration_ned_m_s2[0] == pytest.approx(0.0, abs=1e-9)
     assert tracker.calibration.samples == 26
+
+
+def test_catching_up_aims_halfway_from_the_reference_speed_to_v_max() -> None:
+    gains = TrackerGains(drag_per_s=1.0, velocity_blend_rad_s=0.0)
+    kp, kv = gains.kp_per_s2, gains.kv_per_s
+    ref_v = 4.85  # cruise under v_max 5 by the cruise margin
+    bound_m = kv / kp * (5.0 - ref_v) / 2.0
+    outs = []
+    for behind_m in (bound_m / 2.0, bound_m, 0.7, 3.0):
+        tracker = make_tracker("improved", gains, PX4_LIMITS)
+        ref = Reference((behind_m, 0.3, -10.0), (ref_v, 0.0, 0.0), (0.0, 0.0, 0.0))
+        vehicle = Measurement((0.0, 0.0, -10.0), (ref_v, 0.0, 0.0))
+        outs.append(tracker.update(ref, vehicle, DT, speed_max_m_s=5.0).acceleration_ned_m_s2)
+    # Within the bound the lag is fed back as it is; beyond it, no more than the bound.
+    assert outs[0][0] == pytest.approx(kp * bound_m / 2.0 + 1.0 * ref_v)
+    assert outs[1][0] == outs[2][0] == outs[3][0] == pytest.approx(kp * bound_m + ref_v)
+    # The speed that feedback aims at, v_ref + kp e / kv, is halfway to v_max.
+    assert ref_v + kp * bound_m / kv == pytest.approx(4.925)
+    # Across the path nothing is bounded; without a speed limit nothing is either.
+    assert {round(o[1], 9) for o in outs} == {round(kp * 0.3, 9)}
+    free = make_tracker("improved", gains, PX4_LIMITS).update(
+        Reference((1.0, 0.0, -10.0), (ref_v, 0.0, 0.0), (0.0, 0.0, 0.0)),
+        Measurement((0.0, 0.0, -10.0), (ref_v, 0.0, 0.0)),
+        DT,
+    )
+    assert free.acceleration_ned_m_s2[0] == pytest.approx(kp * 1.0 + ref_v)
