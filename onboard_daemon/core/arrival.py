@@ -5,9 +5,12 @@ its reference has arrived. A vehicle that lags (PX4 with 0.2 s of response, in w
 estimate whose velocity wanders) is still settling then, and starts the line from a few tenths of
 a metre off it, with its wind estimate still catching up: on PX4 SITL the largest path deviation
 of a flight came from such starts. So the vehicle hovers at the transit's end until its position
-has stayed within ``tolerance_m`` of the reference for ``window_s``, or the whole transit long,
+has stayed within ``tolerance_m`` of the reference, and its horizontal velocity within
+``speed_tolerance_m_s`` of the reference's, for ``window_s``, or the whole transit long,
 or ``timeout_s`` after the reference arrived (a vehicle that cannot settle still flies, as
-before). A vehicle that tracks exactly does not wait at all.
+before). A vehicle that tracks exactly does not wait at all. (The velocity counts too: on PX4
+SITL a vehicle inside 0.1 m but still drifting across at 0.2 m/s started its line that way and
+left it by 0.27 m in the run-up.)
 """
 
 from __future__ import annotations
@@ -21,7 +24,8 @@ __all__ = ["Arrival", "ArrivalPolicy"]
 
 @dataclass(frozen=True, slots=True)
 class ArrivalPolicy:
-    """How near, for how long, and how long to wait at most after the reference arrived.
+    """How near (position and velocity), for how long, and how long to wait at most after the
+    reference arrived.
 
     Examples
     --------
@@ -34,6 +38,7 @@ class ArrivalPolicy:
     """
 
     tolerance_m: float = 0.1
+    speed_tolerance_m_s: float = 0.1
     window_s: float = 0.5
     timeout_s: float = 4.0
 
@@ -62,9 +67,13 @@ class Arrival:
     near_since_s: float | None = None
     arrived_s: float | None = None
 
-    def watch(self, now_s: float, error_m: float, policy: ArrivalPolicy) -> Arrival:
-        """Note the vehicle's distance from the transit's reference at ``now_s``."""
-        if not error_m <= policy.tolerance_m:  # NaN counts as far
+    def watch(
+        self, now_s: float, error_m: float, policy: ArrivalPolicy, speed_error_m_s: float = 0.0
+    ) -> Arrival:
+        """Note the vehicle's distance from the transit's reference at ``now_s``, and how far its
+        velocity is from the reference's."""
+        near = error_m <= policy.tolerance_m and speed_error_m_s <= policy.speed_tolerance_m_s
+        if not near:  # NaN counts as far
             return Arrival(self.started_s, None, self.arrived_s)
         since = now_s if self.near_since_s is None else self.near_since_s
         return Arrival(self.started_s, since, self.arrived_s)

@@ -327,10 +327,14 @@ class ExecutorLegs(ExecutorState):
         """This tick's view of the transit ``leg``: how near the vehicle is to its reference."""
         watched = self._arrival
         arrival = watched[1] if watched is not None and watched[0] is leg else Arrival(self._now_s)
-        ref = leg.sample(self._leg_s).position_ned_m
-        p = vehicle.position_ned_m
+        sample = leg.sample(self._leg_s)
+        ref, ref_v = sample.position_ned_m, sample.velocity_ned_m_s
+        p, v = vehicle.position_ned_m, vehicle.velocity_ned_m_s
         arrival = arrival.watch(
-            self._now_s, math.hypot(p[0] - ref[0], p[1] - ref[1]), self.config.arrival
+            self._now_s,
+            math.hypot(p[0] - ref[0], p[1] - ref[1]),
+            self.config.arrival,
+            math.hypot(v[0] - ref_v[0], v[1] - ref_v[1]),
         )
         self._arrival = (leg, arrival)
         return arrival

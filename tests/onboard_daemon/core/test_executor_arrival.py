@@ -33,6 +33,19 @@ class LaggingVehicle(PerfectVehicle):
             )
 
 
+@dataclass
+class DriftingVehicle(PerfectVehicle):
+    """On its reference, but moving ``drift_m_s`` east of the reference's velocity."""
+
+    drift_m_s: float = 0.2
+
+    def apply(self, out: ExecutorOutput, dt_s: float) -> None:
+        super().apply(out, dt_s)
+        if out.reference is not None and self.flight_mode == "offboard":
+            vn, ve, vd = out.reference.velocity_ned_m_s
+            self.velocity_ned_m_s = (vn, ve + self.drift_m_s, vd)
+
+
 def _fly(vehicle: PerfectVehicle) -> tuple[Flight, float]:
     """Fly to coverage; return the flight and how long the transit's reference stood at its end
     (the ticks it repeated itself, as a clamped leg does once its time is over)."""
@@ -73,3 +86,11 @@ def test_a_vehicle_that_cannot_settle_starts_the_line_after_the_timeout() -> Non
     policy = ArrivalPolicy()
     _, waited_s = _fly(LaggingVehicle(lag_s=0.05, offset_m=0.3))
     assert abs(waited_s - policy.timeout_s) <= 0.02 + 1e-9
+
+
+def test_a_vehicle_on_the_spot_but_still_drifting_waits_and_a_slight_drift_does_not() -> None:
+    policy = ArrivalPolicy()
+    _, waited_s = _fly(DriftingVehicle(drift_m_s=2.0 * policy.speed_tolerance_m_s))
+    assert abs(waited_s - policy.timeout_s) <= 0.02 + 1e-9
+    _, waited_s = _fly(DriftingVehicle(drift_m_s=0.5 * policy.speed_tolerance_m_s))
+    assert waited_s == 0.0
