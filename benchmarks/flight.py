@@ -214,7 +214,7 @@ async def fly_or_report(
             vehicle={"vehicle_drag_per_s": drag_per_s, "vehicle_response_lag_s": args.lag_s},
         )
     except (RuntimeError, TimeoutError) as exc:
-        print(f"  failed: {exc}", flush=True)
+        print(f"  failed: {type(exc).__name__}: {exc}", flush=True)
         return None
 
 

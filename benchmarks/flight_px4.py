@@ -154,10 +154,15 @@ _RECORDER = """
 import sys, time
 from pymavlink import mavutil
 link = mavutil.mavlink_connection(sys.argv[1], source_system=250)
-with open(sys.argv[2], "w", buffering=1) as out:
+kinds = ["HIL_STATE_QUATERNION", "SYSTEM_TIME"]
+with open(sys.argv[2], "w", buffering=1) as out, open(sys.argv[3], "w", buffering=1) as clock:
     while True:
-        msg = link.recv_match(type="HIL_STATE_QUATERNION", blocking=True, timeout=1.0)
-        if msg is not None:
+        msg = link.recv_match(type=kinds, blocking=True, timeout=1.0)
+        if msg is None:
+            continue
+        if msg.get_type() == "SYSTEM_TIME":
+            clock.write(f"{time.monotonic():.4f},{msg.time_boot_ms}\\n")
+        else:
             out.write(f"{time.monotonic():.4f},{msg.lat},{msg.lon},{msg.vx},{msg.vy}\\n")
 """
 
@@ -167,7 +172,8 @@ def truth_recorder(csv_path: Path) -> Any:
     """SIH's ground truth at 50 Hz on an extra MAVLink link, written to ``csv_path``.
 
     Rows: monotonic time, lat and lon (1e-7 deg), north and east velocity (cm/s). The time is
-    this machine's monotonic clock, the one the daemon's loop runs on.
+    this machine's monotonic clock, the one the daemon's loop runs on. PX4's own clock goes
+    to :func:`clock_path` beside it.
     """
     d = _sitl_dir()
     bin_dir = d / "px4" / "build" / "px4_sitl_default" / "bin"
@@ -177,6 +183,7 @@ def truth_recorder(csv_path: Path) -> Any:
             *("-t", "127.0.0.1", "-m", "custom", "-r", "100000"),
         ],
         ["stream", "-u", str(TRUTH_UDP_PORT), "-s", "HIL_STATE_QUATERNION", "-r", "50"],
+        ["stream", "-u", str(TRUTH_UDP_PORT), "-s", "SYSTEM_TIME", "-r", "10"],
     ):
         subprocess.run(
             [str(bin_dir / "px4-mavlink"), "--instance", "0", *cmd],
@@ -187,7 +194,7 @@ def truth_recorder(csv_path: Path) -> Any:
     proc = subprocess.Popen(
         [
             *(str(d / "venv" / "bin" / "python"), "-c", _RECORDER),
-            *(f"udpin:127.0.0.1:{TRUTH_REMOTE_PORT}", str(csv_path)),
+            *(f"udpin:127.0.0.1:{TRUTH_REMOTE_PORT}", str(csv_path), str(clock_path(csv_path))),
         ]
     )
     try:
@@ -195,6 +202,31 @@ def truth_recorder(csv_path: Path) -> Any:
     finally:
         proc.terminate()
         proc.wait(timeout=10)
+
+
+def clock_path(csv_path: Path) -> Path:
+    """Where :func:`truth_recorder` writes PX4's clock beside the truth: rows of monotonic
+    time and PX4's boot time (ms)."""
+    return csv_path.with_name(csv_path.stem + "-clock.csv")
+
+
+def clock_rate(csv_path: Path, t0_s: float, t1_s: float) -> float:
+    """How fast PX4's clock ran against this machine's monotonic one in ``[t0_s, t1_s]``.
+
+    PX4 SITL's SIH runs in lockstep and paces itself with a sleep per step that overruns a
+    little, so its simulated time falls behind the wall clock (a few per cent on a busy
+    machine). The daemon's reference runs on the wall clock: a reference at 4.85 m/s is then
+    flown at 4.85 / rate m/s of SIH's own time. NaN without clock rows.
+    """
+    path = clock_path(csv_path)
+    if not path.exists() or path.stat().st_size == 0:
+        return math.nan
+    rows = np.loadtxt(path, delimiter=",", ndmin=2)
+    rows = rows[(rows[:, 0] >= t0_s) & (rows[:, 0] <= t1_s)]
+    if len(rows) < 10 or rows[-1, 0] - rows[0, 0] < 5.0:
+        return math.nan
+    slope = np.polyfit(rows[:, 0], rows[:, 1] * 1e-3, 1)[0]
+    return float(slope)
 
 
 def read_truth(csv_path: Path, t0_s: float, t1_s: float, origin: Any) -> np.ndarray:
@@ -212,9 +244,12 @@ def read_truth(csv_path: Path, t0_s: float, t1_s: float, origin: Any) -> np.ndar
 
 
 @contextlib.contextmanager
-def px4_running(piece: FieldPiece, wind_m_s: float, *, start: bool) -> Any:
+def px4_running(
+    piece: FieldPiece, wind_m_s: float, *, start: bool, speed_factor: float = 1.0
+) -> Any:
     """A PX4 SITL for one flight (started here and stopped after, or the one already running),
-    with its ground truth recorded; yields the truth CSV's path."""
+    with its ground truth recorded; yields the truth CSV's path. ``speed_factor`` is SIH's
+    ``PX4_SIM_SPEED_FACTOR`` for a PX4 started here (:class:`Pace`)."""
     wn, we = _wind_ne(wind_m_s)
     d = _sitl_dir()
     csv_dir = Path(tempfile.mkdtemp(prefix="px4-truth-"))
@@ -242,7 +277,8 @@ def px4_running(piece: FieldPiece, wind_m_s: float, *, start: bool) -> Any:
         "--wind-e",
         str(we),
     ]
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)
+    env = {**os.environ, "PX4_SIM_SPEED_FACTOR": f"{speed_factor:.4f}"}
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False, env=env)
     if done.returncode != 0:
         raise RuntimeError(f"start_sitl.sh failed: {done.stderr[-800:]}")
     pid = done.stdout.strip()
@@ -273,9 +309,29 @@ async def px4_chain(tmp: Path, piece: FieldPiece, **settings: Any) -> AsyncItera
         yield Harness(link, ground, daemon, task, piece)
 
 
-async def step_flight(piece: FieldPiece, *, start: bool, step_m_s2: float = 2.0) -> StepFit:
+@dataclass
+class Pace:
+    """How fast SIH is asked to run (``PX4_SIM_SPEED_FACTOR``) so that its clock keeps up with
+    the wall clock the daemon flies on (:func:`clock_rate`).
+
+    Each flight's measured rate corrects the factor of the next: ``factor / rate``. Off
+    (``adjust`` False) the factor stays as given.
+    """
+
+    factor: float = 1.0
+    adjust: bool = True
+
+    def learn(self, rate: float) -> None:
+        if self.adjust and math.isfinite(rate) and 0.5 < rate < 2.0:
+            self.factor = min(max(self.factor / rate, 0.8), 1.25)
+
+
+async def step_flight(
+    piece: FieldPiece, *, start: bool, pace: Pace, step_m_s2: float = 2.0
+) -> StepFit:
     """Take off, then fly acceleration steps north in offboard; fit lag and drag to them."""
-    with px4_running(piece, 0.0, start=start):
+    with px4_running(piece, 0.0, start=start, speed_factor=pace.factor) as truth:
+        t_start = time.monotonic()
         vehicle = MavsdkVehicle(PX4_URL, connect_timeout_s=30.0, position_rate_hz=50.0)
         await vehicle.connect()
         try:
@@ -317,6 +373,9 @@ async def step_flight(piece: FieldPiece, *, start: bool, step_m_s2: float = 2.0)
             await vehicle.hold()
         finally:
             await vehicle.close()
+        rate = clock_rate(truth, t_start, time.monotonic())
+    print(f"  PX4's clock ran at {rate:.4f} of the wall clock (speed factor {pace.factor:.4f})")
+    pace.learn(rate)
     return fit_step_response(times, cmds, vels)
 
 
@@ -335,6 +394,7 @@ class Figures:
     top_speed_m_s: float
     coverage_s: float
     slowed_events: int
+    clock_rate: float = math.nan  # PX4's clock against the wall clock (PX4 column only)
 
 
 async def _measure(  # noqa: PLR0917 (the flight's description, in its natural order)
@@ -395,16 +455,18 @@ async def _measure(  # noqa: PLR0917 (the flight's description, in its natural o
     await h.wait_phase(Phase.DONE, Phase.FAILSAFE_HOLD, Phase.PILOT_CONTROL, timeout_s=60)
     if h.phase is not Phase.DONE or not deviation:
         raise RuntimeError(f"flight ended in phase {h.phase.value}: {h.event_codes()[-8:]}")
+    rate = math.nan
     if truth is not None:
         origin = h.daemon.vehicle.telemetry.snapshot().origin
         rows = read_truth(truth, t0, t0 + elapsed, origin)
         if len(rows) < 10:
             raise RuntimeError(f"no ground truth recorded in {truth}")
-        # SIH's truth lat/lon disagree with its own truth velocity by ~15 % in scale (PX4 v1.16's
-        # SIH projection), so the deviation stays on EKF2's estimate; the truth velocity is sound.
+        # The deviation stays on EKF2's estimate (the daemon's view, the stored track); the
+        # truth gives the speed, in SIH's own time.
+        rate = clock_rate(truth, t0, t0 + elapsed)
         print(
             f"  top ground speed: true {max(math.hypot(r[3], r[4]) for r in rows):.2f} m/s,"
-            f" EKF2 estimate {max(speeds):.2f} m/s",
+            f" EKF2 estimate {max(speeds):.2f} m/s; PX4's clock at {rate:.4f} of the wall clock",
             flush=True,
         )
         speeds = [float(math.hypot(r[3], r[4])) for r in rows]
@@ -419,6 +481,7 @@ async def _measure(  # noqa: PLR0917 (the flight's description, in its natural o
         max(speeds, default=math.nan),
         elapsed,
         h.event_codes().count("tracker.slowed"),
+        rate,
     )
 
 
@@ -449,12 +512,12 @@ def _gain_settings(args: argparse.Namespace) -> dict[str, Any]:
     return {name: value for name, value in given.items() if value is not None}
 
 
-async def fly_px4(
-    wind: str, tracker: str, piece: FieldPiece, args: argparse.Namespace, fit: StepFit
+async def fly_px4(  # noqa: PLR0917 (the flight's description, in its natural order)
+    wind: str, tracker: str, piece: FieldPiece, args: argparse.Namespace, fit: StepFit, pace: Pace
 ) -> Figures:
     mission = _mission(piece, f"px4w{wind}{tracker}", tracker, args)
     with (
-        px4_running(piece, float(wind), start=args.start_px4) as truth,
+        px4_running(piece, float(wind), start=args.start_px4, speed_factor=pace.factor) as truth,
         tempfile.TemporaryDirectory(prefix="flight-px4-") as tmp,
     ):
         async with px4_chain(
@@ -472,7 +535,9 @@ async def fly_px4(
                 cfg = h.daemon.loop.config
                 gains = dataclasses.replace(cfg.tracker_gains, ki_per_s3=args.ki)
                 h.daemon.loop.config = dataclasses.replace(cfg, tracker_gains=gains)
-            return await _measure(h, mission, "PX4 SITL", wind, tracker, truth)
+            figures = await _measure(h, mission, "PX4 SITL", wind, tracker, truth)
+    pace.learn(figures.clock_rate)
+    return figures
 
 
 async def fly_sim(
@@ -543,12 +608,14 @@ def print_table(
 
 async def main_async(args: argparse.Namespace) -> int:
     piece = field_piece(width_m=args.width_m, size_m=(args.length_m, args.depth_m))
+    given = args.px4_speed_factor
+    pace = Pace(1.0 if given is None else given, adjust=given is None)
     if args.no_step_fit:
         fit = StepFit(args.lag_s, args.drag_per_s, math.nan)
         print(f"PX4 vehicle model (given): lag {fit.response_lag_s} s, drag {fit.drag_per_s} /s")
     else:
         print("step flight on PX4 SITL (acceleration steps of 2 m/s^2 north) ...", flush=True)
-        fit = await step_flight(piece, start=args.start_px4)
+        fit = await step_flight(piece, start=args.start_px4, pace=pace)
         print(
             f"  fitted response lag {fit.response_lag_s:.3f} s, drag {fit.drag_per_s:.3f} /s"
             f" (rms {fit.rms_m_s:.3f} m/s^2); the PX4 flights use them",
@@ -561,11 +628,11 @@ async def main_async(args: argparse.Namespace) -> int:
                 print(f"flying {column}, wind {wind} m/s, {tracker} tracker ...", flush=True)
                 try:
                     if column == "px4":
-                        f = await fly_px4(wind, tracker, piece, args, fit)
+                        f = await fly_px4(wind, tracker, piece, args, fit, pace)
                     else:
                         f = await fly_sim(wind, tracker, piece, args, fit)
                 except (RuntimeError, TimeoutError, AssertionError, OSError) as exc:
-                    print(f"  failed: {exc}", flush=True)
+                    print(f"  failed: {type(exc).__name__}: {exc}", flush=True)
                     results[(column, wind, tracker)] = None
                     continue
                 results[(column, wind, tracker)] = f
@@ -576,6 +643,15 @@ async def main_async(args: argparse.Namespace) -> int:
                     flush=True,
                 )
     print_table(results, args)
+    rates = [
+        f"{f.wind_m_s}/{f.tracker} {f.clock_rate:.3f}"
+        for f in results.values()
+        if f and f.column == "PX4 SITL"
+    ]
+    print(
+        "PX4's clock against the wall clock (SIH's truth speeds are in PX4's time): "
+        + ", ".join(rates)
+    )
     if DUMP is not None:
         np.savetxt(os.environ["FLIGHT_DUMP"], np.array(DUMP), fmt="%.4f", delimiter=",")
     n = len(piece.turning_points)
@@ -620,6 +696,12 @@ def main(argv: list[str] | None = None) -> int:
         "--sim-airframe",
         default="px4-sih",
         help="the simulator column's airframe (default px4-sih, the one fitted to PX4)",
+    )
+    parser.add_argument(
+        "--px4-speed-factor",
+        type=float,
+        help="SIH's PX4_SIM_SPEED_FACTOR (with --start-px4); default: learnt flight by flight"
+        " so that PX4's clock keeps up with the wall clock",
     )
     parser.add_argument("--no-step-fit", action="store_true", help="use --lag-s / --drag-per-s")
     parser.add_argument("--lag-s", type=float, default=0.1)
