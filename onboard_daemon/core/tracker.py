@@ -41,7 +41,9 @@ It has no integral action: a steady disturbance ``d`` (drag, wind) leaves a stea
   would otherwise fly well past v_max. The component across the velocity is left alone, so
   cross-track corrections still go through. ``|v|`` is the higher of the estimate's speed and,
   when given, a ground speed measured apart from it (the GNSS receiver's Doppler speed), so an
-  estimate that under-reads for seconds cannot let the vehicle run past v_max. (A reference
+  estimate that under-reads for seconds cannot let the vehicle run past v_max. The speed over
+  v_max is integrated into the cut as well: what the observer's model misses would otherwise leave
+  the speed ``miss / speed_gain_per_s`` over v_max (on PX4 SITL about 0.1 m/s). (A reference
   that runs away is the time scaling's business, :mod:`onboard_daemon.core.timescale`.)
   With it goes a bound on catching up: a vehicle behind its reference along the path is fed
   back no more of that lag than makes it aim at the reference speed plus half the room left to
@@ -101,6 +103,8 @@ GRAVITY_M_S2 = 9.80665
 #: A tick later than this after the previous one (a stalled loop) does not update the estimates:
 #: a prediction over such a gap means nothing. The setpoint is still computed.
 MAX_STEP_S = 0.5
+#: The speed cap's integral of the speed over v_max cuts at most this much.
+_OVERSPEED_MAX_M_S2 = 2.0
 #: Catching up, the vehicle aims at most this share of the way from the reference speed to v_max.
 CATCH_UP_FRACTION = 0.5
 #: Cruise (constant reference velocity of at least this speed) must have lasted this long before a
@@ -283,6 +287,7 @@ class Tracker:
         self.limits = limits
         self._dist_n = self._dist_e = 0.0  # disturbance estimate d_hat (m/s^2)
         self._int_n = self._int_e = 0.0  # ki * integral of the position error (m/s^2)
+        self._overspeed_m_s2 = 0.0  # the speed cap's integral of the speed over v_max
         self._v_hat: tuple[float, float] | None = None  # observer's velocity prediction
         self._a_applied = (0.0, 0.0)  # lagged setpoint: what the vehicle actually flies
         self._last_cmd = (0.0, 0.0)  # last horizontal setpoint sent
@@ -313,6 +318,7 @@ class Tracker:
         self._velocity.reset(keep_bias=keep_disturbance)
         if not keep_disturbance:
             self._dist_n = self._dist_e = self._int_n = self._int_e = 0.0
+            self._overspeed_m_s2 = 0.0
             self._last_cmd = (0.0, 0.0)
             self._observed_s = 0.0
 
@@ -368,7 +374,9 @@ class Tracker:
             ae += lead * j_ref[1] + g.drag_per_s * v_ref[1] - self._dist_e + self._int_e
         speed_cut = 0.0
         if improved and speed_max_m_s is not None and math.isfinite(speed_max_m_s):
-            an, ae, speed_cut = self._cap_speed(an, ae, v, speed_max_m_s, ground_speed_m_s)
+            an, ae, speed_cut = self._cap_speed(
+                an, ae, v, speed_max_m_s, ground_speed_m_s, dt_s=dt_s if step else 0.0
+            )
         (an, ae, az), clamped = self._clamp(an, ae, az)
         saturated = clamped or speed_cut > 0.0
         # Cruising at v_max the cap trims noise-sized amounts on and off, or holds a vehicle that
@@ -414,10 +422,16 @@ class Tracker:
         v: Vec3,
         speed_max_m_s: float,
         ground_speed_m_s: float | None = None,
+        *,
+        dt_s: float = 0.0,
     ) -> tuple[float, float, float]:
         """Cap the acceleration felt along the velocity so the speed settles at most at v_max.
 
-        Returns the capped north and east components and how much was cut (0: not capped).
+        The felt acceleration is the observer's model; what the model misses (``e``) would
+        leave the speed ``e / speed_gain_per_s`` over v_max (on PX4 SITL 0.1 m/s), so the speed
+        over v_max is integrated too (at ``speed_gain_per_s^2``, charged only while over and
+        bled off below, never negative). Returns the capped north and east components and how
+        much was cut (0: not capped).
         """
         vn, ve = v[0], v[1]
         speed = math.hypot(vn, ve)
@@ -430,7 +444,11 @@ class Tracker:
         felt_along = (an - g.drag_per_s * vn + self._dist_n) * un + (
             ae - g.drag_per_s * ve + self._dist_e
         ) * ue
-        allowed = g.speed_gain_per_s * (max(speed_max_m_s, 0.0) - speed)
+        excess = speed - max(speed_max_m_s, 0.0)
+        if dt_s > 0.0 and (excess > 0.0 or self._overspeed_m_s2 > 0.0):
+            charged = self._overspeed_m_s2 + g.speed_gain_per_s**2 * excess * dt_s
+            self._overspeed_m_s2 = min(max(charged, 0.0), _OVERSPEED_MAX_M_S2)
+        allowed = -g.speed_gain_per_s * excess - self._overspeed_m_s2
         if felt_along <= allowed:
             return an, ae, 0.0
         cut = felt_along - allowed

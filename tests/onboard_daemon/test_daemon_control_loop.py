@@ -132,7 +132,8 @@ def test_a_fresh_gnss_ground_speed_reaches_the_speed_cap_and_a_stale_one_does_no
             tracker, ref, tel, 1.0, dt_s=0.02, config=config, speed_max_m_s=5.0
         )[0]
 
-    # Felt along v: a - 0 (no drag model) <= 2 (5 - speed): 0.4 on the estimate, -0.6 on GNSS.
+    # Felt along v: a - 0 (no drag model) <= 2 (5 - speed): 0.4 on the estimate; -0.6 on GNSS,
+    # less the first tick of the integral of the speed over v_max (2^2 * 0.3 m/s * 0.02 s).
     assert north(None) == pytest.approx(0.4)
     assert north(1.0 - config.gnss_timeout_s - 0.01) == pytest.approx(0.4)  # stale
-    assert north(0.95) == pytest.approx(-0.6)
+    assert north(0.95) == pytest.approx(-0.6 - 4.0 * 0.3 * 0.02)

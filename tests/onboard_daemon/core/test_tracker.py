@@ -19,6 +19,7 @@ from onboard_daemon.core.tracker import (
     TrackerGains,
     TrackerKind,
     TrackerLimits,
+    TrackerOutput,
     fit_drag,
     make_tracker,
 )
@@ -520,8 +521,10 @@ def test_speed_cap_brakes_a_vehicle_above_v_max_and_leaves_the_cross_axis() -> N
     fast = Measurement((0.0, 0.0, -10.0), (6.0, 0.0, -0.0))
     capped = tracker.update(ref, fast, DT, speed_max_m_s=5.0)
     free = make_tracker("improved", TrackerGains(drag_per_s=1.0), PX4_LIMITS).update(ref, fast, DT)
-    # Felt along the velocity: a - drag v <= gain (v_max - v) = -2, so a_n <= 6 - 2 = 4.
-    assert capped.acceleration_ned_m_s2[0] == pytest.approx(4.0)
+    # Felt along the velocity: a - drag v <= gain (v_max - v) = -2, so a_n <= 6 - 2 = 4, less
+    # the first tick of the integral of the speed over v_max (gain^2 * 1 m/s * DT).
+    gain = TrackerGains().speed_gain_per_s
+    assert capped.acceleration_ned_m_s2[0] == pytest.approx(4.0 - gain**2 * DT)
     assert capped.saturated
     assert math.hypot(*free.acceleration_ned_m_s2[:2]) == pytest.approx(9.0)  # at the limit
     kp = TrackerGains().kp_per_s2
@@ -582,3 +585,33 @@ def test_catching_up_aims_halfway_from_the_reference_speed_to_v_max() -> None:
         DT,
     )
     assert free.acceleration_ned_m_s2[0] == pytest.approx(kp * 1.0 + ref_v)
+
+
+def test_the_speed_cap_integrates_a_persisting_overspeed_and_bleeds_it_off_below_v_max() -> None:
+    # The estimate holds v_max, the GNSS says 0.2 m/s over it: what the observer's model misses
+    # would leave the speed over v_max for good without the integral.
+    gains = TrackerGains(drag_per_s=1.0, velocity_blend_rad_s=0.0)
+    gain = gains.speed_gain_per_s
+    tracker = make_tracker("improved", gains, PX4_LIMITS)
+    cruise = Reference((0.0, 0.0, -10.0), (5.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    at_v_max = Measurement((0.0, 0.0, -10.0), (5.0, 0.0, 0.0))
+
+    def felt(out: TrackerOutput, speed_m_s: float = 5.0) -> float:
+        """The acceleration along the velocity by the observer's model, as the cap bounds it."""
+        return out.acceleration_ned_m_s2[0] - 1.0 * speed_m_s + tracker.disturbance_ned_m_s2[0]
+
+    allowed = []
+    for _ in range(50):  # 1 s over v_max
+        out = tracker.update(cruise, at_v_max, DT, speed_max_m_s=5.0, ground_speed_m_s=5.2)
+        allowed.append(felt(out))
+    assert allowed[0] == pytest.approx(-gain * 0.2 - gain**2 * 0.2 * DT)
+    assert allowed[-1] == pytest.approx(-gain * 0.2 - gain**2 * 0.2 * 50 * DT)
+    # Back under v_max (both read 4.9 m/s): the integral bleeds off at gain^2 * 0.1 m/s, in 2 s,
+    # and the cap allows gain * 0.1 again.
+    slower = Measurement((0.0, 0.0, -10.0), (4.9, 0.0, 0.0))
+    for _ in range(90):
+        out = tracker.update(cruise, slower, DT, speed_max_m_s=5.0, ground_speed_m_s=4.9)
+    assert felt(out, 4.9) < gain * 0.1 - 0.01
+    for _ in range(20):
+        out = tracker.update(cruise, slower, DT, speed_max_m_s=5.0, ground_speed_m_s=4.9)
+    assert felt(out, 4.9) == pytest.approx(gain * 0.1)
