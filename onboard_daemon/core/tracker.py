@@ -433,21 +433,20 @@ class Tracker:
         bled off below, never negative). Returns the capped north and east components and how
         much was cut (0: not capped).
         """
+        g = self.gains
+        excess = _capped_speed(v, ground_speed_m_s) - max(speed_max_m_s, 0.0)
+        if dt_s > 0.0 and (excess > 0.0 or self._overspeed_m_s2 > 0.0):
+            charged = self._overspeed_m_s2 + g.speed_gain_per_s**2 * excess * dt_s
+            self._overspeed_m_s2 = min(max(charged, 0.0), _OVERSPEED_MAX_M_S2)
         vn, ve = v[0], v[1]
         speed = math.hypot(vn, ve)
         if speed < 1e-3:
             return an, ae, 0.0
         un, ue = vn / speed, ve / speed  # the estimate's direction, whatever speed is capped
-        speed = _capped_speed(v, ground_speed_m_s)
-        g = self.gains
         # What the vehicle will feel, by the observer's model (drag and the estimated wind).
         felt_along = (an - g.drag_per_s * vn + self._dist_n) * un + (
             ae - g.drag_per_s * ve + self._dist_e
         ) * ue
-        excess = speed - max(speed_max_m_s, 0.0)
-        if dt_s > 0.0 and (excess > 0.0 or self._overspeed_m_s2 > 0.0):
-            charged = self._overspeed_m_s2 + g.speed_gain_per_s**2 * excess * dt_s
-            self._overspeed_m_s2 = min(max(charged, 0.0), _OVERSPEED_MAX_M_S2)
         allowed = -g.speed_gain_per_s * excess - self._overspeed_m_s2
         if felt_along <= allowed:
             return an, ae, 0.0
