@@ -251,10 +251,8 @@ class Daemon:
     ) -> Ack:
         # A stop-free path can take a second to plan on a large field: in a worker thread,
         # so the 50 Hz loop keeps streaming setpoints meanwhile.
-        config = self.executor.config
-        flight = await asyncio.to_thread(
-            _build_flight, *to_build, config.fence_tolerance_m, config.cruise_margin_m_s
-        )
+        tolerance_m = self.executor.config.fence_tolerance_m
+        flight = await asyncio.to_thread(_build_flight, *to_build, tolerance_m)
         now_s = asyncio.get_running_loop().time()
         snap = self.loop.snapshot(now_s)
         if snap is None:
@@ -338,14 +336,9 @@ class Daemon:
         stored_mission = persisted.mission
         if stored_mission.flight_style is FlightStyle.STOP_FREE:  # planned off the loop
             limits = None if persisted.limits is None else limits_from_message(persisted.limits)
-            config = self.executor.config
+            tolerance_m = self.executor.config.fence_tolerance_m
             flight = await asyncio.to_thread(
-                _build_flight,
-                stored_mission,
-                snap.origin,
-                limits,
-                config.fence_tolerance_m,
-                config.cruise_margin_m_s,
+                _build_flight, stored_mission, snap.origin, limits, tolerance_m
             )
             snap = await self._wait_for_snapshot()
         now_s = asyncio.get_running_loop().time()
@@ -527,21 +520,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _build_flight(
-    mission: Mission,
-    origin: GeoPoint,
-    limits: Limits | None,
-    fence_tolerance_m: float,
-    cruise_margin_m_s: float,
+    mission: Mission, origin: GeoPoint, limits: Limits | None, fence_tolerance_m: float
 ) -> PreparedFlight | MissionError:
     """The checked stop-free path, or the error that says why there is none (for the ack)."""
     try:
-        prepared = stop_free_flight(
-            mission,
-            origin,
-            limits,
-            fence_tolerance_m=fence_tolerance_m,
-            cruise_margin_m_s=cruise_margin_m_s,
-        )
+        prepared = stop_free_flight(mission, origin, limits, fence_tolerance_m=fence_tolerance_m)
     except MissionError as exc:
         return exc
     assert prepared is not None  # only stop-free missions are built

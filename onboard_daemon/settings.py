@@ -102,7 +102,8 @@ class DaemonSettings(BaseSettings):
         ge=0,
         le=1,
         description="the path is planned this much under the mission's v_max (at most 3 %"
-        " of it) so that the tracker's overshoot stays under v_max; 0 plans at v_max",
+        " of it, rest-to-rest style only) so that the tracker's overshoot stays under v_max;"
+        " 0 plans at v_max",
     )
 
     # Safety

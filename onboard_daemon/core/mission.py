@@ -151,7 +151,8 @@ class MissionPlan:
         """Project ``mission`` around ``origin`` and plan every segment.
 
         ``limits`` (default: the mission's) are planned with ``cruise_margin_m_s`` taken off
-        v_max (:func:`cruise_limits`).
+        v_max (:func:`cruise_limits`) in the rest-to-rest style; a stop-free path keeps v_max,
+        since its turns' shape depends on the speed and it must be the ground station's path.
 
         ``flight`` is the stop-free path if the caller built and checked it already, or the
         error that raised (:func:`stop_free_flight`, off the control loop: it can take a second
@@ -201,7 +202,10 @@ class MissionPlan:
                         f" (margin {fence.margin_m} m)"
                     )
         given = limits if limits is not None else limits_from_message(mission.limits)
-        use_limits = cruise_limits(given, cruise_margin_m_s)
+        # A stop-free path keeps v_max: its turns' shape depends on the speed, and it must be
+        # the path the ground station planned and shows.
+        stop_free_style = mission.flight_style is FlightStyle.STOP_FREE
+        use_limits = cruise_limits(given, 0.0 if stop_free_style else cruise_margin_m_s)
         try:
             segments = tuple(
                 LineSegment.rest_to_rest(a, b, use_limits, kind.value)
@@ -313,11 +317,9 @@ def stop_free_flight(
     limits: Limits | None = None,
     *,
     fence_tolerance_m: float = 1.0,
-    cruise_margin_m_s: float = 0.0,
 ) -> PreparedFlight | None:
     """The stop-free path of ``mission`` around ``origin``, checked against its turn area (None
-    for the rest-to-rest style); ``limits`` and ``cruise_margin_m_s`` as for
-    :meth:`MissionPlan.build`.
+    for the rest-to-rest style).
 
     For :meth:`MissionPlan.build`'s ``flight``: pure, and safe to run in a worker thread (on a
     large field, building and checking the path takes a second or more).
@@ -338,8 +340,7 @@ def stop_free_flight(
     except GeoError as exc:
         raise MissionError(f"cannot project the turning points: {exc}") from exc
     points = tuple((float(n), float(e)) for n, e in zip(north, east, strict=True))
-    given = limits if limits is not None else limits_from_message(mission.limits)
-    use_limits = cruise_limits(given, cruise_margin_m_s)
+    use_limits = limits if limits is not None else limits_from_message(mission.limits)
     fence = _fence_guard(mission, frame, fence_tolerance_m)
     return PreparedFlight(_checked_flight(mission, points, use_limits, fence, None), fence)
 

@@ -109,21 +109,37 @@ def test_lines_are_flown_at_cruise_and_turns_never_stop() -> None:
     assert on_lines[-1][3] - on_lines[0][3] == pytest.approx(3 * 50 / V + 2 * 5.79, abs=0.2)
 
 
-def test_the_cruise_margin_flies_the_lines_under_v_max_and_a_change_of_limits_keeps_it() -> None:
+def test_the_cruise_margin_leaves_the_stop_free_path_at_v_max() -> None:
+    # The turns' shape depends on the speed, and the path must be the ground station's.
     flight = flight_in_coverage(_mission(), cruise_margin_m_s=0.2)
+    plan = flight.executor.plan
+    assert plan is not None and plan.limits.v_max_m_s == V and plan.speed_limit_m_s == V
+
+
+def test_the_cruise_margin_flies_rest_to_rest_lines_under_v_max_after_a_change_of_limits() -> None:
+    flight = flight_in_coverage(_zigzag(v_max=V, a_max=A), cruise_margin_m_s=0.2)
     plan = flight.executor.plan
     assert plan is not None and plan.speed_limit_m_s == V  # what the cap and the guards hold
     start = len(flight.records)
-    flight.run_for(4.0)  # the run-up and a stretch of line 0 at cruise
-    early = [s for _, _, s, _ in _on_lines(flight, start)]
+    flight.run_for(4.0)
+    early = [
+        math.hypot(*o.reference.velocity_ned_m_s[:2])
+        for _, o in flight.references(start)
+        if o.reference
+    ]
     assert max(early) == pytest.approx(V - 0.2, abs=1e-6)
     limits = MissionLimits(v_max_m_s=5.0, a_max_m_s2=A)
     out = flight.command(CommandKind.CHANGE_LIMITS, "c-lim", limits)
     assert out.acks[0].result is AckResult.ACCEPTED, out.acks
     changed = len(flight.records)
     flight.until_phase(Phase.DONE, max_s=300.0)
-    late = [s for _, _, s, _ in _on_lines(flight, changed) if s > 4.0]
-    assert max(late) == pytest.approx(5.0 * 0.97, abs=1e-6)  # the margin: 3 % of v_max at most
+    late = [
+        math.hypot(*o.reference.velocity_ned_m_s[:2])
+        for _, o in flight.references(changed)
+        if o.reference
+    ]
+    slowed = next(i for i, v in enumerate(late) if v < 4.0)  # braked from the old cruise
+    assert max(late[slowed:]) == pytest.approx(5.0 * 0.97, abs=1e-6)  # 3 % of v_max at most
     plan = flight.executor.plan
     assert plan is not None and plan.speed_limit_m_s == 5.0
 

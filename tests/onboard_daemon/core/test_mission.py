@@ -126,17 +126,14 @@ def test_the_cruise_margin_takes_at_most_3_percent_and_refuses_nonsense() -> Non
             cruise_limits(Limits(5.0, 1.0), bad)
 
 
-def test_a_stop_free_path_prepared_with_the_cruise_margin_is_used() -> None:
+def test_a_stop_free_plan_keeps_v_max_whatever_the_cruise_margin() -> None:
+    # Its turns' shape depends on the speed: it must be the path the ground station planned.
     mission = _stop_free()
-    prepared = stop_free_flight(mission, ORIGIN, cruise_margin_m_s=0.2)
-    assert prepared is not None and prepared.path.limits.v_max_m_s == pytest.approx(7.8)
+    prepared = stop_free_flight(mission, ORIGIN)
+    assert prepared is not None
     plan = MissionPlan.build(mission, ORIGIN, flight=prepared, cruise_margin_m_s=0.2)
-    assert plan.flight is prepared.path
-    # Prepared without it, the path is planned again, under the margin.
-    plain = stop_free_flight(mission, ORIGIN)
-    assert plain is not None
-    again = MissionPlan.build(mission, ORIGIN, flight=plain, cruise_margin_m_s=0.2)
-    assert again.flight is not plain.path and again.flight == prepared.path
+    assert plan.flight is prepared.path  # the prepared path is used as it is
+    assert plan.limits.v_max_m_s == 8.0 and plan.speed_limit_m_s == 8.0
 
 
 def test_zero_length_segments_are_allowed() -> None:
