@@ -167,8 +167,32 @@ def _sections(
 
 def cubic_roots(c3: float, c2: float, c1: float, c0: float) -> list[float]:
     """Real roots of ``c3 t^3 + c2 t^2 + c1 t + c0`` (``c3 != 0``), plus the real part of a complex
-    pair (harmless extra candidates that guard near-double roots), each polished by Newton steps."""
+    pair (harmless extra candidates that guard near-double roots), each polished by Newton steps.
+
+    Examples
+    --------
+    >>> sorted(round(r, 9) for r in cubic_roots(1.0, 0.0, -7.0, 6.0))  # (t - 1)(t - 2)(t + 3)
+    [-3.0, 1.0, 2.0]
+    """
     b, c, d = c2 / c3, c1 / c3, c0 / c3
+    size = max(abs(b), math.sqrt(abs(c)), abs(d) ** (1.0 / 3.0))
+    if size == 0.0:
+        return [0.0]
+    if not _SCALE_LOW < size < _SCALE_HIGH:
+        # Coefficients so small (or large) that their squares and cubes under- (over-)flow:
+        # solve for u = t / 2^k, with 2^k about the roots' size (a power of two, so exact).
+        k = math.frexp(size)[1]
+        scaled = _monic_roots(b * 2.0**-k, math.ldexp(c, -2 * k), math.ldexp(d, -3 * k))
+        return [math.ldexp(u, k) for u in scaled]
+    return _monic_roots(b, c, d)
+
+
+# Inside this range of the roots' size the cubic's terms stay normal floats.
+_SCALE_LOW, _SCALE_HIGH = 2.0**-60, 2.0**60
+
+
+def _monic_roots(b: float, c: float, d: float) -> list[float]:
+    """:func:`cubic_roots` of ``t^3 + b t^2 + c t + d``."""
     p = c - b * b / 3.0
     q = 2.0 * b * b * b / 27.0 - b * c / 3.0 + d
     disc = (q / 2.0) ** 2 + (p / 3.0) ** 3
@@ -178,23 +202,46 @@ def cubic_roots(c3: float, c2: float, c1: float, c0: float) -> list[float]:
             abs(-q / 2.0 - root) ** (1 / 3), -q / 2.0 - root
         )
         ys = [y, -y / 2.0]
-    elif p < 0.0:
+    elif p < 0.0 and p * 2.0 * math.sqrt(-p / 3.0) != 0.0:
         r = 2.0 * math.sqrt(-p / 3.0)
         arg = max(-1.0, min(1.0, 3.0 * q / (p * r)))
         theta = math.acos(arg) / 3.0
         ys = [r * math.cos(theta - 2.0 * math.pi * k / 3.0) for k in range(3)]
-    else:
+    else:  # p about 0 (so small that p r underflows): a triple root at y = 0
         ys = [0.0]
-    roots = []
-    for y in ys:
-        x = y - b / 3.0
-        for _ in range(2):
-            slope = (3.0 * x + 2.0 * b) * x + c
-            if slope == 0.0:
-                break
-            x -= (((x + b) * x + c) * x + d) / slope
-        roots.append(x)
+    roots = [_polished(y - b / 3.0, b, c, d) for y in ys]
+    # Shifting back by b / 3 cancels the small roots of a cubic with a large b: take the
+    # largest root (well conditioned), divide it out and solve the quadratic left stably.
+    big = roots[0] if disc > 0.0 else max(roots, key=abs)  # (one real root if disc > 0)
+    e1 = b + big  # t^2 + e1 t + e0 = (t^3 + b t^2 + c t + d) / (t - big)
+    e0 = -d / big if big != 0.0 else c + e1 * big
+    disc2 = e1 * e1 - 4.0 * e0
+    if disc2 >= 0.0:
+        half = -0.5 * (e1 + math.copysign(math.sqrt(disc2), e1))
+        for guess in (half, e0 / half) if half != 0.0 else (0.0,):
+            x = _polished(guess, b, c, d)
+            if all(abs(x - r) > 1e-9 * max(1.0, abs(x)) for r in roots):
+                roots.append(x)
     return roots
+
+
+def _polished(x: float, b: float, c: float, d: float) -> float:
+    """``x`` after up to two Newton steps on ``t^3 + b t^2 + c t + d``.
+
+    A step is kept only if it does not raise the residual: from a spare candidate (no root
+    near it) a step on an almost flat slope would throw ``x`` far away, even to infinity.
+    """
+    value = ((x + b) * x + c) * x + d
+    for _ in range(2):
+        slope = (3.0 * x + 2.0 * b) * x + c
+        if slope == 0.0:
+            break
+        step = x - value / slope
+        step_value = ((step + b) * step + c) * step + d
+        if not abs(step_value) <= abs(value):  # (also catches an overflow to nan)
+            break
+        x, value = step, step_value
+    return x
 
 
 def peak_speed_sq(
