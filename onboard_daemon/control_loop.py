@@ -469,7 +469,7 @@ class ControlLoop:
             )
 
     def _select_tracker(self, out: ExecutorOutput) -> None:
-        wanted = TrackerKind(out.tracker.value) if out.tracker is not None else None
+        wanted = out.tracker
         if wanted is not None and wanted is not self.tracker.kind:
             self.tracker = make_tracker(wanted, self.config.tracker_gains, self._tracker_limits)
             self._reset_pending = True

@@ -49,7 +49,7 @@ from onboard_daemon.core.mission import (
     stop_free_flight,
 )
 from onboard_daemon.core.persist import PersistedMission, PersistError
-from onboard_daemon.core.tracker import TrackerGains, TrackerKind
+from onboard_daemon.core.tracker import TrackerGains
 from onboard_daemon.settings import DaemonSettings, SettingsError, load_settings
 from onboard_daemon.state_store import StateStore, StateStoreError, StoredState
 from onboard_daemon.telemetry_body import ExecutorState, telemetry_body
@@ -149,7 +149,7 @@ class Daemon:
                 max_horizontal_m_s2=settings.max_acceleration_m_s2,
                 max_vertical_m_s2=settings.max_vertical_acceleration_m_s2,
                 thrust_weight=settings.thrust_weight,
-                default_tracker=TrackerKind(settings.tracker),
+                default_tracker=settings.tracker,
                 tracker_gains=TrackerGains(
                     kp_per_s2=settings.tracker_kp_per_s2,
                     kv_per_s=settings.tracker_kv_per_s,

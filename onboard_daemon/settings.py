@@ -21,8 +21,8 @@ from pydantic_settings import (
 
 from onboard_daemon.core.energy_guard import EnergyPolicy
 from onboard_daemon.core.safety import LinkLossAction, PlausibilityLimits
-from onboard_daemon.core.tracker import TrackerGains
-from shared.messages import EndBehaviour
+from onboard_daemon.core.tracker import TrackerGains, TrackerKind
+from shared.messages import EndBehaviour, describe_errors
 
 __all__ = ["DaemonSettings", "EndAction", "LinkLossAction", "SettingsError", "load_settings"]
 
@@ -70,7 +70,7 @@ class DaemonSettings(BaseSettings):
     # Control
     loop_rate_hz: float = Field(50.0, ge=10, le=250)
     position_rate_hz: float = Field(50.0, ge=30, le=250)
-    tracker: str = Field("improved", pattern="^(paper|improved)$")
+    tracker: TrackerKind = TrackerKind.IMPROVED
     thrust_weight: float = Field(1.61, gt=1.0, le=10.0)
     max_acceleration_m_s2: float = Field(
         6.0, gt=0, le=30, description="hard clamp on the commanded horizontal acceleration"
@@ -259,10 +259,10 @@ class DaemonSettings(BaseSettings):
 
 
 def _describe(error: ValidationError, origin: str) -> str:
-    parts = []
-    for item in error.errors():
-        where = ".".join(str(p) for p in item["loc"]) or "settings"
-        parts.append(f"{where}: {item['msg']} (got {item.get('input')!r})")
+    errors = error.errors()
+    parts = describe_errors(
+        errors, lambda loc: ".".join(loc) or "settings", plain_types=(), limit=len(errors)
+    )
     return f"invalid daemon settings from {origin}: " + "; ".join(parts)
 
 
