@@ -344,18 +344,42 @@ def build(sim: VehicleView, msg_id: int) -> Message | None:
     return None
 
 
+# Modes that fly on rates alone: PX4 sets no attitude control, so no STABILIZE flag.
+_RATE_MODES = frozenset({FlightMode.MANUAL, FlightMode.ACRO})
+
+
+def base_mode_flags(mode: FlightMode, *, armed: bool) -> int:
+    """HEARTBEAT ``base_mode`` as PX4 v1.16 builds it from the vehicle control mode.
+
+    PX4 (``streams/HEARTBEAT.hpp`` over ``ModeUtil/control_mode.cpp``): MANUAL_INPUT in every
+    mode a pilot flies (the simulator's :data:`~onboard_daemon.sim.modes.PILOT_MODES`),
+    STABILIZE wherever attitude is controlled, AUTO | GUIDED in the auto modes; offboard is
+    none of manual or auto.
+
+    Examples
+    --------
+    >>> flags = base_mode_flags(FlightMode.ACRO, armed=True)
+    >>> bool(flags & mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED)
+    True
+    >>> bool(base_mode_flags(FlightMode.OFFBOARD, armed=True) & mavlink.MAV_MODE_FLAG_AUTO_ENABLED)
+    False
+    """
+    base: int = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    if armed:
+        base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    if mode in modes.PILOT_MODES:
+        base |= mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+    if mode not in _RATE_MODES:
+        base |= mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
+    if mode not in modes.PILOT_MODES and mode is not FlightMode.OFFBOARD:
+        base |= mavlink.MAV_MODE_FLAG_AUTO_ENABLED | mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
+    return base
+
+
 def heartbeat(sim: VehicleView) -> Message:
     """HEARTBEAT as a PX4 quadrotor: custom mode word, armed flag, system state."""
     mode = sim.modes.mode
-    base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-    if sim.modes.armed:
-        base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-    if mode in (FlightMode.MANUAL, FlightMode.STABILIZED, FlightMode.ALTCTL, FlightMode.POSCTL):
-        base |= mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
-    else:
-        base |= mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED | mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
-        if mode is not FlightMode.OFFBOARD:
-            base |= mavlink.MAV_MODE_FLAG_AUTO_ENABLED
+    base = base_mode_flags(mode, armed=sim.modes.armed)
     status = mavlink.MAV_STATE_ACTIVE if sim.modes.armed else mavlink.MAV_STATE_STANDBY
     return sim.mav.heartbeat_encode(
         mavlink.MAV_TYPE_QUADROTOR,

@@ -330,3 +330,23 @@ def test_a_pilot_mode_holds_where_the_pilot_took_over(mode: FlightMode) -> None:
     state, _ = modes.tick(state, at(10.2), ModeParams())
     setpoint, _, _ = modes.guidance(state, at(10.2), ModeParams())
     assert state.mode is mode and setpoint is not None and setpoint.position_ned_m is not None
+
+
+@pytest.mark.parametrize("mode", list(FlightMode), ids=lambda m: m.name)
+def test_the_simulator_and_the_daemon_agree_on_who_flies_in_each_mode(mode: FlightMode) -> None:
+    # Through the wire as MAVSDK decodes it, into the daemon's core mode: the simulator's pilot
+    # modes are exactly the modes in which the daemon hands over to the pilot, and the heartbeat
+    # flags them as PX4 does (MANUAL_INPUT in a pilot mode only).
+    from mavsdk.asyncio.plugins.telemetry import FlightMode as MavFlightMode
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from onboard_daemon.adapters.mavsdk_vehicle import flight_mode_from_mavsdk
+    from onboard_daemon.sim.telemetry import base_mode_flags
+
+    word = modes.custom_mode(mode)
+    name = _MAVSDK_PX4_DECODING[((word >> 16) & 0xFF, (word >> 24) & 0xFF)]
+    core = flight_mode_from_mavsdk(MavFlightMode[name])
+    pilot = mode in modes.PILOT_MODES
+    assert core.pilot_flying is pilot
+    manual_input = base_mode_flags(mode, armed=True) & mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+    assert bool(manual_input) is pilot
