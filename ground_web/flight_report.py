@@ -25,6 +25,7 @@ from matplotlib.figure import Figure
 from shapely import LineString
 
 from shared.geo import GeoPoint, LocalFrame, bearing_deg_from_enu
+from shared.messages import Phase
 
 __all__ = [
     "FlightStats",
@@ -167,7 +168,7 @@ def on_the_path(track: Sequence[TrackPoint]) -> list[bool]:
     """
     if all(p.phase is None for p in track):
         return [True] * len(track)
-    return [p.phase == "coverage" for p in track]
+    return [p.phase == Phase.COVERAGE for p in track]
 
 
 @dataclass(frozen=True)

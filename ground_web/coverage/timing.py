@@ -7,20 +7,17 @@ form, cheap enough to rank many candidate directions.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
 import numpy.typing as npt
 
-from shared.trajectory import Limits, rest_to_rest_duration_s
+from shared.trajectory import Limits, rest_to_rest_duration_s, threshold_length_m
+from shared.trajectory.minjerk import ACCEL_PEAK_FACTOR
 
 __all__ = ["durations_s", "estimate_durations_s", "estimate_stop_free_s"]
 
 FloatArray = npt.NDArray[np.float64]
-
-_PEAK_ACC = 10.0 / math.sqrt(3.0)  # peak acceleration of a min-jerk move is (10/sqrt 3) d / T^2
-_S_TH = (64.0 / 225.0) * _PEAK_ACC  # s_th = this * v_max^2 / a_max (Eq. 18)
 
 
 def durations_s(lengths_m: Sequence[float], v_max_m_s: float, a_max_m_s2: float) -> list[float]:
@@ -44,8 +41,8 @@ def estimate_durations_s(lengths_m: FloatArray, v_max_m_s: float, a_max_m_s2: fl
     [7.874]
     """
     lengths = np.maximum(np.asarray(lengths_m, dtype=np.float64), 0.0)
-    s_th = _S_TH * v_max_m_s**2 / a_max_m_s2
-    short = np.sqrt(_PEAK_ACC * np.minimum(lengths, s_th) / a_max_m_s2)
+    s_th = threshold_length_m(Limits(v_max_m_s, a_max_m_s2))
+    short = np.sqrt(ACCEL_PEAK_FACTOR * np.minimum(lengths, s_th) / a_max_m_s2)
     return short + np.maximum(lengths - s_th, 0.0) / v_max_m_s
 
 
