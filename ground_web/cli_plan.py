@@ -16,10 +16,10 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 from ground_web.camera_plan import CameraRequest, find_camera
-from ground_web.coverage import CoverageError
+from ground_web.coverage import CoverageError, CoverageMode
 from ground_web.fences import Fence, FenceError, FenceLimits, load_fence
 from ground_web.planning import (
     DEFAULT_A_MAX_M_S2,
@@ -79,7 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--margin-m", type=float, default=0.0, help="clearance from fence and holes"
     )
-    parser.add_argument("--mode", choices=("default", "paper"), default="default")
+    parser.add_argument("--mode", choices=get_args(CoverageMode), default="default")
     parser.add_argument(
         "--flight",
         choices=[style.value for style in FlightStyle],

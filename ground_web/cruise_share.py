@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping, Sequence
 
+from shared.messages import SegmentKind
 from shared.trajectory import Limits, LineSegment
 
 __all__ = ["CRUISE_TOLERANCE", "flown_cruise_fraction", "planned_cruise_fraction"]
@@ -80,7 +81,7 @@ def flown_cruise_fraction(
             version_kinds is not None
             and cruise is not None
             and 0 <= index < len(version_kinds)
-            and version_kinds[index] == "line"
+            and version_kinds[index] == SegmentKind.LINE
         )
         if not on_line:
             previous = None

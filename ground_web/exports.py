@@ -22,6 +22,7 @@ from typing import Any
 from xml.sax.saxutils import escape
 
 from ground_web.planning import DEFAULT_ALTITUDE_M
+from shared.messages import SegmentKind
 
 __all__ = ["ExportError", "plan_geojson", "plan_kml", "plan_qgc"]
 
@@ -51,10 +52,12 @@ def _points(plan: Mapping[str, Any]) -> list[tuple[float, float]]:
 
 
 def _kinds(plan: Mapping[str, Any], n_points: int) -> list[str]:
-    kinds = [str(s.get("kind", "line")) for s in plan.get("segments", ())]
+    kinds = [str(s.get("kind", SegmentKind.LINE)) for s in plan.get("segments", ())]
     if len(kinds) != n_points - 1:
         # Turning points alternate line / connection when segments are absent.
-        kinds = ["line" if i % 2 == 0 else "connection" for i in range(n_points - 1)]
+        kinds = [
+            SegmentKind.LINE if i % 2 == 0 else SegmentKind.CONNECTION for i in range(n_points - 1)
+        ]
     return kinds
 
 

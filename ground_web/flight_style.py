@@ -24,7 +24,7 @@ from shapely.geometry.base import BaseGeometry
 from ground_web.coverage import CoverageError
 from ground_web.turn_fit import fit_turns
 from shared.geo import GeoError, GeoPoint, LocalFrame
-from shared.messages import FlightStyle
+from shared.messages import FlightStyle, SegmentKind
 from shared.trajectory import (
     Limits,
     LineSegment,
@@ -170,7 +170,9 @@ def flight_figures(
 
 def _turns(path: StopFreePath, step_s: float = 0.25) -> tuple[tuple[Vec2, ...], ...]:
     """The run-up, every connection and the run-out as sampled positions."""
-    pieces = [seg for seg, kind in zip(path.segments, path.kinds, strict=True) if kind != "line"]
+    pieces = [
+        seg for seg, kind in zip(path.segments, path.kinds, strict=True) if kind != SegmentKind.LINE
+    ]
     pieces = [*([path.run_up] if path.run_up else []), *pieces]
     pieces += [path.run_out] if path.run_out else []
     out = []
@@ -189,7 +191,7 @@ def _rest_to_rest(
         LineSegment.rest_to_rest(a, b, limits, kind)
         for a, b, kind in zip(points[:-1], points[1:], kinds, strict=True)
     ]
-    lines = [seg for seg in segments if seg.kind == "line"]
+    lines = [seg for seg in segments if seg.kind == SegmentKind.LINE]
     line_m = sum(seg.length_m for seg in lines)
     floor = (1.0 - CRUISE_TOLERANCE) * limits.v_max_m_s
     cruise_m = sum(seg.distance_above_speed_m(floor) for seg in lines)
@@ -202,7 +204,7 @@ def _rest_to_rest(
         cruise_fraction=cruise_m / line_m if line_m > 0.0 else 0.0,
         max_overshoot_m=0.0,
         line_cruise_fractions=tuple(
-            _at_cruise(seg, limits) if seg.kind == "line" else None for seg in segments
+            _at_cruise(seg, limits) if seg.kind == SegmentKind.LINE else None for seg in segments
         ),
     )
 

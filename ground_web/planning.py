@@ -16,7 +16,7 @@ import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -28,6 +28,7 @@ from ground_web.camera_plan import CameraRequest, camera_json
 from ground_web.camera_speed import INTERVAL_MARGIN, photo_speed_m_s
 from ground_web.coverage import (
     CoverageError,
+    CoverageMode,
     CoverageParams,
     CoveragePlan,
     Direction,
@@ -61,6 +62,7 @@ from shared.trajectory import Limits
 __all__ = [
     "DEFAULT_ALTITUDE_M",
     "DEFAULT_A_MAX_M_S2",
+    "DEFAULT_FENCE_MARGIN_M",
     "DEFAULT_FLIGHT_STYLE",
     "DEFAULT_V_MAX_M_S",
     "FAR_START_M",
@@ -83,6 +85,8 @@ DEFAULT_A_MAX_M_S2 = 3.0
 """Plan acceleration limit when none is given (the paper's a_max)."""
 DEFAULT_ALTITUDE_M = 20.0
 """Flight altitude of a plan that names none."""
+DEFAULT_FENCE_MARGIN_M = 5.0
+"""How far outside the fence a mission's geofence guard allows references, when not given."""
 DEFAULT_FLIGHT_STYLE = FlightStyle.STOP_FREE
 """How a new plan is flown when it does not say: each line at cruise, turns at speed. (A plan
 stored before flight styles existed, and a mission that names none, fly rest to rest.)"""
@@ -122,7 +126,7 @@ class PlanRequest:
     direction_xy: tuple[float, float] | None = None
     auto: bool = False
     margin_m: float = 0.0
-    mode: Literal["default", "paper"] = "default"
+    mode: CoverageMode = "default"
     start: GeoPoint | None = None
     v_max_m_s: float = DEFAULT_V_MAX_M_S
     a_max_m_s2: float = DEFAULT_A_MAX_M_S2
@@ -535,7 +539,35 @@ class MissionOptions:
     tracker: TrackerChoice = TrackerChoice.IMPROVED
     start_behaviour: StartBehaviour = StartBehaviour.WAIT_FOR_PILOT
     end_behaviour: EndBehaviour = EndBehaviour.HOLD
-    fence_margin_m: float = 5.0
+    fence_margin_m: float = DEFAULT_FENCE_MARGIN_M
+
+    @classmethod
+    def carried_over(
+        cls, previous: Mapping[str, Any], *, mission_id: str, version: int
+    ) -> MissionOptions:
+        """The options of the stored mission body ``previous``, for a new version of it.
+
+        A key the body lacks (a mission stored before it existed) takes the default.
+
+        Examples
+        --------
+        >>> MissionOptions.carried_over({"tracker": "paper"}, mission_id="m", version=2)
+        ... # doctest: +NORMALIZE_WHITESPACE
+        MissionOptions(mission_id='m', version=2, tracker=<TrackerChoice.PAPER: 'paper'>,
+            start_behaviour=<StartBehaviour.WAIT_FOR_PILOT: 'wait_for_pilot'>,
+            end_behaviour=<EndBehaviour.HOLD: 'hold'>, fence_margin_m=5.0)
+        """
+        default = cls(mission_id, version)
+        return cls(
+            mission_id=mission_id,
+            version=version,
+            tracker=TrackerChoice(previous.get("tracker", default.tracker)),
+            start_behaviour=StartBehaviour(
+                previous.get("start_behaviour", default.start_behaviour)
+            ),
+            end_behaviour=EndBehaviour(previous.get("end_behaviour", default.end_behaviour)),
+            fence_margin_m=float(previous.get("fence_margin_m", default.fence_margin_m)),
+        )
 
 
 def mission_from_plan(

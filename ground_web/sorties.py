@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ground_web.energy_plan import EnergyTable, Spend
+from shared.messages import SegmentKind
 
 __all__ = ["Sortie", "SortieError", "sortie_between", "split_sorties"]
 
@@ -90,7 +91,7 @@ def _stuck(table: EnergyTable, budget_wh: float, segment: int) -> SortieError:
 def _preferred(kinds: Sequence[str]) -> np.ndarray:
     """Per turning point: whether a break there is the end of a line (the path's ends are)."""
     flags = np.ones(len(kinds) + 1, dtype=bool)
-    flags[1:-1] = [kind == "line" for kind in kinds[:-1]]
+    flags[1:-1] = [kind == SegmentKind.LINE for kind in kinds[:-1]]
     return flags
 
 

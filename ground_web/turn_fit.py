@@ -28,6 +28,7 @@ import shapely
 from shapely.geometry.base import BaseGeometry
 
 from ground_web.coverage import CoverageError
+from shared.messages import SegmentKind
 from shared.trajectory import (
     ChainedSegment,
     CruiseSegment,
@@ -180,10 +181,10 @@ def _points_to_slow(kinds: Sequence[str], index: int) -> list[int]:
         return [0]
     if index >= n:  # the run-out after the last line
         return [n]
-    if kinds[index] == "line":  # a line's end looping back onto the next line
+    if kinds[index] == SegmentKind.LINE:  # a line's end looping back onto the next line
         return [index + 1]
-    before = [i for i in range(index - 1, -1, -1) if kinds[i] == "line"][:1]
-    after = [i for i in range(index + 1, n) if kinds[i] == "line"][:1]
+    before = [i for i in range(index - 1, -1, -1) if kinds[i] == SegmentKind.LINE][:1]
+    after = [i for i in range(index + 1, n) if kinds[i] == SegmentKind.LINE][:1]
     # The end of the line before the link, the start of the line after it, and the vertices
     # of the link the connection touches.
     vertices = [p for p in (index, index + 1) if 0 < p < n and kinds[p - 1] == kinds[p]]

@@ -36,7 +36,7 @@ from ground_web.flight_versions import FlightVersions
 from ground_web.planning import covered_area_enu
 from ground_web.remainder_plan import flown_runs
 from ground_web.store import FlightRecord, MissionRecord, Store, TelemetryRow
-from shared.messages import MISSION_COMPLETED
+from shared.messages import MISSION_COMPLETED, SegmentKind
 from shared.trajectory import Limits
 
 MAX_POINTS_LIMIT = 1_000_000
@@ -206,7 +206,8 @@ def _cruise_fractions(
             lengths = [
                 float(seg["length_m"])
                 for seg in plan.result.get("segments", [])
-                if seg.get("kind") == "line" and isinstance(seg.get("length_m"), int | float)
+                if seg.get("kind") == SegmentKind.LINE
+                and isinstance(seg.get("length_m"), int | float)
             ]
             planned = planned_cruise_fraction(lengths, Limits(float(v_max), float(a_max)))
     flown = flown_cruise_fraction(store.cruise_samples(flight_id), kinds, cruise)
@@ -273,7 +274,7 @@ def _planned_features(versions: FlightVersions) -> list[dict[str, Any]]:
         turns = (plan.result.get("turns") if plan else None) or {}
         for feature in path.get("features", []):
             props = {**feature.get("properties", {}), "version": mission.version}
-            if turns and props.get("kind") == "connection":
+            if turns and props.get("kind") == SegmentKind.CONNECTION:
                 continue  # stop-free: the turns as flown instead of the straight connections
             features.append({**feature, "properties": props})
         for coords in (
@@ -283,7 +284,7 @@ def _planned_features(versions: FlightVersions) -> list[dict[str, Any]]:
                 {
                     "type": "Feature",
                     "geometry": {"type": "LineString", "coordinates": coords},
-                    "properties": {"kind": "connection", "version": mission.version},
+                    "properties": {"kind": SegmentKind.CONNECTION, "version": mission.version},
                 }
             )
     return features

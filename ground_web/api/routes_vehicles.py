@@ -41,12 +41,8 @@ from ground_web.remainder_plan import remainder_params
 from ground_web.store import PlanRecord
 from shared.messages import (
     Command,
-    CommandKind,
-    EndBehaviour,
     Mission,
     MissionLimits,
-    StartBehaviour,
-    TrackerChoice,
 )
 
 router = APIRouter(
@@ -249,16 +245,7 @@ async def change_mission(vehicle_id: str, body: MissionChange, request: Request)
         energy = settings_of(request).flight_energy()
         plan = await run_in_threadpool(make_plan, store, base.fence_id, base.fence, params, energy)
     previous = current.body
-    options = MissionOptions(
-        mission_id=mission_id,
-        version=version,
-        tracker=TrackerChoice(previous.get("tracker", TrackerChoice.IMPROVED)),
-        start_behaviour=StartBehaviour(
-            previous.get("start_behaviour", StartBehaviour.WAIT_FOR_PILOT)
-        ),
-        end_behaviour=EndBehaviour(previous.get("end_behaviour", EndBehaviour.HOLD)),
-        fence_margin_m=float(previous.get("fence_margin_m", 5.0)),
-    )
+    options = MissionOptions.carried_over(previous, mission_id=mission_id, version=version)
     mission = _mission_body(plan, options)
     return await _deliver(hub, vehicle_id, mission, plan)
 
@@ -274,9 +261,7 @@ async def send_command(vehicle_id: str, body: CommandRequest, request: Request) 
     limits = None
     if body.v_max_m_s is not None and body.a_max_m_s2 is not None:
         limits = MissionLimits(v_max_m_s=body.v_max_m_s, a_max_m_s2=body.a_max_m_s2)
-    command = Command(
-        command_id="c-" + uuid.uuid4().hex[:16], kind=CommandKind(body.kind), limits=limits
-    )
+    command = Command(command_id="c-" + uuid.uuid4().hex[:16], kind=body.kind, limits=limits)
     try:
         ack = await hub.send_command(vehicle_id, command)
     except HubError as exc:

@@ -6,13 +6,21 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints, model_validator
 
+from ground_web.coverage import CoverageMode
 from ground_web.planning import (
     DEFAULT_A_MAX_M_S2,
     DEFAULT_ALTITUDE_M,
+    DEFAULT_FENCE_MARGIN_M,
     DEFAULT_FLIGHT_STYLE,
     DEFAULT_V_MAX_M_S,
 )
-from shared.messages import EndBehaviour, FlightStyle, StartBehaviour, TrackerChoice
+from shared.messages import (
+    CommandKind,
+    EndBehaviour,
+    FlightStyle,
+    StartBehaviour,
+    TrackerChoice,
+)
 
 __all__ = [
     "CAMERA_ERRORS",
@@ -96,7 +104,7 @@ class PlanCreate(_Strict):
     v_max_m_s: SpeedMS = DEFAULT_V_MAX_M_S
     a_max_m_s2: AccelMS2 = DEFAULT_A_MAX_M_S2
     altitude_m: AltitudeM = DEFAULT_ALTITUDE_M
-    mode: Literal["default", "paper"] = "default"
+    mode: CoverageMode = "default"
     headland_passes: Annotated[int, Field(strict=True, ge=0, le=20)] = Field(
         default=0, description="laps along the fence and around holes, flown before the lines"
     )
@@ -135,7 +143,8 @@ class MissionStart(_Strict):
     end_behaviour: EndBehaviour = EndBehaviour.HOLD
     tracker: TrackerChoice = TrackerChoice.IMPROVED
     fence_margin_m: MarginM = Field(
-        default=5.0, description="how far outside the fence the geofence guard allows references"
+        default=DEFAULT_FENCE_MARGIN_M,
+        description="how far outside the fence the geofence guard allows references",
     )
 
 
@@ -172,7 +181,7 @@ class MissionChange(_Strict):
 class CommandRequest(_Strict):
     """``POST /api/vehicles/{id}/commands``."""
 
-    kind: Literal["pause", "resume", "abort", "return", "land", "change_limits"]
+    kind: CommandKind
     v_max_m_s: SpeedMS | None = None
     a_max_m_s2: AccelMS2 | None = None
 
@@ -347,7 +356,7 @@ class CommandResult(BaseModel):
     """The vehicle acknowledged this command."""
 
     command_id: str
-    kind: str
+    kind: CommandKind
     ack: AckOut
 
 

@@ -11,6 +11,7 @@ direction), :mod:`.direction` (auto) and :mod:`.plan` (:func:`plan_coverage`).
 
 from .errors import CoverageError
 from .model import (
+    CoverageMode,
     CoverageParams,
     CoveragePlan,
     Direction,
@@ -22,6 +23,7 @@ from .plan import plan_coverage
 
 __all__ = [
     "CoverageError",
+    "CoverageMode",
     "CoverageParams",
     "CoveragePlan",
     "Direction",

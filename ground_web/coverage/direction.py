@@ -130,7 +130,7 @@ def plan_auto(
     if best is None:
         raise CoverageError(f"no direction gives a plan: {errors[0] if errors else 'no lines'}")
     plan = best.finished()
-    if params.mode == "default" and best_coverage < COVERAGE_TARGET:
+    if method_of(params).aims_for_coverage and best_coverage < COVERAGE_TARGET:
         warning = (
             f"no direction tried covers {100 * COVERAGE_TARGET:g} % of the field "
             f"(d x d footprint); bearing {plan.direction_bearing_deg:.1f} deg covers most, "

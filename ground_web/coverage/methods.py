@@ -54,7 +54,8 @@ class Method:
     placement and ignores ``placement``); ``order(pieces, start_tq)`` sequences them;
     ``routed`` says whether connections stay inside the field; ``line_lengths(raw, family,
     width_m)`` estimates flown line lengths from the fence's chord lengths, for ranking
-    directions without planning each.
+    directions without planning each; ``aims_for_coverage`` says whether a plan short of
+    :data:`.model.COVERAGE_TARGET` is warned about (the paper's method makes no such promise).
 
     Examples
     --------
@@ -70,6 +71,7 @@ class Method:
     place: Callable[[FieldGeometry, float, Placement], Pieces]
     order: Callable[[Pieces, Start], list[Visit]]
     line_lengths: Callable[[FloatArray, LineFamily, float], FloatArray]
+    aims_for_coverage: bool
 
 
 PAPER = Method(
@@ -78,6 +80,7 @@ PAPER = Method(
     place=lambda geom, width_m, _placement: paper_pieces(geom, width_m),
     order=paper_order,
     line_lengths=_paper_lengths,
+    aims_for_coverage=False,
 )
 """The paper's Section 3 as written: its line count, pieces and order, straight hops."""
 
@@ -87,6 +90,7 @@ DEFAULT = Method(
     place=lambda geom, width_m, placement: placement(geom, width_m),
     order=_default_order,
     line_lengths=_default_lengths,
+    aims_for_coverage=True,
 )
 """The default: placement strategies, block order, connections routed inside the field."""
 

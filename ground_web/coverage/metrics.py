@@ -8,6 +8,8 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
+from shared.messages import SegmentKind
+
 from .lines import (
     FloatArray,
     IntArray,
@@ -114,7 +116,7 @@ def path_coverage_fractions(
     """
     half = 0.5 * width_m
     a, b = points[:-1], points[1:]
-    line = np.array([k == "line" for k in kinds], dtype=bool)
+    line = np.array([k == SegmentKind.LINE for k in kinds], dtype=bool)
     d = b - a
     length = np.hypot(d[:, 0], d[:, 1])
     line &= length > 0.0
@@ -220,7 +222,7 @@ def plan_metrics(
     >>> m.lines, m.segments, m.flight_time_s, m.rate_ha_h
     (1, 2, 6.0, 2160.0)
     """
-    lines = [s for s in segments if s.kind == "line"]
+    lines = [s for s in segments if s.kind == SegmentKind.LINE]
     durations = [s.duration_s for s in segments]
     flight_time: float | None = None
     rate: float | None = None
@@ -231,7 +233,9 @@ def plan_metrics(
         lines=len(lines),
         segments=len(segments),
         line_length_m=float(sum(s.length_m for s in lines)),
-        connection_length_m=float(sum(s.length_m for s in segments if s.kind == "connection")),
+        connection_length_m=float(
+            sum(s.length_m for s in segments if s.kind == SegmentKind.CONNECTION)
+        ),
         area_ha=area_m2 / 1e4,
         coverage_fraction=coverage[0],
         coverage_fraction_swath=coverage[1],

@@ -10,11 +10,13 @@ from typing import Literal
 from shapely.geometry.base import BaseGeometry
 
 from shared.geo import bearing_deg_from_enu, enu_from_bearing_deg
+from shared.messages import SegmentKind
 
 from .errors import CoverageError
 
 __all__ = [
     "COVERAGE_TARGET",
+    "CoverageMode",
     "CoverageParams",
     "CoveragePlan",
     "Direction",
@@ -24,9 +26,8 @@ __all__ = [
     "SegmentKind",
 ]
 
-# The values of shared.messages.SegmentKind, as a type for plain strings (a test keeps them equal).
-SegmentKind = Literal["line", "connection"]
-Mode = Literal["default", "paper"]
+# The planning methods (:mod:`.methods`), by the name a request gives.
+CoverageMode = Literal["default", "paper"]
 
 # The square-footprint coverage a default-mode plan aims for (and ``auto`` ranks directions by).
 COVERAGE_TARGET = 0.99
@@ -159,7 +160,7 @@ class CoverageParams:
     width_m: float
     direction: Direction
     margin_m: float = 0.0
-    mode: Mode = "default"
+    mode: CoverageMode = "default"
     start_enu_m: tuple[float, float] | None = None
     v_max_m_s: float | None = None
     a_max_m_s2: float | None = None

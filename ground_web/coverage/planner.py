@@ -72,7 +72,9 @@ class Draft:
             return None
         lengths = np.array([seg.length_m for seg in self.plan.segments], dtype=np.float64)
         if self.params.stop_free:
-            is_line = np.array([seg.kind == "line" for seg in self.plan.segments], dtype=bool)
+            is_line = np.array(
+                [seg.kind is SegmentKind.LINE for seg in self.plan.segments], dtype=bool
+            )
             return estimate_stop_free_s(lengths, is_line, v, a)
         return float(estimate_durations_s(lengths, v, a).sum())
 
@@ -264,12 +266,12 @@ def _path(
     for n, run in enumerate(runs):
         if n > 0:
             for bend in bends[n - 1]:
-                _append(points, kinds, bend, "connection")
-            _append(points, kinds, (float(run[0, 0]), float(run[0, 1])), "connection")
+                _append(points, kinds, bend, SegmentKind.CONNECTION)
+            _append(points, kinds, (float(run[0, 0]), float(run[0, 1])), SegmentKind.CONNECTION)
         else:
             points.append((float(run[0, 0]), float(run[0, 1])))
         for x, y in run[1:].tolist():
-            _append(points, kinds, (x, y), "line")
+            _append(points, kinds, (x, y), SegmentKind.LINE)
     return np.asarray(points, dtype=np.float64), kinds, tuple(warnings)
 
 

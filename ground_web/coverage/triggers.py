@@ -22,6 +22,8 @@ import shapely
 from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
+from shared.messages import SegmentKind
+
 from .model import PathSegment
 
 __all__ = ["TriggerPlan", "footprint_coverage", "footprints", "trigger_points"]
@@ -63,7 +65,7 @@ def trigger_points(segments: Sequence[PathSegment], trigger_distance_m: float) -
     index: list[npt.NDArray[np.int64]] = []
     heading: list[npt.NDArray[np.float64]] = []
     for i, segment in enumerate(segments):
-        if segment.kind != "line":
+        if segment.kind != SegmentKind.LINE:
             continue
         start = np.asarray(segment.start_enu_m, dtype=np.float64)
         delta = np.asarray(segment.end_enu_m, dtype=np.float64) - start

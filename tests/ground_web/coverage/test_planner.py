@@ -186,12 +186,11 @@ def test_a_unit_slip_in_the_width_is_refused() -> None:
 
 
 def test_segment_kinds_are_the_messages_kinds() -> None:
-    from typing import get_args
-
     from ground_web.coverage.model import SegmentKind as PlanKind
-    from shared.messages import SEGMENT_KINDS
+    from shared.messages import SEGMENT_KINDS, SegmentKind
 
-    assert set(get_args(PlanKind)) == set(SEGMENT_KINDS)
+    assert PlanKind is SegmentKind
+    assert {kind.value for kind in PlanKind} == set(SEGMENT_KINDS)
 
 
 def test_auto_ranks_directions_by_the_flight_styles_time_model() -> None:
