@@ -355,15 +355,9 @@ def run_up_turn(
     >>> [round(c, 2) for c in run_up.start_xy_m], round(run_up.duration_s, 2)
     ([-11.87, 0.0], 2.97)
     """
-    speed = math.hypot(*velocity_xy_m_s)
-    if speed <= 0.0:
-        return None
-    lead_m = run_up_length_m(speed, limits, jerk_max_m_s3)
-    (x, y), (ux, uy) = start_xy_m, direction_xy
-    return _turn(
-        (x - lead_m * ux, y - lead_m * uy), _ZERO, (x, y), velocity_xy_m_s,
-        limits, jerk_max_m_s3=jerk_max_m_s3,
-    )  # fmt: skip
+    return _rest_turn(
+        start_xy_m, velocity_xy_m_s, direction_xy, limits, jerk_max_m_s3, to_rest=False
+    )
 
 
 def run_out_turn(
@@ -383,13 +377,32 @@ def run_out_turn(
     >>> [round(c, 2) for c in run_out.end_xy_m], run_out.end_velocity_xy_m_s
     ([61.87, 0.0], (0.0, 0.0))
     """
+    return _rest_turn(end_xy_m, velocity_xy_m_s, direction_xy, limits, jerk_max_m_s3, to_rest=True)
+
+
+def _rest_turn(
+    at_xy_m: Vec2,
+    velocity_xy_m_s: Vec2,
+    direction_xy: Vec2,
+    limits: Limits,
+    jerk_max_m_s3: float,
+    *,
+    to_rest: bool,
+) -> TurnSegment | None:
+    """The straight run between rest and ``at_xy_m`` at ``velocity_xy_m_s`` along the unit vector
+    ``direction_xy``: from rest behind the point, or (``to_rest``) to rest beyond it."""
     speed = math.hypot(*velocity_xy_m_s)
     if speed <= 0.0:
         return None
     lead_m = run_up_length_m(speed, limits, jerk_max_m_s3)
-    (x, y), (ux, uy) = end_xy_m, direction_xy
+    (x, y), (ux, uy) = at_xy_m, direction_xy
+    if to_rest:
+        return _turn(
+            (x, y), velocity_xy_m_s, (x + lead_m * ux, y + lead_m * uy), _ZERO,
+            limits, jerk_max_m_s3=jerk_max_m_s3,
+        )  # fmt: skip
     return _turn(
-        (x, y), velocity_xy_m_s, (x + lead_m * ux, y + lead_m * uy), _ZERO,
+        (x - lead_m * ux, y - lead_m * uy), _ZERO, (x, y), velocity_xy_m_s,
         limits, jerk_max_m_s3=jerk_max_m_s3,
     )  # fmt: skip
 
