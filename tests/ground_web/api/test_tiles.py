@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import sqlite3
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -44,32 +44,33 @@ def upstream() -> Iterator[UpstreamServer]:
         yield server
 
 
-def _station(tmp_path: Path, **overrides: Any) -> Ground:
-    ground = Ground(tmp_path, make_settings(tmp_path, **overrides))
-    ground.start()
-    return ground
+StartStation = Callable[..., Ground]
 
 
 @pytest.fixture
-def stations(tmp_path: Path) -> Iterator[list[Ground]]:
-    """Stations a test starts (with its own settings); all are stopped afterwards."""
+def start_station(tmp_path: Path) -> Iterator[StartStation]:
+    """Starts a station with the test's own settings; all it started are stopped afterwards."""
     started: list[Ground] = []
-    yield started
+
+    def start(**overrides: Any) -> Ground:
+        ground = Ground(tmp_path, make_settings(tmp_path, **overrides))
+        ground.start()
+        started.append(ground)
+        return ground
+
+    yield start
     for ground in started:
         ground.stop()
 
 
 @pytest.fixture
-def station(tmp_path: Path, upstream: UpstreamServer, stations: list[Ground]) -> Ground:
+def station(upstream: UpstreamServer, start_station: StartStation) -> Ground:
     """A station whose tiles come from the loopback upstream, retrying it at once."""
-    ground = _station(
-        tmp_path,
+    return start_station(
         tile_source_url=upstream.url_template,
         tile_source_attribution=ATTRIBUTION,
         tile_source_retry_s=0,
     )
-    stations.append(ground)
-    return ground
 
 
 def _cached(ground: Ground) -> list[tuple[int, int, int, int]]:
@@ -166,15 +167,13 @@ def test_upstream_errors_are_clear_and_never_cached(
 
 
 def test_a_timeout_is_504_and_the_station_then_leaves_the_upstream_alone(
-    tmp_path: Path, upstream: UpstreamServer, stations: list[Ground]
+    upstream: UpstreamServer, start_station: StartStation
 ) -> None:
-    ground = _station(
-        tmp_path,
+    ground = start_station(
         tile_source_url=upstream.url_template,
         tile_fetch_timeout_s=0.3,
         tile_source_retry_s=600,
     )
-    stations.append(ground)
     client = ground.client(token=None)
     upstream.faults["6/1/1"] = "hold"
     slow = client.get("/tiles/6/1/1")
@@ -192,16 +191,14 @@ def test_a_timeout_is_504_and_the_station_then_leaves_the_upstream_alone(
 
 
 def test_the_cache_stays_within_its_bound_and_evicts_the_least_recently_used(
-    tmp_path: Path, upstream: UpstreamServer, stations: list[Ground]
+    upstream: UpstreamServer, start_station: StartStation
 ) -> None:
     bound_bytes = int(2.5 * TILE_BYTES)  # room for two tiles
-    ground = _station(
-        tmp_path,
+    ground = start_station(
         tile_source_url=upstream.url_template,
         tile_source_retry_s=0,
         tile_cache_max_mb=bound_bytes / 1e6,
     )
-    stations.append(ground)
     client = ground.client(token=None)
     for y in (1, 2):
         assert client.get(f"/tiles/8/0/{y}").headers["x-tile-source"] == "upstream"
@@ -229,15 +226,13 @@ def _farm_mbtiles(tmp_path: Path) -> Path:
 
 
 def test_mbtiles_come_first_with_rows_flipped_then_the_upstream(
-    tmp_path: Path, upstream: UpstreamServer, stations: list[Ground]
+    tmp_path: Path, upstream: UpstreamServer, start_station: StartStation
 ) -> None:
-    ground = _station(
-        tmp_path,
+    ground = start_station(
         tile_source_url=upstream.url_template,
         tile_source_attribution=ATTRIBUTION,
         tile_mbtiles_path=_farm_mbtiles(tmp_path),
     )
-    stations.append(ground)
     client = ground.client(token=None)
     north = client.get("/tiles/1/0/0")  # XYZ row 0 is the north: TMS row 1
     assert north.headers["x-tile-source"] == "mbtiles" and north.content == BLUE
@@ -267,10 +262,9 @@ def test_mbtiles_come_first_with_rows_flipped_then_the_upstream(
 
 
 def test_mbtiles_alone_serve_the_field_with_no_upstream(
-    tmp_path: Path, stations: list[Ground]
+    tmp_path: Path, start_station: StartStation
 ) -> None:
-    ground = _station(tmp_path, tile_mbtiles_path=_farm_mbtiles(tmp_path))
-    stations.append(ground)
+    ground = start_station(tile_mbtiles_path=_farm_mbtiles(tmp_path))
     client = ground.client(token=None)
     assert client.get("/tiles/1/0/0").content == BLUE
     missing = client.get("/tiles/1/1/0")
@@ -284,7 +278,7 @@ def test_mbtiles_alone_serve_the_field_with_no_upstream(
 
 
 def test_a_drone_survey_deeper_than_the_upstream_never_sends_it_deep_requests(
-    tmp_path: Path, upstream: UpstreamServer, stations: list[Ground]
+    tmp_path: Path, upstream: UpstreamServer, start_station: StartStation
 ) -> None:
     z, x, row = 21, 1_000_000, 700_000
     survey = write_mbtiles(
@@ -292,8 +286,7 @@ def test_a_drone_survey_deeper_than_the_upstream_never_sends_it_deep_requests(
         {(z, x, row): RED},
         {"format": "png", "minzoom": "21", "maxzoom": "21"},
     )
-    ground = _station(tmp_path, tile_source_url=upstream.url_template, tile_mbtiles_path=survey)
-    stations.append(ground)
+    ground = start_station(tile_source_url=upstream.url_template, tile_mbtiles_path=survey)
     client = ground.client(token=None)
     y = 2**z - 1 - row
     assert client.get(f"/tiles/{z}/{x}/{y}").content == RED
@@ -304,10 +297,9 @@ def test_a_drone_survey_deeper_than_the_upstream_never_sends_it_deep_requests(
 
 
 def test_an_mbtiles_file_is_uploaded_kept_over_a_restart_and_removed(
-    tmp_path: Path, stations: list[Ground]
+    tmp_path: Path, start_station: StartStation
 ) -> None:
-    ground = _station(tmp_path)
-    stations.append(ground)
+    ground = start_station()
     operator, anonymous = ground.client(), ground.client(token=None)
     farm = _farm_mbtiles(tmp_path).read_bytes()
     assert anonymous.put("/api/tiles/mbtiles", content=farm).status_code == 401
@@ -328,10 +320,9 @@ def test_an_mbtiles_file_is_uploaded_kept_over_a_restart_and_removed(
 
 
 def test_unusable_uploads_are_refused_and_change_nothing(
-    tmp_path: Path, stations: list[Ground]
+    tmp_path: Path, start_station: StartStation
 ) -> None:
-    ground = _station(tmp_path, tile_mbtiles_max_upload_mb=0.1)
-    stations.append(ground)
+    ground = start_station(tile_mbtiles_max_upload_mb=0.1)
     operator = ground.client()
     farm = _farm_mbtiles(tmp_path).read_bytes()
     assert operator.put("/api/tiles/mbtiles", content=farm)
@@ -362,11 +353,10 @@ def test_unusable_uploads_are_refused_and_change_nothing(
 
 
 def test_a_configured_mbtiles_file_cannot_be_replaced_over_the_api(
-    tmp_path: Path, stations: list[Ground]
+    tmp_path: Path, start_station: StartStation
 ) -> None:
     path = _farm_mbtiles(tmp_path)
-    ground = _station(tmp_path, tile_mbtiles_path=path)
-    stations.append(ground)
+    ground = start_station(tile_mbtiles_path=path)
     operator = ground.client()
     for response in (
         operator.put("/api/tiles/mbtiles", content=path.read_bytes()),
@@ -377,12 +367,11 @@ def test_a_configured_mbtiles_file_cannot_be_replaced_over_the_api(
 
 
 def test_a_broken_configured_file_is_a_warning_not_a_dead_station(
-    tmp_path: Path, stations: list[Ground]
+    tmp_path: Path, start_station: StartStation
 ) -> None:
     broken = tmp_path / "broken.mbtiles"
     broken.write_bytes(b"PK\x03\x04 a zip, not SQLite")
-    ground = _station(tmp_path, tile_mbtiles_path=broken)
-    stations.append(ground)
+    ground = start_station(tile_mbtiles_path=broken)
     tiles = ground.client(token=None).get("/api/config").json()["tiles"]
     assert tiles["url"] is None
     assert tiles["warnings"] == [
@@ -411,11 +400,8 @@ def test_bad_tile_addresses_name_the_value(
     assert upstream.total() == 0
 
 
-def test_without_any_tile_source_the_map_is_the_grid(
-    tmp_path: Path, stations: list[Ground]
-) -> None:
-    ground = _station(tmp_path)
-    stations.append(ground)
+def test_without_any_tile_source_the_map_is_the_grid(start_station: StartStation) -> None:
+    ground = start_station()
     client = ground.client(token=None)
     config = client.get("/api/config").json()
     assert config["tile_url"] is None and config["tiles"]["attribution"] is None
@@ -424,10 +410,9 @@ def test_without_any_tile_source_the_map_is_the_grid(
 
 
 def test_the_old_tile_url_setting_now_goes_through_the_station(
-    tmp_path: Path, upstream: UpstreamServer, stations: list[Ground]
+    upstream: UpstreamServer, start_station: StartStation
 ) -> None:
-    ground = _station(tmp_path, tile_url=upstream.url_template)
-    stations.append(ground)
+    ground = start_station(tile_url=upstream.url_template)
     client = ground.client(token=None)
     config = client.get("/api/config").json()
     assert config["tile_url"] == "/tiles/{z}/{x}/{y}"
