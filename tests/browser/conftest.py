@@ -184,6 +184,11 @@ def playwright_instance() -> Iterator[object]:
 #: The screens the UI is checked at: a laptop, a small laptop or tablet, a phone.
 VIEWPORTS = {"laptop": (1440, 900), "small": (1024, 768), "phone": (390, 844)}
 
+#: Runs a test once at each of the :data:`VIEWPORTS` (through the ``viewport`` fixture).
+ALL_SCREENS = pytest.mark.parametrize(
+    "viewport", list(VIEWPORTS.values()), ids=list(VIEWPORTS), indirect=True
+)
+
 
 @pytest.fixture
 def viewport(request: pytest.FixtureRequest) -> tuple[int, int]:

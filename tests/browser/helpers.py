@@ -37,6 +37,21 @@ def login(page: Page, ground: GroundServer) -> None:
     expect(page.get_by_role("status", name="Live link")).to_have_text("Live: connected")
 
 
+def fits_screen(page: Page, viewport: tuple[int, int]) -> bool:
+    """Whether nothing on the page is wider than the screen (no sideways scrolling)."""
+    return bool(page.evaluate("document.documentElement.scrollWidth") <= viewport[0])
+
+
+def confirm(page: Page, title: str, button: str) -> str:
+    """Answer the confirmation dialog ``title`` with ``button``; returns the dialog's text."""
+    dialog = page.get_by_role("dialog", name=title)
+    expect(dialog).to_be_visible()
+    text = dialog.locator("#confirm-text").inner_text()
+    dialog.get_by_role("button", name=button).click()
+    expect(dialog).to_be_hidden()
+    return text
+
+
 def map_box(page: Page) -> dict[str, float]:
     """The map canvas's box in page pixels (x, y, width, height): it differs at each screen size."""
     box = page.get_by_role("img", name=re.compile("^Map")).bounding_box()
@@ -183,6 +198,26 @@ def scripted_vehicle(
 def wait_for_vehicle(page: Page) -> None:
     """Wait until the fly panel offers the linked vehicle ``uav1``."""
     expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
+
+
+@contextmanager
+def vehicle_over_field(
+    page: Page,
+    ground: GroundServer,
+    field: Path,
+    speed_m_s: float = 12.0,
+    extra_args: tuple[str, ...] = (),
+    *,
+    waits_for_pilot: bool = False,
+) -> Iterator[subprocess.Popen[bytes]]:
+    """The scripted vehicle at the centroid of the project field file ``field``, once the page
+    offers it (see :func:`scripted_vehicle`)."""
+    lat, lon = field_centroid(field)
+    with scripted_vehicle(
+        ground, lat, lon, speed_m_s, extra_args, waits_for_pilot=waits_for_pilot
+    ) as proc:
+        wait_for_vehicle(page)
+        yield proc
 
 
 def next_frame(page: Page) -> None:

@@ -9,24 +9,22 @@ from pathlib import Path
 import pytest
 from playwright.sync_api import Page, expect
 
-from tests.browser.conftest import VIEWPORTS, GroundServer
-from tests.browser.helpers import field_centroid, open_fence, scripted_vehicle, wait_for_vehicle
+from tests.browser.conftest import ALL_SCREENS, GroundServer
+from tests.browser.helpers import fits_screen, open_fence, vehicle_over_field
 
 pytestmark = pytest.mark.browser
 
 
-@pytest.mark.parametrize("viewport", list(VIEWPORTS.values()), ids=list(VIEWPORTS), indirect=True)
+@ALL_SCREENS
 def test_a_low_battery_is_an_alert_until_acknowledged_and_stays_in_the_flight_record(
     ground: GroundServer, page: Page, one_field_geojson: Path, viewport: tuple[int, int]
 ) -> None:
-    width, _ = viewport
     open_fence(page, ground, one_field_geojson)
     alerts = page.get_by_role("region", name="Alerts")
     expect(alerts).to_be_hidden()  # nothing to see: no empty banner
     # 0.9 -> below 0.3 after 6 s of coverage, below 0.15 after 7.5 s.
-    lat, lon = field_centroid(one_field_geojson)
-    with scripted_vehicle(ground, lat, lon, speed_m_s=3.0, extra_args=("--battery-drain", "0.1")):
-        wait_for_vehicle(page)
+    drain = ("--battery-drain", "0.1")
+    with vehicle_over_field(page, ground, one_field_geojson, speed_m_s=3.0, extra_args=drain):
         page.get_by_role("button", name="Send to vehicle").click()
         page.get_by_role("dialog", name="Send mission").get_by_role(
             "button", name="Send mission"
@@ -37,7 +35,7 @@ def test_a_low_battery_is_an_alert_until_acknowledged_and_stays_in_the_flight_re
         expect(battery.locator(".alert-level")).to_have_text("Critical", timeout=20_000)
         expect(battery).to_have_count(1)
         expect(page).to_have_title(re.compile(r"^\(1\) "))
-        assert page.evaluate("document.documentElement.scrollWidth") <= width
+        assert fits_screen(page, viewport)
         # It is above every view, not only the Fly view.
         page.get_by_role("tab", name="Plan").click()
         expect(battery).to_be_visible()
@@ -51,4 +49,4 @@ def test_a_low_battery_is_an_alert_until_acknowledged_and_stays_in_the_flight_re
         record = page.get_by_role("list", name="Alerts of the flight")
         expect(record).to_contain_text("Critical: battery at")
         expect(record).to_contain_text("acknowledged")
-        assert page.evaluate("document.documentElement.scrollWidth") <= width
+        assert fits_screen(page, viewport)

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from playwright.sync_api import Page, expect
 
-from tests.browser.conftest import VIEWPORTS, GroundServer
+from tests.browser.conftest import ALL_SCREENS, GroundServer
 from tests.browser.helpers import (
     count_pixels,
     field_centroid,
@@ -30,7 +30,7 @@ def _percent(fraction: float) -> str:
     return f"{fraction * 100:.1f} %"
 
 
-@pytest.mark.parametrize("viewport", list(VIEWPORTS.values()), ids=list(VIEWPORTS), indirect=True)
+@ALL_SCREENS
 def test_flights_view_shows_the_photos_their_overlap_and_footprints(
     ground: GroundServer, page: Page, one_field_geojson: Path, viewport: tuple[int, int]
 ) -> None:

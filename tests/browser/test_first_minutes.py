@@ -11,24 +11,20 @@ from typing import Any
 import pytest
 from playwright.sync_api import Page, expect
 
-from tests.browser.conftest import FIELDS, VIEWPORTS, GroundServer, served
+from tests.browser.conftest import ALL_SCREENS, FIELDS, GroundServer, served
 from tests.browser.helpers import (
+    confirm,
     expect_status,
-    field_centroid,
+    fits_screen,
     login,
     map_box,
     metric,
     open_fence,
-    scripted_vehicle,
     upload_fence,
-    wait_for_vehicle,
+    vehicle_over_field,
 )
 
 pytestmark = pytest.mark.browser
-
-ALL_SCREENS = pytest.mark.parametrize(
-    "viewport", list(VIEWPORTS.values()), ids=list(VIEWPORTS), indirect=True
-)
 
 
 @pytest.fixture
@@ -74,16 +70,6 @@ def _in_view(page: Page, selector: str) -> bool:
     )
 
 
-def _confirm(page: Page, title: str, button: str) -> str:
-    """Answer a confirmation dialog; returns its text."""
-    dialog = page.get_by_role("dialog", name=title)
-    expect(dialog).to_be_visible()
-    text = dialog.locator("#confirm-text").inner_text()
-    dialog.get_by_role("button", name=button).click()
-    expect(dialog).to_be_hidden()
-    return text
-
-
 @ALL_SCREENS
 def test_the_demos_plan_is_on_show_with_its_parameters(
     demo_ground: GroundServer, page: Page, viewport: tuple[int, int]
@@ -101,7 +87,7 @@ def test_the_demos_plan_is_on_show_with_its_parameters(
     width, height = viewport
     assert page.evaluate("document.querySelector('.sidebar').scrollTop") == 0
     assert _in_view(page, "#send-button")
-    assert page.evaluate("document.documentElement.scrollWidth") <= width
+    assert fits_screen(page, viewport)
     assert _in_view(page, "#token-button")
     box = map_box(page)
     assert box["height"] >= min(220, 0.25 * height)
@@ -120,28 +106,27 @@ def test_send_asks_first_and_a_waiting_vehicle_takes_off_when_asked(
     ground: GroundServer, page: Page, one_field_geojson: Path
 ) -> None:
     open_fence(page, ground, one_field_geojson)
-    with scripted_vehicle(ground, *field_centroid(one_field_geojson), waits_for_pilot=True):
-        wait_for_vehicle(page)
+    with vehicle_over_field(page, ground, one_field_geojson, waits_for_pilot=True):
         expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
         send = page.get_by_role("button", name="Send to vehicle")
         expect(send).to_be_enabled()
 
         # Cancel sends nothing.
         send.click()
-        text = _confirm(page, "Send mission", "Cancel")
+        text = confirm(page, "Send mission", "Cancel")
         assert "to uav1?" in text and "waits for the pilot" in text and "holds position" in text
         with ground.client() as client:
             assert client.get("/api/vehicles/uav1").json()["mission"] is None
 
         send.click()
-        _confirm(page, "Send mission", "Send mission")
+        confirm(page, "Send mission", "Send mission")
         expect_status(page, "Phase", "^waiting_for_pilot$")
 
         # No pilot comes: send again, arming this time. The waiting mission is aborted first.
         page.get_by_role("tab", name="Plan").click()
         page.get_by_label("At start").select_option("arm_and_takeoff")
         send.click()
-        text = _confirm(page, "Send mission", "Abort and send")
+        text = confirm(page, "Send mission", "Abort and send")
         assert "arms and takes off by itself" in text
         assert re.search(r"uav1 is waiting for a pilot under mission \S+ v1", text), text
         expect(page.locator("#send-state")).to_have_text(
@@ -157,8 +142,7 @@ def test_results_and_follow_do_not_outlive_their_mission(
     ground: GroundServer, page: Page, one_field_geojson: Path
 ) -> None:
     open_fence(page, ground, one_field_geojson)
-    with scripted_vehicle(ground, *field_centroid(one_field_geojson), speed_m_s=8.0):
-        wait_for_vehicle(page)
+    with vehicle_over_field(page, ground, one_field_geojson, speed_m_s=8.0):
         page.get_by_role("tab", name="Fly").click()
         # No mission yet: no segment counter, no progress text.
         expect_status(page, "Link", "^online")
@@ -168,7 +152,7 @@ def test_results_and_follow_do_not_outlive_their_mission(
         page.get_by_role("tab", name="Plan").click()
         expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
         page.get_by_role("button", name="Send to vehicle").click()
-        _confirm(page, "Send mission", "Send mission")
+        confirm(page, "Send mission", "Send mission")
         expect(page.get_by_role("tab", name="Fly")).to_have_attribute("aria-selected", "true")
         expect_status(page, "Segment", r"^[1-9]\d* / [1-9]\d*$")
         expect(page.locator("#vehicle-progress-text")).to_have_text(
@@ -187,13 +171,13 @@ def test_results_and_follow_do_not_outlive_their_mission(
         page.get_by_role("button", name="Apply change").click()
         expect(page.locator("#change-state")).to_contain_text("Enter at least one new value")
         page.get_by_role("button", name="Abort", exact=True).click()
-        _confirm(page, "Abort mission", "Abort mission")
+        confirm(page, "Abort mission", "Abort mission")
         expect(page.locator("#command-state")).to_have_text("abort accepted by uav1.")
 
         # ...until the next mission, which they say nothing about.
         page.get_by_role("tab", name="Plan").click()
         page.get_by_role("button", name="Send to vehicle").click()
-        _confirm(page, "Send mission", "Send mission")
+        confirm(page, "Send mission", "Send mission")
         expect_status(page, "Phase", "^coverage$")
         expect(page.locator("#command-state")).to_have_text("")
         expect(page.locator("#change-state")).to_have_text("")

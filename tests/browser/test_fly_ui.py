@@ -19,17 +19,16 @@ from tests.browser.helpers import (
     TRAIL_RGB,
     VEHICLE_RGB,
     colour_centroid,
+    confirm,
     expect_status,
-    field_centroid,
     login,
     map_box,
     map_point,
     next_frame,
     open_fence,
-    scripted_vehicle,
     status_value,
+    vehicle_over_field,
     wait_for_pixels,
-    wait_for_vehicle,
 )
 
 pytestmark = pytest.mark.browser
@@ -40,26 +39,18 @@ def _send_plan(page: Page) -> None:
     send = page.get_by_role("button", name="Send to vehicle")
     expect(send).to_be_enabled()
     send.click()
-    _confirm(page, "Send mission", "Send mission")
+    confirm(page, "Send mission", "Send mission")
     expect(page.locator("#send-state")).to_have_text(
         re.compile(r"^Mission \S+ v1 acknowledged by uav1\.$")
     )
     expect(page.get_by_role("tab", name="Fly")).to_have_attribute("aria-selected", "true")
 
 
-def _confirm(page: Page, title: str, button: str) -> None:
-    dialog = page.get_by_role("dialog", name=title)
-    expect(dialog).to_be_visible()
-    dialog.get_by_role("button", name=button).click()
-    expect(dialog).to_be_hidden()
-
-
 def test_send_watch_change_pause_and_lose_the_vehicle(
     ground: GroundServer, page: Page, one_field_geojson: Path
 ) -> None:
     open_fence(page, ground, one_field_geojson)
-    with scripted_vehicle(ground, *field_centroid(one_field_geojson), speed_m_s=15.0) as vehicle:
-        wait_for_vehicle(page)
+    with vehicle_over_field(page, ground, one_field_geojson, speed_m_s=15.0) as vehicle:
         _send_plan(page)
 
         expect_status(page, "Mission", r"v1 \(acknowledged\)")
@@ -94,7 +85,7 @@ def test_send_watch_change_pause_and_lose_the_vehicle(
         # A new width in flight: a second version, re-planned from where the vehicle is.
         page.get_by_label("New width (m)").fill("30")
         page.get_by_role("button", name="Apply change").click()
-        _confirm(page, "Change mission", "Send change")
+        confirm(page, "Change mission", "Send change")
         expect(page.locator("#change-state")).to_have_text(
             re.compile(r"^Mission \S+ v2 acknowledged by uav1\.$")
         )
@@ -106,17 +97,17 @@ def test_send_watch_change_pause_and_lose_the_vehicle(
 
         # Pause and resume, each behind a confirmation.
         page.get_by_role("button", name="Pause", exact=True).click()
-        _confirm(page, "Pause mission", "Pause mission")
+        confirm(page, "Pause mission", "Pause mission")
         expect(page.locator("#command-state")).to_have_text("pause accepted by uav1.")
         expect_status(page, "Phase", "^paused$")
         page.get_by_role("button", name="Resume", exact=True).click()
-        _confirm(page, "Resume mission", "Resume mission")
+        confirm(page, "Resume mission", "Resume mission")
         expect(page.locator("#command-state")).to_have_text("resume accepted by uav1.")
         expect_status(page, "Phase", "^coverage$")
 
         # Back to the plan made in the Plan view, as a third version.
         page.get_by_role("button", name="Fly the current plan instead").click()
-        _confirm(page, "Change mission", "Send change")
+        confirm(page, "Change mission", "Send change")
         expect(page.locator("#change-state")).to_have_text(
             re.compile(r"^Mission \S+ v3 acknowledged by uav1\.$")
         )
@@ -124,7 +115,7 @@ def test_send_watch_change_pause_and_lose_the_vehicle(
 
         # Cancel in the dialog sends nothing.
         page.get_by_role("button", name="Abort", exact=True).click()
-        _confirm(page, "Abort mission", "Cancel")
+        confirm(page, "Abort mission", "Cancel")
         expect(page.locator("#command-state")).to_have_text("resume accepted by uav1.")
         expect_status(page, "Phase", "^coverage$")
         assert vehicle.poll() is None
@@ -149,14 +140,13 @@ def test_flight_history_shows_planned_versus_flown(
     ground: GroundServer, page: Page, one_field_geojson: Path
 ) -> None:
     open_fence(page, ground, one_field_geojson)
-    with scripted_vehicle(ground, *field_centroid(one_field_geojson), speed_m_s=20.0):
-        wait_for_vehicle(page)
+    with vehicle_over_field(page, ground, one_field_geojson, speed_m_s=20.0):
         _send_plan(page)
         page.wait_for_function("() => document.getElementById('vehicle-progress').value > 0.15")
 
         # Opened again mid-flight (paused, so nothing new is flown): the trail is the stored one.
         page.get_by_role("button", name="Pause", exact=True).click()
-        _confirm(page, "Pause mission", "Pause mission")
+        confirm(page, "Pause mission", "Pause mission")
         expect_status(page, "Phase", "^paused$")
         page.reload()
         expect(page.get_by_role("status", name="Live link")).to_have_text("Live: connected")
@@ -166,7 +156,7 @@ def test_flight_history_shows_planned_versus_flown(
         assert wait_for_pixels(page, TRAIL_RGB, 100) >= 100
 
         page.get_by_role("button", name="Abort", exact=True).click()
-        _confirm(page, "Abort mission", "Abort mission")
+        confirm(page, "Abort mission", "Abort mission")
         expect(page.locator("#command-state")).to_have_text("abort accepted by uav1.")
         events = page.get_by_role("list", name="Events")
         expect(events).to_contain_text("uav1: abort by the operator")
@@ -218,19 +208,17 @@ def test_an_unanswered_command_waits_can_be_withdrawn_and_keys_ask_the_same(
     ground: GroundServer, page: Page, one_field_geojson: Path
 ) -> None:
     login(page, ground)
-    lat, lon = field_centroid(one_field_geojson)
-    with scripted_vehicle(ground, lat, lon, extra_args=("--ignore-commands",)):
-        wait_for_vehicle(page)
+    with vehicle_over_field(page, ground, one_field_geojson, extra_args=("--ignore-commands",)):
         page.get_by_role("tab", name="Fly").click()
         queue = page.get_by_role("list", name="Requests waiting for the vehicle")
         expect(queue).to_have_text("Nothing waiting.")
         page.get_by_role("button", name="Pause", exact=True).click()
-        _confirm(page, "Pause mission", "Pause mission")
+        confirm(page, "Pause mission", "Pause mission")
         expect(queue).to_contain_text(
             re.compile(r"pause command · pending, \d+ sent · withdrawn at \d\d:\d\d:\d\d")
         )
         queue.get_by_role("button", name="Cancel").click()
-        _confirm(page, "Cancel pause command", "Withdraw it")
+        confirm(page, "Cancel pause command", "Withdraw it")
         expect(queue).to_have_text("Nothing waiting.")
         expect(page.get_by_role("list", name="Withdrawn requests")).to_contain_text(
             "pause command cancelled: cancelled by the operator"
@@ -251,5 +239,5 @@ def test_an_unanswered_command_waits_can_be_withdrawn_and_keys_ask_the_same(
         expect(queue).to_have_text("Nothing waiting.")
         page.evaluate("document.activeElement.blur()")
         page.keyboard.press("A")
-        _confirm(page, "Abort mission", "Abort mission")
+        confirm(page, "Abort mission", "Abort mission")
         expect(queue).to_contain_text(re.compile(r"abort command · pending"))

@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 from playwright.sync_api import Page, Response, expect
 
-from tests.browser.conftest import VIEWPORTS, GroundServer
-from tests.browser.helpers import map_colour_share, mbtiles_around, open_fence, poll
+from tests.browser.conftest import ALL_SCREENS, GroundServer
+from tests.browser.helpers import fits_screen, map_colour_share, mbtiles_around, open_fence, poll
 
 pytestmark = pytest.mark.browser
 
@@ -23,11 +23,7 @@ FARM_RGB = (200, 120, 40)
 TILE_URL = re.compile(r"/tiles/\d+/\d+/\d+")
 
 
-def _fits(page: Page, width: int) -> bool:
-    return bool(page.evaluate("document.documentElement.scrollWidth") <= width)
-
-
-@pytest.mark.parametrize("viewport", list(VIEWPORTS.values()), ids=list(VIEWPORTS), indirect=True)
+@ALL_SCREENS
 def test_an_mbtiles_file_loaded_in_the_ui_is_the_map_and_a_corrupt_one_changes_nothing(
     ground: GroundServer,
     page: Page,
@@ -35,7 +31,6 @@ def test_an_mbtiles_file_loaded_in_the_ui_is_the_map_and_a_corrupt_one_changes_n
     tmp_path: Path,
     viewport: tuple[int, int],
 ) -> None:
-    width, _ = viewport
     farm = mbtiles_around(
         tmp_path / "farm.mbtiles", one_field_geojson, range(12, 17), FARM_RGB, "Farm survey"
     )
@@ -67,7 +62,7 @@ def test_an_mbtiles_file_loaded_in_the_ui_is_the_map_and_a_corrupt_one_changes_n
         "Loaded farm.mbtiles: Farm survey (zoom 12-16, png)."
     )
     expect(sources_list).to_contain_text("Farm survey (zoom 12-16, png)")
-    assert _fits(page, width)
+    assert fits_screen(page, viewport)
     dialog.get_by_role("button", name="Close").click()
     expect(dialog).to_be_hidden()
     # Drawn at once, without a reload: the view is deeper than 16, so scaled up.
@@ -89,7 +84,7 @@ def test_an_mbtiles_file_loaded_in_the_ui_is_the_map_and_a_corrupt_one_changes_n
         f"corrupt.mbtiles was not loaded: {detail}. The map keeps the tiles it had."
     )
     expect(sources_list).to_contain_text("Farm survey (zoom 12-16, png)")
-    assert _fits(page, width)
+    assert fits_screen(page, viewport)
     dialog.get_by_role("button", name="Close").click()
 
     # The file loaded before still serves, also to a page opened afresh.

@@ -11,16 +11,8 @@ from pathlib import Path
 import pytest
 from playwright.sync_api import Page, expect
 
-from tests.browser.conftest import VIEWPORTS, GroundServer, served
-from tests.browser.helpers import (
-    expect_status,
-    field_centroid,
-    login,
-    metric,
-    scripted_vehicle,
-    upload_fence,
-    wait_for_vehicle,
-)
+from tests.browser.conftest import ALL_SCREENS, GroundServer, served
+from tests.browser.helpers import expect_status, login, metric, upload_fence, vehicle_over_field
 
 pytestmark = pytest.mark.browser
 
@@ -36,14 +28,13 @@ def small_pack_ground(tmp_path: Path) -> Iterator[GroundServer]:
         yield server
 
 
-@pytest.mark.parametrize("viewport", list(VIEWPORTS.values()), ids=list(VIEWPORTS), indirect=True)
+@ALL_SCREENS
 def test_plan_shows_its_sorties_and_the_fly_view_the_one_flown(
     small_pack_ground: GroundServer, page: Page, one_field_geojson: Path, viewport: tuple[int, int]
 ) -> None:
     ground = small_pack_ground
     login(page, ground)
-    with scripted_vehicle(ground, *field_centroid(one_field_geojson), speed_m_s=80.0):
-        wait_for_vehicle(page)
+    with vehicle_over_field(page, ground, one_field_geojson, speed_m_s=80.0):
         upload_fence(page, one_field_geojson)
         expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
         with ground.client() as client:

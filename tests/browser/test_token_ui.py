@@ -10,7 +10,7 @@ import pytest
 from playwright.sync_api import Page, expect
 
 from tests.browser.conftest import GroundServer
-from tests.browser.helpers import login
+from tests.browser.helpers import confirm, login
 from tests.support.scripted_daemon import ScriptedDaemon
 
 pytestmark = pytest.mark.browser
@@ -30,13 +30,6 @@ def _link_result(ground: GroundServer, token: str) -> str:
         return pool.submit(asyncio.run, attempt()).result(timeout=60)
 
 
-def _confirm(page: Page, title: str, button: str) -> None:
-    dialog = page.get_by_role("dialog", name=title)
-    expect(dialog).to_be_visible()
-    dialog.get_by_role("button", name=button).click()
-    expect(dialog).to_be_hidden()
-
-
 def test_rotate_then_revoke_from_the_fly_panel(page: Page, ground: GroundServer) -> None:
     login(page, ground)
     page.get_by_role("tab", name="Fly").click()
@@ -44,7 +37,7 @@ def test_rotate_then_revoke_from_the_fly_panel(page: Page, ground: GroundServer)
     card = page.get_by_role("region", name="Link token")
 
     card.get_by_role("button", name="New token").click()
-    _confirm(page, "New link token", "Issue new token")
+    confirm(page, "New link token", "Issue new token")
     shown = card.get_by_label("New token (shown only now)")
     expect(shown).to_be_visible()
     new_token = shown.input_value()
@@ -53,7 +46,7 @@ def test_rotate_then_revoke_from_the_fly_panel(page: Page, ground: GroundServer)
     assert _link_result(ground, new_token) == "welcomed"
 
     card.get_by_role("button", name="Revoke token").click()
-    _confirm(page, "Revoke link token", "Revoke")
+    confirm(page, "Revoke link token", "Revoke")
     expect(card.get_by_role("status")).to_have_text(f"The token of {ground.vehicle_id} is revoked.")
     expect(shown).to_be_hidden()
     assert _link_result(ground, new_token) == "refused"

@@ -11,17 +11,16 @@ from pathlib import Path
 import pytest
 from playwright.sync_api import Page, expect
 
-from tests.browser.conftest import ROOT, VIEWPORTS, GroundServer
+from tests.browser.conftest import ALL_SCREENS, ROOT, VIEWPORTS, GroundServer
 from tests.browser.helpers import (
     TRAIL_RGB,
     expect_status,
-    field_centroid,
+    fits_screen,
     map_box,
     open_fence,
-    scripted_vehicle,
     table_value,
+    vehicle_over_field,
     wait_for_pixels,
-    wait_for_vehicle,
 )
 
 pytestmark = pytest.mark.browser
@@ -30,11 +29,11 @@ DOCS = ROOT / "docs" / "screenshots"
 UPDATE = os.environ.get("UPDATE_SCREENSHOTS") == "1"
 
 
-def _fits(page: Page, width: int) -> None:
+def _fits(page: Page, viewport: tuple[int, int]) -> None:
     """Nothing is wider than the screen, and the map is a map, not a strip."""
-    assert page.evaluate("document.documentElement.scrollWidth") <= width
+    assert fits_screen(page, viewport)
     box = map_box(page)
-    assert box["height"] >= 200 and box["width"] >= 0.5 * min(width, 800)
+    assert box["height"] >= 200 and box["width"] >= 0.5 * min(viewport[0], 800)
 
 
 def _shot(page: Page, name: str, viewport: tuple[int, int]) -> None:
@@ -43,18 +42,14 @@ def _shot(page: Page, name: str, viewport: tuple[int, int]) -> None:
         page.screenshot(path=str(DOCS / f"{name}.png"))
 
 
-@pytest.mark.parametrize("viewport", list(VIEWPORTS.values()), ids=list(VIEWPORTS), indirect=True)
+@ALL_SCREENS
 def test_each_view_fits_the_screen_with_a_vehicle_in_flight(
     ground: GroundServer, page: Page, one_field_geojson: Path, viewport: tuple[int, int]
 ) -> None:
-    width, _ = viewport
     open_fence(page, ground, one_field_geojson)
     # A wind from the south-east (the air moves 1.5 m/s north, 2 m/s west), as the daemon reports.
     wind = ("--wind", "1.5,-2.0")
-    with scripted_vehicle(
-        ground, *field_centroid(one_field_geojson), speed_m_s=20.0, extra_args=wind
-    ):
-        wait_for_vehicle(page)
+    with vehicle_over_field(page, ground, one_field_geojson, speed_m_s=20.0, extra_args=wind):
         expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
         # The scripted vehicle flies at 20 m/s: a plan that allows it raises no over-speed alert.
         time_at_8 = table_value(page, "Plan metrics", "Flight time")
@@ -66,7 +61,7 @@ def test_each_view_fits_the_screen_with_a_vehicle_in_flight(
         )
         expect(time_cell).not_to_have_text(time_at_8)
         expect(page.get_by_role("status").filter(has_text="Plan ready")).to_be_visible()
-        _fits(page, width)
+        _fits(page, viewport)
         _shot(page, "plan", viewport)
 
         send = page.get_by_role("button", name="Send to vehicle")
@@ -82,7 +77,7 @@ def test_each_view_fits_the_screen_with_a_vehicle_in_flight(
         assert wait_for_pixels(page, TRAIL_RGB, 40) >= 40
         expect(page.get_by_role("button", name="Abort", exact=True)).to_be_visible()
         expect(page.get_by_role("region", name="Alerts")).to_be_hidden()
-        _fits(page, width)
+        _fits(page, viewport)
         _shot(page, "fly", viewport)
 
         page.get_by_role("button", name="Abort", exact=True).click()
@@ -97,5 +92,5 @@ def test_each_view_fits_the_screen_with_a_vehicle_in_flight(
         assert table_value(page, "Flight statistics", "Working rate") == "—"
         assert table_value(page, "Flight statistics", "Mean wind") == "2.5 m/s from 127° (SE)"
         assert wait_for_pixels(page, TRAIL_RGB, 40) >= 40
-        _fits(page, width)
+        _fits(page, viewport)
         _shot(page, "flights", viewport)

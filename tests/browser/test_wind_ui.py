@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import re
 from pathlib import Path
 
@@ -12,18 +11,13 @@ from playwright.sync_api import Locator, Page, expect
 from tests.browser.conftest import VIEWPORTS, GroundServer
 from tests.browser.helpers import (
     expect_status,
+    fits_screen,
     open_fence,
-    scripted_vehicle,
     table_value,
-    wait_for_vehicle,
+    vehicle_over_field,
 )
 
 pytestmark = pytest.mark.browser
-
-
-def _centroid(path: Path) -> tuple[float, float]:
-    props = json.loads(path.read_text())["features"][0]["properties"]
-    return float(props["centroid_lat"]), float(props["centroid_lon"])
 
 
 def _wind_value(page: Page) -> Locator:
@@ -40,8 +34,7 @@ def test_the_fly_and_flights_views_show_the_vehicles_wind_estimate(
     open_fence(page, ground, one_field_geojson)
     # 2.2 m/s north and 2.2 m/s east: the air moves to the north-east, from the south-west.
     wind = ("--wind", "2.2,2.2")
-    with scripted_vehicle(ground, *_centroid(one_field_geojson), extra_args=wind):
-        wait_for_vehicle(page)
+    with vehicle_over_field(page, ground, one_field_geojson, extra_args=wind):
         page.get_by_role("tab", name="Fly").click()
         expect_status(page, "Link", "^online")
         expect_status(page, "Wind", "^—$")  # not flying: the vehicle has no estimate
@@ -60,7 +53,7 @@ def test_the_fly_and_flights_views_show_the_vehicles_wind_estimate(
         expect_status(page, "Wind", r"^3\.1 m/s from 225° \(SW\)$")
         expect(value.locator("span")).to_have_attribute("title", re.compile("estimate"))
         # The longer readout still fits the screen, on a phone too.
-        assert page.evaluate("document.documentElement.scrollWidth") <= viewport[0]
+        assert fits_screen(page, viewport)
 
         # The Flights view sums the flight's wind up: the same steady wind, mean and top.
         page.get_by_role("tab", name="Flights").click()
@@ -75,4 +68,4 @@ def test_the_fly_and_flights_views_show_the_vehicles_wind_estimate(
         assert detail["wind_samples"] > 0
         assert detail["wind_from_deg"] == pytest.approx(225.0)
         assert detail["wind_mean_m_s"] == pytest.approx(3.11, abs=0.01)
-        assert page.evaluate("document.documentElement.scrollWidth") <= viewport[0]
+        assert fits_screen(page, viewport)
