@@ -452,8 +452,16 @@ class ControlLoop:
             (v_ref[0], v_ref[1]), tracker.gains.drag_per_s, (dist[0], dist[1]), h_max
         )
         step = math.nan if dt_s is None else dt_s
+        plan = self.executor.plan
         new = advance(
-            clock, self.config.time_scaling, now_s, step, nominal, Measurement(p, v), allowed
+            clock,
+            self.config.time_scaling,
+            now_s,
+            step,
+            nominal,
+            Measurement(p, v),
+            allowed,
+            max_rate=1.0 if plan is None else plan.reference_rate,
         )
         self.executor.reference_clock = new
         if new.slowed and not clock.slowed:

@@ -101,9 +101,9 @@ class DaemonSettings(BaseSettings):
         0.15,
         ge=0,
         le=1,
-        description="the path is planned this much under the mission's v_max (at most 3 %"
-        " of it, rest-to-rest style only) so that the tracker's overshoot stays under v_max;"
-        " 0 plans at v_max",
+        description="the path is flown this much under the mission's v_max (at most 3 %"
+        " of it; a stop-free path keeps its shape and is flown slower in time) so that the"
+        " tracker's overshoot stays under v_max; 0 flies at v_max",
     )
 
     # Safety

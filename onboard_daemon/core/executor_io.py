@@ -145,8 +145,9 @@ class ExecutorConfig:
     cruise_margin_m_s
         The path is planned this much under the mission's v_max (at most 3 % of it), so
         that the tracker's overshoot stays under v_max
-        (:func:`~onboard_daemon.core.mission.cruise_limits`); 0 plans at v_max. Rest-to-rest
-        only: a stop-free path keeps v_max (its turns are the ground station's).
+        (:func:`~onboard_daemon.core.mission.cruise_limits`); 0 plans at v_max. A stop-free
+        path keeps v_max (its turns are the ground station's) and takes the margin in time
+        (:attr:`~onboard_daemon.core.mission.MissionPlan.reference_rate`).
 
     Examples
     --------

@@ -39,7 +39,7 @@ class ExecutorSorties(ExecutorPhotos):
             battery_fraction=vehicle.battery_fraction,
             distance_home_m=math.hypot(north - home_n, east - home_e),
             height_m=max(-down, 0.0),
-            speed_m_s=plan.limits.v_max_m_s,
+            speed_m_s=plan.cruise_speed_m_s,
         )
         if need is None:
             return False
@@ -87,7 +87,7 @@ class ExecutorSorties(ExecutorPhotos):
             out_and_back_m=math.hypot(bp_n - here_n, bp_e - here_e)
             + math.hypot(bp_n - home_n, bp_e - home_e),
             height_m=plan.mission.altitude_m,
-            speed_m_s=plan.limits.v_max_m_s,
+            speed_m_s=plan.cruise_speed_m_s,
         )
         if need is None:
             return None

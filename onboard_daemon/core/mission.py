@@ -128,6 +128,35 @@ class MissionPlan:
     flight: StopFreePath | None = None  # the stop-free style's path; None: rest to rest
 
     @property
+    def reference_rate(self) -> float:
+        """The rate of the reference clock the plan is flown at (improved tracker).
+
+        A stop-free path keeps its shape at v_max (the ground station's path), so its cruise
+        margin is taken in time instead: flown at ``(v_max - margin) / v_max`` it cruises the
+        margin under v_max on the same path. A rest-to-rest plan is planned under v_max: 1.
+
+        Examples
+        --------
+        >>> plan = MissionPlan.build(_example_plan().mission, GeoPoint(52.0, 5.0))
+        >>> plan.reference_rate
+        1.0
+        """
+        if self.flight is None:
+            return 1.0
+        return cruise_limits(self.limits, self.cruise_margin_m_s).v_max_m_s / self.limits.v_max_m_s
+
+    @property
+    def cruise_speed_m_s(self) -> float:
+        """The speed the plan cruises at: its planned v_max at its :attr:`reference_rate`.
+
+        Examples
+        --------
+        >>> MissionPlan.build(_example_plan().mission, GeoPoint(52.0, 5.0)).cruise_speed_m_s
+        5.0
+        """
+        return self.limits.v_max_m_s * self.reference_rate
+
+    @property
     def sortie_starts(self) -> tuple[int, ...]:
         return tuple(self.mission.sortie_starts)
 
@@ -203,7 +232,8 @@ class MissionPlan:
                     )
         given = limits if limits is not None else limits_from_message(mission.limits)
         # A stop-free path keeps v_max: its turns' shape depends on the speed, and it must be
-        # the path the ground station planned and shows.
+        # the path the ground station planned and shows (its margin is taken in time,
+        # reference_rate).
         stop_free_style = mission.flight_style is FlightStyle.STOP_FREE
         use_limits = cruise_limits(given, 0.0 if stop_free_style else cruise_margin_m_s)
         try:

@@ -201,10 +201,13 @@ def rate_target(
     nominal: Reference,
     measurement: Measurement,
     allowed_m_s: float = math.inf,
+    max_rate: float = 1.0,
 ) -> float:
-    """The rate the tracking state asks for, in [0, 1] (before the slew limits).
+    """The rate the tracking state asks for, in [0, ``max_rate``] (before the slew limits).
 
     ``nominal`` is the reference at the reference time, unscaled; the errors are horizontal.
+    ``max_rate`` is the plan's own rate (:attr:`~onboard_daemon.core.mission.MissionPlan.
+    reference_rate`, a cruise margin taken in time), at most 1.
 
     Examples
     --------
@@ -217,17 +220,21 @@ def rate_target(
     0.0
     >>> round(rate_target(TimeScaling(), ref, on_path, allowed_m_s=2.0), 3)  # 0.85 * 2 / 5
     0.34
+    >>> rate_target(TimeScaling(), ref, on_path, max_rate=0.97)
+    0.97
     """
+    ceiling = min(max(max_rate, 0.0), 1.0) if math.isfinite(max_rate) else 0.0
     p_ref, v_ref = nominal.position_ned_m, nominal.velocity_ned_m_s
     p = measurement.position_ned_m
     en, ee = p[0] - p_ref[0], p[1] - p_ref[1]
     speed = math.hypot(v_ref[0], v_ref[1])
     if speed < _MOVING_M_S:
-        return 1.0  # a (nearly) resting reference runs away from nothing
+        return ceiling  # a (nearly) resting reference runs away from nothing
     un, ue = v_ref[0] / speed, v_ref[1] / speed
     behind = -(en * un + ee * ue)
     cross = abs(en * ue - ee * un)
     target = min(
+        ceiling,
         _ramp(cross, scaling.cross_track_start_m, scaling.cross_track_stop_m),
         _ramp(behind, scaling.along_track_start_m, scaling.along_track_stop_m),
     )
@@ -244,6 +251,7 @@ def advance(  # noqa: PLR0917 (all are needed, in their natural order)
     nominal: Reference,
     measurement: Measurement,
     allowed_m_s: float = math.inf,
+    max_rate: float = 1.0,
 ) -> ReferenceClock:
     """The clock for the next tick: the rate slewed toward :func:`rate_target`.
 
@@ -264,7 +272,7 @@ def advance(  # noqa: PLR0917 (all are needed, in their natural order)
     """
     if not (math.isfinite(dt_s) and dt_s > 0.0):
         return clock.with_rate(now_s, clock.rate)
-    target = rate_target(scaling, nominal, measurement, allowed_m_s)
+    target = rate_target(scaling, nominal, measurement, allowed_m_s, max_rate)
     step = target - clock.rate
     step = min(max(step, -scaling.slow_down_per_s * dt_s), scaling.speed_up_per_s * dt_s)
     rate = clock.rate + step

@@ -11,7 +11,7 @@ import pytest
 from onboard_daemon import control_loop
 from onboard_daemon.core.phases import Phase
 from onboard_daemon.settings import DaemonSettings, SettingsError, load_settings
-from shared.messages import AckResult
+from shared.messages import AckResult, FlightStyle
 from tests.onboard_daemon.test_daemon_messages import _ack, _mission, running_with_fake
 
 pytestmark = pytest.mark.timeout(120)
@@ -44,3 +44,31 @@ def test_the_cruise_margin_setting_defaults_and_is_checked() -> None:
     assert DaemonSettings().cruise_margin_m_s == 0.15
     with pytest.raises(SettingsError, match="cruise_margin_m_s"):
         load_settings(cruise_margin_m_s=-0.1)
+
+
+async def test_a_stop_free_mission_flies_its_path_the_cruise_margin_slower(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # The path keeps v_max (the ground station's turns); the reference clock runs at
+    # (v_max - margin) / v_max, so the improved tracker cruises the margin under v_max.
+    rates: list[tuple[float, float]] = []
+    real = control_loop.advance
+
+    def spy(*args: Any, **kwargs: Any) -> Any:
+        clock = real(*args, **kwargs)
+        rates.append((kwargs["max_rate"], clock.rate))
+        return clock
+
+    monkeypatch.setattr(control_loop, "advance", spy)
+    async with running_with_fake(tmp_path, cruise_margin_m_s=0.06) as (daemon, ground, *_):
+        mission = _mission().model_copy(update={"flight_style": FlightStyle.STOP_FREE})
+        assert (await _ack(ground, mission)).result is AckResult.ACCEPTED
+        plan = daemon.executor.plan
+        assert plan is not None and plan.flight is not None
+        assert plan.limits.v_max_m_s == 3.0 and plan.speed_limit_m_s == 3.0
+        await ground.wait_for(lambda: daemon.executor.phase is Phase.DONE, 60)
+    assert rates and all(cap == pytest.approx(0.98) for cap, _ in rates)
+    # From the first tick (rate 1) it slews down, and never goes back over.
+    settled = next(i for i, (_, rate) in enumerate(rates) if rate <= 0.98 + 1e-12)
+    assert settled <= 3 and max(rate for _, rate in rates[settled:]) <= 0.98 + 1e-12
+    assert sum(rate == pytest.approx(0.98) for _, rate in rates) > len(rates) / 2

@@ -136,6 +136,24 @@ def test_a_stop_free_plan_keeps_v_max_whatever_the_cruise_margin() -> None:
     assert plan.limits.v_max_m_s == 8.0 and plan.speed_limit_m_s == 8.0
 
 
+def test_a_stop_free_plan_takes_its_cruise_margin_in_time() -> None:
+    # The same path flown at (v_max - margin) / v_max: the margin under v_max, the shape kept.
+    mission = _stop_free()
+    prepared = stop_free_flight(mission, ORIGIN)
+    assert prepared is not None
+    plan = MissionPlan.build(mission, ORIGIN, flight=prepared, cruise_margin_m_s=0.2)
+    assert plan.reference_rate == pytest.approx((8.0 - 0.2) / 8.0)
+    assert plan.cruise_speed_m_s == pytest.approx(7.8)  # what the energy guard plans home with
+    assert MissionPlan.build(mission, ORIGIN, flight=prepared).reference_rate == 1.0
+    # At most 3 % of v_max, as the margin of a rest-to-rest plan.
+    wide = MissionPlan.build(mission, ORIGIN, flight=prepared, cruise_margin_m_s=1.0)
+    assert wide.reference_rate == pytest.approx(0.97)
+    rest = MissionPlan.build(
+        mission_from_ned([(0.0, 0.0), (30.0, 0.0)]), ORIGIN, cruise_margin_m_s=0.2
+    )
+    assert rest.reference_rate == 1.0  # planned under v_max already
+
+
 def test_zero_length_segments_are_allowed() -> None:
     plan = MissionPlan.build(mission_from_ned([(0.0, 0.0), (0.0, 0.0), (10.0, 0.0)]), ORIGIN)
     assert plan.segments[0].duration_s == 0.0 and plan.offset_of(0, (5.0, 5.0)) == 0.0

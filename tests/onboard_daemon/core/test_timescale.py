@@ -83,6 +83,20 @@ def test_wind_allowance_caps_the_rate() -> None:
     assert rate_target(TimeScaling(), REF, on_ref, allowed) == pytest.approx(0.34)
 
 
+def test_the_plans_rate_caps_the_rate_and_the_clock_settles_on_it() -> None:
+    on_ref = Measurement(REF.position_ned_m, REF.velocity_ned_m_s)
+    assert rate_target(TimeScaling(), REF, on_ref, max_rate=0.97) == 0.97
+    at_rest = Reference(REF.position_ned_m, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    assert rate_target(TimeScaling(), at_rest, on_ref, max_rate=0.97) == 0.97
+    behind = Measurement((8.0, 0.0, -5.0), (5.0, 0.0, 0.0))  # the lag's own cut is lower
+    assert rate_target(TimeScaling(), REF, behind, max_rate=0.97) == pytest.approx(0.5)
+    assert rate_target(TimeScaling(), REF, on_ref, max_rate=math.nan) == 0.0  # in doubt: stop
+    clock = ReferenceClock()
+    for k in range(1, 51):
+        clock = advance(clock, TimeScaling(), 0.02 * k, 0.02, REF, on_ref, max_rate=0.97)
+    assert clock.rate == pytest.approx(0.97) and not clock.slowed
+
+
 @settings(max_examples=200, deadline=None, derandomize=True)
 @given(
     theta=st.floats(0.0, 2 * math.pi),
