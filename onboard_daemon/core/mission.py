@@ -15,6 +15,7 @@ points are measured along.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -127,7 +128,7 @@ class MissionPlan:
     energy: EnergyModel | None = None
     flight: StopFreePath | None = None  # the stop-free style's path; None: rest to rest
 
-    @property
+    @functools.cached_property  # the control loop asks every tick
     def reference_rate(self) -> float:
         """The rate of the reference clock the plan is flown at (improved tracker).
 
