@@ -14,8 +14,9 @@ estimate from the planned path (PX4: EKF2's, which the daemon flies on; the simu
 which is the estimate there with sensor noise off); tracking error is the daemon's own figure
 (the distance of the estimate from the reference it flies); the top ground speed is the true one
 on PX4 (SIH's ground-truth velocity, streamed as MAVLink HIL_STATE_QUATERNION on an extra link to
-a recorder process) and the simulator's truth. SIH's ground-truth *positions* are not used: their
-lat/lon disagree with SIH's own velocity by ~15 % in scale.
+a recorder process) and the simulator's truth. On PX4 the distance of SIH's true position from the
+path is printed beside the flight's figures (EKF2 fuses GNSS fixes with 0.2 m of noise each: the
+true deviation is not the one the daemon can see or correct).
 
 The daemon's vehicle model for PX4 comes from a step flight first (``--no-step-fit`` skips it
 and uses ``--drag-per-s`` / ``--lag-s``): acceleration steps in offboard, and
@@ -79,6 +80,10 @@ PX4_MAX_ACCELERATION_M_S2 = 9.0
 #: must stay within v_max (the 5 m/s wind's target; the table shows the top speed of every row).
 TARGETS = {"0": (0.10, 0.25, False), "3": (0.10, 0.25, False), "5": (None, 0.5, True)}
 SPEED_MARGIN_M_S = 0.1  # what "never exceeds v_max" allows for estimate noise
+#: FLIGHT_DUMP=<csv>: the coverage phase tick by tick, columns t (s since coverage began), the
+#: estimate's north, east, vn, ve, the reference's north, east, vn, ve (unscaled), the reference
+#: clock's rate, the path deviation, the setpoint's north and east, the observer's disturbance
+#: north and east, the tracker's velocity correction north and east, the GNSS Doppler speed.
 DUMP: list[tuple[float, ...]] | None = [] if os.environ.get("FLIGHT_DUMP") else None
 
 
@@ -446,6 +451,8 @@ async def _measure(  # noqa: PLR0917 (the flight's description, in its natural o
                         sp[0],
                         sp[1],
                         *h.daemon.loop.tracker.disturbance_ned_m_s2[:2],
+                        *h.daemon.loop.tracker.velocity_correction_ne_m_s,
+                        math.nan if tel.gnss_speed_m_s is None else tel.gnss_speed_m_s,
                     )
                 )
         if time.monotonic() - t0 > 400:
@@ -464,9 +471,11 @@ async def _measure(  # noqa: PLR0917 (the flight's description, in its natural o
         # The deviation stays on EKF2's estimate (the daemon's view, the stored track); the
         # truth gives the speed, in SIH's own time.
         rate = clock_rate(truth, t0, t0 + elapsed)
+        true_dev = [distance_to_path_m((r[1], r[2]), path) for r in rows]
         print(
             f"  top ground speed: true {max(math.hypot(r[3], r[4]) for r in rows):.2f} m/s,"
-            f" EKF2 estimate {max(speeds):.2f} m/s; PX4's clock at {rate:.4f} of the wall clock",
+            f" EKF2 estimate {max(speeds):.2f} m/s; PX4's clock at {rate:.4f} of the wall clock;"
+            f" true path deviation mean {statistics.fmean(true_dev):.3f} max {max(true_dev):.3f} m",
             flush=True,
         )
         speeds = [float(math.hypot(r[3], r[4])) for r in rows]
@@ -582,12 +591,15 @@ def _verdict(px4: Figures | None, v_max: float) -> str:
 def print_table(
     results: dict[tuple[str, str, str], Figures | None], args: argparse.Namespace
 ) -> None:
-    def cell(f: Figures | None) -> str:
+    def cell(key: tuple[str, str, str]) -> str:
+        if key not in results:
+            return f"{'not flown':>40}"
+        f = results[key]
         if f is None:
             return f"{'failed':>40}"
         return (
             f"{f.path_mean_m:5.3f} {f.path_max_m:5.3f} | {f.tracking_mean_m:5.2f} "
-            f"{f.tracking_max_m:5.2f} | {f.top_speed_m_s:4.1f} {f.coverage_s:5.1f} {f.slowed_events:2d}"
+            f"{f.tracking_max_m:5.2f} | {f.top_speed_m_s:4.2f} {f.coverage_s:5.1f} {f.slowed_events:2d}"
         )
 
     print(
@@ -600,9 +612,9 @@ def print_table(
     for wind in args.winds:
         for tracker in args.trackers:
             px4 = results.get(("px4", wind, tracker))
-            sim = results.get(("sim", wind, tracker))
             print(
-                f"{wind + ' m/s':>5} {tracker:>9}  {cell(px4)}  {cell(sim)}  {_verdict(px4, args.v_max)}"
+                f"{wind + ' m/s':>5} {tracker:>9}  {cell(('px4', wind, tracker))}"
+                f"  {cell(('sim', wind, tracker))}  {_verdict(px4, args.v_max)}"
             )
 
 

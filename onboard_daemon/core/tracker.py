@@ -302,6 +302,13 @@ class Tracker:
         return (self._dist_n, self._dist_e, 0.0)
 
     @property
+    def velocity_correction_ne_m_s(self) -> tuple[float, float]:
+        """What the improved tracker adds to the estimate's velocity to make it agree with the
+        estimate's position (:mod:`onboard_daemon.core.consistent_velocity`); zero for the
+        paper's."""
+        return self._velocity.bias_ne_m_s
+
+    @property
     def observed_s(self) -> float:
         """How long (in ticks' ``dt_s``) the observer has run since the last full reset.
 

@@ -615,3 +615,19 @@ def test_the_speed_cap_integrates_a_persisting_overspeed_and_bleeds_it_off_below
     for _ in range(20):
         out = tracker.update(cruise, slower, DT, speed_max_m_s=5.0, ground_speed_m_s=4.9)
     assert felt(out, 4.9) == pytest.approx(gain * 0.1)
+
+
+def test_the_velocity_correction_shows_what_the_position_does_not_bear_out() -> None:
+    """An estimate whose velocity reads 0.5 m/s east while its position stands still: the
+    improved tracker's correction grows toward -0.5 m/s east; the paper's has none."""
+    limits = TrackerLimits.from_thrust_weight(2.0)
+    improved = make_tracker(TrackerKind.IMPROVED, TrackerGains(), limits)
+    paper = make_tracker(TrackerKind.PAPER, TrackerGains(), limits)
+    still = Measurement((0.0, 0.0, -10.0), (0.0, 0.5, 0.0))
+    for _ in range(150):  # 3 s, several of the blend's 1 / 3 s time constants
+        improved.update(HOVER, still, DT)
+        paper.update(HOVER, still, DT)
+    north_m_s, east_m_s = improved.velocity_correction_ne_m_s
+    assert abs(north_m_s) < 1e-9
+    assert -0.5 <= east_m_s < -0.45
+    assert paper.velocity_correction_ne_m_s == (0.0, 0.0)
