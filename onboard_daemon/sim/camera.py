@@ -20,7 +20,7 @@ No I/O and no clock: the owner passes the truth and the time, and moves the byte
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass, field
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -142,6 +142,7 @@ def image_captured(
     )
 
 
+@dataclass(eq=False)
 class SimCamera:
     """A camera component on a MAVLink link (see the module docstring).
 
@@ -150,24 +151,19 @@ class SimCamera:
     control operation), and returns what to send.
     """
 
-    def __init__(
-        self,
-        spec: Camera,
-        frame: LocalFrame,
-        *,
-        system_id: int = 1,
-        component_id: int = CAMERA_COMPONENT_ID,
-        utc_origin_us: int = 0,
-    ) -> None:
-        self.spec = spec
-        self.frame = frame
-        self.system_id = system_id
-        self.component_id = component_id
-        self.utc_origin_us = utc_origin_us
-        self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
-        self.captures: list[Message] = []
-        self._next_heartbeat_s = 0.0
-        self._last_capture_t_s: float | None = None
+    spec: Camera
+    frame: LocalFrame
+    _: KW_ONLY
+    system_id: int = 1
+    component_id: int = CAMERA_COMPONENT_ID
+    utc_origin_us: int = 0
+    mav: mavlink.MAVLink = field(init=False, repr=False)
+    captures: list[Message] = field(init=False, repr=False, default_factory=list)
+    _next_heartbeat_s: float = field(init=False, repr=False, default=0.0)
+    _last_capture_t_s: float | None = field(init=False, repr=False, default=None)
+
+    def __post_init__(self) -> None:
+        self.mav = mavlink.MAVLink(None, srcSystem=self.system_id, srcComponent=self.component_id)
 
     # ------------------------------------------------------------------ streams
     def step(self, t_s: float) -> list[Message]:
