@@ -14,7 +14,7 @@ import logging
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass, field
 from enum import StrEnum
 
 from shared.checks import check_fields
@@ -75,6 +75,7 @@ def check_staleness(
     return None
 
 
+@dataclass(eq=False)
 class SafetyWatchdog:
     """A daemon thread that calls ``hold()`` when an engaged control loop goes quiet.
 
@@ -94,35 +95,26 @@ class SafetyWatchdog:
         ``time.monotonic()`` on the default event loop).
     """
 
-    def __init__(
-        self,
-        limits: WatchdogLimits,
-        hold: Callable[[], None],
-        telemetry_time_s: Callable[[], float | None],
-        *,
-        period_s: float = 0.02,
-        clock: Callable[[], float] = time.monotonic,
-        on_trip: Callable[[WatchdogTrip], None] | None = None,
-    ) -> None:
-        self.limits = limits
-        self._hold = hold
-        self._telemetry_time_s = telemetry_time_s
-        self._period_s = period_s
-        self._clock = clock
-        self._on_trip = on_trip
-        self._lock = threading.Lock()
-        self._engaged = False
-        self._last_setpoint_s = 0.0
-        self._trip: WatchdogTrip | None = None
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+    limits: WatchdogLimits
+    hold: Callable[[], None]
+    telemetry_time_s: Callable[[], float | None]
+    _: KW_ONLY
+    period_s: float = 0.02
+    clock: Callable[[], float] = time.monotonic
+    on_trip: Callable[[WatchdogTrip], None] | None = None
+    _lock: threading.Lock = field(init=False, repr=False, default_factory=threading.Lock)
+    _engaged: bool = field(init=False, repr=False, default=False)
+    _last_setpoint_s: float = field(init=False, repr=False, default=0.0)
+    _trip: WatchdogTrip | None = field(init=False, repr=False, default=None)
+    _stop: threading.Event = field(init=False, repr=False, default_factory=threading.Event)
+    _thread: threading.Thread | None = field(init=False, repr=False, default=None)
 
     # -- called from the control loop ---------------------------------------------------------
     def engage(self) -> None:
         """Start guarding: the loop is about to command the vehicle."""
         with self._lock:
             self._engaged = True
-            self._last_setpoint_s = self._clock()
+            self._last_setpoint_s = self.clock()
 
     def disengage(self) -> None:
         """Stop guarding: the daemon no longer commands (pilot took over, mission ended)."""
@@ -131,7 +123,7 @@ class SafetyWatchdog:
 
     def feed(self, t_s: float | None = None) -> None:
         """A setpoint was just sent."""
-        now = self._clock() if t_s is None else t_s
+        now = self.clock() if t_s is None else t_s
         with self._lock:
             self._last_setpoint_s = now
 
@@ -162,11 +154,11 @@ class SafetyWatchdog:
 
     def check_once(self) -> WatchdogTrip | None:
         """One check; trips (calls hold) if an engaged loop is stale. Used by the thread."""
-        now = self._clock()
+        now = self.clock()
         with self._lock:
             if not self._engaged:
                 return None
-            telemetry_s = self._telemetry_time_s()
+            telemetry_s = self.telemetry_time_s()
             reason = check_staleness(now, self._last_setpoint_s, telemetry_s, self.limits)
             if reason is None:
                 return None
@@ -176,7 +168,7 @@ class SafetyWatchdog:
         telemetry_age = float("inf") if telemetry_s is None else now - telemetry_s
         hold_ok, hold_error = True, None
         try:
-            self._hold()
+            self.hold()
         except Exception as exc:  # the thread must survive any failure of the vehicle link
             hold_ok, hold_error = False, f"{type(exc).__name__}: {exc}"
         trip = WatchdogTrip(reason, now, setpoint_age, telemetry_age, hold_ok, hold_error)
@@ -189,13 +181,13 @@ class SafetyWatchdog:
         )
         with self._lock:
             self._trip = trip
-        if self._on_trip is not None:
+        if self.on_trip is not None:
             try:
-                self._on_trip(trip)
+                self.on_trip(trip)
             except Exception:
                 log.exception("watchdog on_trip callback failed")
         return trip
 
     def _run(self) -> None:
-        while not self._stop.wait(self._period_s):
+        while not self._stop.wait(self.period_s):
             self.check_once()
