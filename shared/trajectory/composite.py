@@ -9,17 +9,17 @@ made.
 
 from __future__ import annotations
 
-import bisect
 from collections.abc import Sequence
 
 from shared.trajectory.base import Limits, Segment, TrajectoryError, TrajectorySample, Vec2
+from shared.trajectory.chain import SegmentChain
 from shared.trajectory.minjerk import ProfileKind
 from shared.trajectory.segments import LineSegment
 
 __all__ = ["ChainedSegment", "LaterPart", "TailSegment", "time_at_distance_s"]
 
 
-class ChainedSegment:
+class ChainedSegment(SegmentChain):
     """Pieces flown one after the other as one segment (each must start where the last ended).
 
     Examples
@@ -32,77 +32,55 @@ class ChainedSegment:
     (20.0, (10.0, 10.0))
     """
 
-    __slots__ = ("_lengths_m", "_starts_s", "duration_s", "kind", "pieces", "within_limits")
+    __slots__ = ("kind", "within_limits")
 
     def __init__(self, pieces: Sequence[Segment], *, kind: str, within_limits: bool = True) -> None:
         if not pieces:
             raise TrajectoryError("a chained segment needs at least one piece, got none")
-        starts, lengths = [0.0], [0.0]
         for i in range(1, len(pieces)):
             a, b = pieces[i - 1].end_xy_m, pieces[i].start_xy_m
             if abs(a[0] - b[0]) + abs(a[1] - b[1]) > 1e-6:
                 raise TrajectoryError(
                     f"piece {i} starts at {b}, not where piece {i - 1} ends ({a})"
                 )
-        for piece in pieces:
-            starts.append(starts[-1] + piece.duration_s)
-            lengths.append(lengths[-1] + piece.length_m)
-        self.pieces: tuple[Segment, ...] = tuple(pieces)
+        super().__init__(pieces)
         self.kind = kind
         self.within_limits = within_limits
-        self.duration_s: float = starts[-1]
-        self._starts_s = tuple(starts[:-1])
-        self._lengths_m = tuple(lengths)
+
+    @property
+    def pieces(self) -> tuple[Segment, ...]:
+        return self._parts
 
     @property
     def limits(self) -> Limits:
-        return self.pieces[-1].limits
-
-    @property
-    def length_m(self) -> float:
-        return self._lengths_m[-1]
+        return self._parts[-1].limits
 
     @property
     def start_xy_m(self) -> Vec2:
-        return self.pieces[0].start_xy_m
+        return self._parts[0].start_xy_m
 
     @property
     def end_xy_m(self) -> Vec2:
-        return self.pieces[-1].end_xy_m
+        return self._parts[-1].end_xy_m
 
     @property
     def start_velocity_xy_m_s(self) -> Vec2:
-        return self.pieces[0].start_velocity_xy_m_s
+        return self._parts[0].start_velocity_xy_m_s
 
     @property
     def end_velocity_xy_m_s(self) -> Vec2:
-        return self.pieces[-1].end_velocity_xy_m_s
-
-    @property
-    def peak_velocity_m_s(self) -> float:
-        return max(p.peak_velocity_m_s for p in self.pieces)
-
-    @property
-    def peak_acceleration_m_s2(self) -> float:
-        return max(p.peak_acceleration_m_s2 for p in self.pieces)
-
-    def _locate(self, t_s: float) -> tuple[int, float]:
-        if t_s >= self.duration_s:  # exactly the end state, whatever the rounding of the sums
-            return len(self.pieces) - 1, self.pieces[-1].duration_s
-        t = t_s if t_s > 0.0 else 0.0
-        i = bisect.bisect_right(self._starts_s, t) - 1
-        return i, t - self._starts_s[i]
+        return self._parts[-1].end_velocity_xy_m_s
 
     def sample(self, t_s: float) -> TrajectorySample:
-        i, local = self._locate(t_s)
-        return self.pieces[i].sample(local)
+        i, local, _ = self.locate(t_s)
+        return self._parts[i].sample(local)
 
     def distance_at_m(self, t_s: float) -> float:
-        i, local = self._locate(t_s)
-        return self._lengths_m[i] + self.pieces[i].distance_at_m(local)
+        i, local, _ = self.locate(t_s)
+        return self.distance_before_m(i) + self._parts[i].distance_at_m(local)
 
     def distance_above_speed_m(self, speed_m_s: float) -> float:
-        return sum(p.distance_above_speed_m(speed_m_s) for p in self.pieces)
+        return sum(p.distance_above_speed_m(speed_m_s) for p in self._parts)
 
 
 class LaterPart:

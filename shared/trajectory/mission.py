@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from shared.trajectory.base import Limits, Segment, TrajectoryError, Vec2, check_vec2
+from shared.trajectory.chain import SegmentChain
 from shared.trajectory.segments import LineSegment
 
 __all__ = ["MissionSample", "MissionTrajectory"]
@@ -31,7 +32,7 @@ class MissionSample:
     finished: bool
 
 
-class MissionTrajectory:
+class MissionTrajectory(SegmentChain):
     """Segments flown one after the other; ``sample`` finds the segment by bisection, O(log n).
 
     Segments are any objects following :class:`~shared.trajectory.base.Segment`; each must start
@@ -54,13 +55,12 @@ class MissionTrajectory:
     (True, (0.0, 4.0))
     """
 
-    __slots__ = ("_distances_m", "_starts_s", "duration_s", "segments")
+    __slots__ = ()
 
     def __init__(self, segments: Sequence[Segment]) -> None:
         segs = tuple(segments)
         if not segs:
             raise TrajectoryError("a mission trajectory needs at least one segment, got none")
-        starts, distances = [0.0], [0.0]
         for i, seg in enumerate(segs):
             if i > 0:
                 prev = segs[i - 1].end_xy_m
@@ -77,12 +77,7 @@ class MissionTrajectory:
                         f"segment {i} starts at {v_next} m/s but segment {i - 1} ends at "
                         f"{v_prev} m/s: the velocity would jump by {jump:.3g} m/s"
                     )
-            starts.append(starts[-1] + seg.duration_s)
-            distances.append(distances[-1] + seg.length_m)
-        self.segments: tuple[Segment, ...] = segs
-        self.duration_s: float = starts[-1]
-        self._starts_s = tuple(starts[:-1])
-        self._distances_m = tuple(distances)
+        super().__init__(segs)
 
     @classmethod
     def from_waypoints(
@@ -115,6 +110,10 @@ class MissionTrajectory:
         )
 
     @property
+    def segments(self) -> tuple[Segment, ...]:
+        return self._parts
+
+    @property
     def segment_start_times_s(self) -> tuple[float, ...]:
         """Mission time at which each segment starts."""
         return self._starts_s
@@ -122,18 +121,6 @@ class MissionTrajectory:
     @property
     def segment_durations_s(self) -> tuple[float, ...]:
         return tuple(seg.duration_s for seg in self.segments)
-
-    @property
-    def length_m(self) -> float:
-        return self._distances_m[-1]
-
-    @property
-    def peak_velocity_m_s(self) -> float:
-        return max(seg.peak_velocity_m_s for seg in self.segments)
-
-    @property
-    def peak_acceleration_m_s2(self) -> float:
-        return max(seg.peak_acceleration_m_s2 for seg in self.segments)
 
     def segment_at(self, t_s: float) -> int:
         """Index of the segment flown at mission time ``t_s`` (clamped to the mission)."""
@@ -145,16 +132,8 @@ class MissionTrajectory:
 
         A NaN time is treated as the start.
         """
-        t = t_s if t_s > 0.0 else 0.0  # also maps NaN to 0
-        finished = t >= self.duration_s
-        if finished:  # exactly the end state, whatever the rounding of the start times
-            i = len(self.segments) - 1
-            seg = self.segments[i]
-            local = seg.duration_s
-        else:
-            i = bisect.bisect_right(self._starts_s, t) - 1
-            seg = self.segments[i]
-            local = t - self._starts_s[i]
+        i, local, finished = self.locate(t_s)
+        seg = self._parts[i]
         s = seg.sample(local)
         return MissionSample(
             s.position_xy_m,
@@ -163,7 +142,7 @@ class MissionTrajectory:
             s.jerk_xy_m_s3,
             i,
             local,
-            self._distances_m[i] + seg.distance_at_m(local),
+            self.distance_before_m(i) + seg.distance_at_m(local),
             finished,
         )
 
