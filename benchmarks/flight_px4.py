@@ -79,7 +79,6 @@ PX4_MAX_ACCELERATION_M_S2 = 9.0
 #: PX4 targets, improved tracker: (mean, max) path deviation in m, and whether the true speed
 #: must stay within v_max (the 5 m/s wind's target; the table shows the top speed of every row).
 TARGETS = {"0": (0.10, 0.25, False), "3": (0.10, 0.25, False), "5": (None, 0.5, True)}
-SPEED_MARGIN_M_S = 0.1  # what "never exceeds v_max" allows for estimate noise
 #: FLIGHT_DUMP=<csv>: the coverage phase tick by tick, columns t (s since coverage began), the
 #: estimate's north, east, vn, ve, the reference's north, east, vn, ve (unscaled), the reference
 #: clock's rate, the path deviation, the setpoint's north and east, the observer's disturbance
@@ -582,7 +581,8 @@ def _verdict(px4: Figures | None, v_max: float) -> str:
     mean_t, max_t, speed_t = TARGETS[px4.wind_m_s]
     ok = px4.path_max_m < max_t and (mean_t is None or px4.path_mean_m < mean_t)
     if speed_t:
-        ok = ok and px4.top_speed_m_s <= v_max + SPEED_MARGIN_M_S
+        # The top speed is SIH's true one: no allowance for estimate noise.
+        ok = ok and px4.top_speed_m_s <= v_max
     want = f"max<{max_t}" + ("" if mean_t is None else f", mean<{mean_t}")
     want += f", v<={v_max:g}" if speed_t else ""
     return f"{'PASS' if ok else 'FAIL'} ({want})"
