@@ -16,7 +16,7 @@ import sqlite3
 import tempfile
 import time
 from collections.abc import AsyncIterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
 from typing import Any
@@ -62,33 +62,25 @@ class _Flight:
     waiters: int = 0
 
 
+@dataclass(kw_only=True, eq=False)
 class TileService:
-    """The station's tile sources, in the order they are asked."""
+    """The station's tile sources, in the order they are asked.
 
-    def __init__(
-        self,
-        *,
-        upstream: Upstream | None,
-        cache: TileCache | None,
-        mbtiles: MBTilesReader | None,
-        mbtiles_configured: bool,
-        tiles_dir: Path,
-        upstream_attribution: str | None,
-        upstream_max_zoom: int,
-        warnings: list[str],
-        mbtiles_warning: str | None = None,
-    ) -> None:
-        self.upstream = upstream
-        self.cache = cache
-        self.mbtiles = mbtiles
-        self.mbtiles_configured = mbtiles_configured
-        self.tiles_dir = tiles_dir
-        self.upstream_attribution = upstream_attribution
-        self.upstream_max_zoom = upstream_max_zoom
-        self._warnings = warnings
-        self._mbtiles_warning = mbtiles_warning
-        self._flights: dict[TileAddress, _Flight] = {}
-        self._upload_lock = asyncio.Lock()
+    ``warnings`` are the sources' lasting problems; ``mbtiles_warning`` is the MBTiles file's,
+    cleared once another file replaces it.
+    """
+
+    upstream: Upstream | None
+    cache: TileCache | None
+    mbtiles: MBTilesReader | None
+    mbtiles_configured: bool
+    tiles_dir: Path
+    upstream_attribution: str | None
+    upstream_max_zoom: int
+    warnings: list[str]
+    mbtiles_warning: str | None = None
+    _flights: dict[TileAddress, _Flight] = field(default_factory=dict, init=False, repr=False)
+    _upload_lock: asyncio.Lock = field(default_factory=asyncio.Lock, init=False, repr=False)
 
     @classmethod
     def open(cls, settings: GroundSettings, user_agent: str) -> TileService:
@@ -245,7 +237,7 @@ class TileService:
                 "max_zoom": self.upstream_max_zoom,
                 "reachable": self.upstream.reachable,
             },
-            "warnings": [w for w in (*self._warnings, self._mbtiles_warning) if w is not None],
+            "warnings": [w for w in (*self.warnings, self.mbtiles_warning) if w is not None],
         }
 
     # -- operator actions -------------------------------------------------------------------------
@@ -267,7 +259,7 @@ class TileService:
                 self.mbtiles = await asyncio.to_thread(MBTilesReader.open, target)
             finally:
                 await asyncio.to_thread(part.unlink, missing_ok=True)
-            self._mbtiles_warning = None
+            self.mbtiles_warning = None
             return self.mbtiles.info
 
     async def remove_mbtiles(self) -> bool:
@@ -279,7 +271,7 @@ class TileService:
                 await asyncio.to_thread(old.close)
             existed = target.exists()
             target.unlink(missing_ok=True)
-            self._mbtiles_warning = None
+            self.mbtiles_warning = None
             return existed
 
     async def clear_cache(self) -> int:
