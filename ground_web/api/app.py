@@ -32,6 +32,7 @@ from ground_web.api import (
 )
 from ground_web.api.deps import OPERATOR_TOKEN_KEY
 from ground_web.api.docs import install_offline_docs
+from ground_web.api.schemas import plan_defaults
 from ground_web.api.security import SecurityHeaders
 from ground_web.hub import Hub
 from ground_web.settings import GroundSettings
@@ -254,6 +255,7 @@ def create_app(
             "tiles": tiles,
             "version": _version(),
             "default_start_behaviour": settings.default_start_behaviour.value,
+            "plan_defaults": plan_defaults(),
         }
 
     @app.get("/healthz", tags=["meta"], summary="Liveness and schema version (no auth)")

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints, model_validator
+from pydantic_core import to_jsonable_python
 
 from ground_web.coverage import CoverageMode
 from ground_web.planning import (
@@ -49,6 +50,7 @@ __all__ = [
     "VehicleCreate",
     "VehicleOut",
     "VehicleRegistered",
+    "plan_defaults",
 ]
 
 Finite = Field(allow_inf_nan=False)
@@ -133,6 +135,27 @@ class PlanCreate(_Strict):
         if self.camera is not None and "altitude_m" in self.model_fields_set:
             raise ValueError("with a camera, its altitude_m or gsd_cm sets the height")
         return self
+
+
+def plan_defaults() -> dict[str, Any]:
+    """What a :class:`PlanCreate` takes for each parameter left out that has a value of its own.
+
+    The page fills its plan form with these (``GET /api/config``), so a plan made there with
+    the fields untouched is the plan the API makes without them. Parameters whose default is
+    none (``width_m``, ``start``, ``camera``, ...) are not listed.
+
+    Examples
+    --------
+    >>> defaults = plan_defaults()
+    >>> defaults["v_max_m_s"], defaults["a_max_m_s2"], defaults["altitude_m"]
+    (8.0, 3.0, 20.0)
+    >>> "width_m" in defaults
+    False
+    """
+    fields = PlanCreate.model_fields.items()
+    defaults = {name: field.default for name, field in fields if not field.is_required()}
+    # JSON values (a flight style as its text), as the page receives them.
+    return {name: to_jsonable_python(v) for name, v in defaults.items() if v is not None}
 
 
 class MissionStart(_Strict):

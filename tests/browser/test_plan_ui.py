@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 from playwright.sync_api import Page, Response, expect
 
+from ground_web.api.schemas import plan_defaults
 from tests.browser.conftest import FIELDS, GroundServer, start_server, stop_process
 from tests.browser.helpers import (
     CONNECTION_RGB,
@@ -37,13 +38,25 @@ def _stored_fences(ground: GroundServer) -> list[dict[str, object]]:
 
 
 def _default_plan_body(fence_id: object, **overrides: object) -> dict[str, object]:
+    """What the page asks for with its fields untouched: the API's defaults, the page's width."""
     body: dict[str, object] = {
-        "fence_id": fence_id, "width_m": 20.0, "bearing_deg": "auto", "margin_m": 0.0,
-        "v_max_m_s": 8.0, "a_max_m_s2": 3.0, "altitude_m": 30.0, "mode": "default",
-        "start": None, "vehicle_id": None,
+        "fence_id": fence_id, "width_m": 20.0, **plan_defaults(), "start": None, "vehicle_id": None,
     }  # fmt: skip
     body.update(overrides)
     return body
+
+
+def test_plan_form_starts_from_the_api_defaults(ground: GroundServer, page: Page) -> None:
+    login(page, ground)
+    with ground.client() as client:
+        defaults = client.get("/api/config").json()["plan_defaults"]
+    assert defaults == plan_defaults()
+    assert defaults["bearing_deg"] == "auto"
+    expect(page.get_by_label("Direction", exact=True)).to_have_value("auto")
+    for name, value in defaults.items():
+        if name != "bearing_deg":  # "auto" is the Direction field's choice, checked above
+            shown = page.evaluate("(value) => String(value)", value)  # 8.0 is "8" in the page
+            expect(page.locator(f"#plan-form [name={name}]")).to_have_value(shown)
 
 
 def test_token_is_asked_once_checked_and_kept(ground: GroundServer, page: Page) -> None:

@@ -330,6 +330,8 @@ async function boot() {
     if (config.version) $("server-version").textContent = `v${config.version}`;
     // "Wait for pilot" unless this station's vehicles have none (the demo's simulated one).
     if (config.default_start_behaviour) $("send-start").value = config.default_start_behaviour;
+    // The plan form starts from the API's defaults: the page keeps none of its own.
+    if (config.plan_defaults) planPanel.showDefaults(config.plan_defaults);
   } catch (err) {
     toast(`Configuration: ${err.message}`, "error");
   }

@@ -19,6 +19,15 @@ function num(id) {
   return raw === "" ? null : Number(raw);
 }
 
+/** Show `bearing` (a number, or "auto" / none for automatic) and the fields the choices allow. */
+function showChoices(bearing) {
+  $("p-turn-margin").disabled = $("p-flight").value !== "stop-free";
+  const auto = bearing === "auto" || bearing === null || bearing === undefined;
+  $("p-direction-mode").value = auto ? "auto" : "bearing";
+  $("p-bearing").disabled = auto;
+  if (!auto) $("p-bearing").value = String(bearing);
+}
+
 export class PlanPanel {
   constructor(map, { onPlan, onSent, isOnline, vehicle }) {
     this.map = map;
@@ -91,6 +100,16 @@ export class PlanPanel {
     this.replan();
   }
 
+  /** Fill the form with the API's own defaults (/api/config's `plan_defaults`), by field name. */
+  showDefaults(defaults) {
+    const form = $("plan-form");
+    for (const [name, value] of Object.entries(defaults)) {
+      const field = form.elements.namedItem(name);
+      if (field && name !== "bearing_deg") field.value = String(value);
+    }
+    showChoices(defaults.bearing_deg);
+  }
+
   /** Fill the form from a stored plan's parameters; its fence is loaded next (see setFence). */
   showStored(plan) {
     const p = plan.params || {};
@@ -105,11 +124,7 @@ export class PlanPanel {
     set("p-mode", p.mode);
     set("p-flight", p.flight_style ?? "rest-to-rest");
     set("p-turn-margin", p.turn_margin_m ?? 0);
-    $("p-turn-margin").disabled = $("p-flight").value !== "stop-free";
-    const auto = p.bearing_deg === "auto" || p.bearing_deg === null || p.bearing_deg === undefined;
-    $("p-direction-mode").value = auto ? "auto" : "bearing";
-    $("p-bearing").disabled = auto;
-    if (!auto) set("p-bearing", p.bearing_deg);
+    showChoices(p.bearing_deg);
     // A start the server took from the vehicle's position is the vehicle's position again.
     this.start = p.start && !p.vehicle_id ? { lat: p.start.lat, lon: p.start.lon } : null;
     $("start-clear").disabled = !this.start;
