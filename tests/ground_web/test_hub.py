@@ -431,6 +431,13 @@ async def timed(tmp_path: Path) -> AsyncIterator[tuple[Hub, _Clock]]:
     store.close()
 
 
+@pytest.fixture
+async def linked(timed: tuple[Hub, _Clock]) -> tuple[Hub, _Clock, VehicleSession]:
+    """The hub on a hand-driven clock with uav1 attached: the hub, its clock, uav1's session."""
+    hub, clock = timed
+    return hub, clock, hub.attach(_hello(), 1)
+
+
 def _command_ack(command_id: str, result: AckResult = AckResult.ACCEPTED) -> Ack:
     return Ack(of_type=AckOf.COMMAND, ref_id=command_id, result=result)
 
@@ -447,10 +454,9 @@ def _sent(session: VehicleSession) -> list[Mission | Command]:
 
 
 async def test_requests_carry_their_lifetime_and_are_withdrawn_when_it_ends(
-    timed: tuple[Hub, _Clock],
+    linked: tuple[Hub, _Clock, VehicleSession],
 ) -> None:
-    hub, clock = timed
-    session = hub.attach(_hello(), 1)
+    hub, clock, session = linked
     ticket = hub.queue_mission("uav1", _mission(), "plan-1", {})
     (sent,) = _sent(session)
     assert isinstance(sent, Mission)
@@ -476,10 +482,9 @@ async def test_requests_carry_their_lifetime_and_are_withdrawn_when_it_ends(
 
 
 async def test_a_stop_command_supersedes_the_queued_mission_and_is_never_dropped(
-    timed: tuple[Hub, _Clock],
+    linked: tuple[Hub, _Clock, VehicleSession],
 ) -> None:
-    hub, clock = timed
-    session = hub.attach(_hello(), 1)
+    hub, clock, session = linked
     fly = hub.queue_mission("uav1", _mission(), "plan-1", {})
     change = hub.queue_command(
         "uav1",
@@ -507,10 +512,9 @@ async def test_a_stop_command_supersedes_the_queued_mission_and_is_never_dropped
 
 
 async def test_waiting_for_home_keeps_the_mission_queued_until_it_is_accepted(
-    timed: tuple[Hub, _Clock],
+    linked: tuple[Hub, _Clock, VehicleSession],
 ) -> None:
-    hub, clock = timed
-    session = hub.attach(_hello(), 1)
+    hub, clock, session = linked
     mission = _mission()
     ticket = hub.queue_mission("uav1", mission, "plan-1", {})
     not_ready = Ack(of_type=AckOf.MISSION, ref_id="m-1", version=1, result=AckResult.REFUSED,
@@ -527,10 +531,9 @@ async def test_waiting_for_home_keeps_the_mission_queued_until_it_is_accepted(
 
 
 async def test_cancel_withdraws_queued_requests_with_clear_answers(
-    timed: tuple[Hub, _Clock],
+    linked: tuple[Hub, _Clock, VehicleSession],
 ) -> None:
-    hub, _clock = timed
-    session = hub.attach(_hello(), 1)
+    hub, _clock, session = linked
     ticket = hub.queue_mission("uav1", _mission(), "plan-1", {})
     resume = hub.queue_command("uav1", Command(command_id="c-1", kind=CommandKind.RESUME))
     ended = hub.cancel_command("uav1", "c-1")
