@@ -10,7 +10,7 @@ import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict, Unpack
 
 from playwright.sync_api import Page, expect
 
@@ -200,22 +200,22 @@ def wait_for_vehicle(page: Page) -> None:
     expect(page.get_by_label("Vehicle", exact=True).first).to_have_value("uav1")
 
 
+class VehicleOptions(TypedDict, total=False):
+    """How :func:`scripted_vehicle` flies, as its keywords (its defaults apply to those left out)."""
+
+    speed_m_s: float
+    extra_args: tuple[str, ...]
+    waits_for_pilot: bool
+
+
 @contextmanager
 def vehicle_over_field(
-    page: Page,
-    ground: GroundServer,
-    field: Path,
-    speed_m_s: float = 12.0,
-    extra_args: tuple[str, ...] = (),
-    *,
-    waits_for_pilot: bool = False,
+    page: Page, ground: GroundServer, field: Path, **options: Unpack[VehicleOptions]
 ) -> Iterator[subprocess.Popen[bytes]]:
     """The scripted vehicle at the centroid of the project field file ``field``, once the page
     offers it (see :func:`scripted_vehicle`)."""
     lat, lon = field_centroid(field)
-    with scripted_vehicle(
-        ground, lat, lon, speed_m_s, extra_args, waits_for_pilot=waits_for_pilot
-    ) as proc:
+    with scripted_vehicle(ground, lat, lon, **options) as proc:
         wait_for_vehicle(page)
         yield proc
 
