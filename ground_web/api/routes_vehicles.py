@@ -61,9 +61,12 @@ def hub_http_error(exc: HubError) -> HTTPException:
     return HTTPException(409, str(exc))
 
 
-def _vehicle_or_404(hub: Hub, vehicle_id: str) -> None:
+def _hub_with(request: Request, vehicle_id: str) -> Hub:
+    """The hub, once it is known to hold ``vehicle_id`` (404 if no such vehicle is registered)."""
+    hub = hub_of(request)
     if vehicle_id not in hub.vehicle_ids():
         raise HTTPException(404, f"no vehicle {vehicle_id!r} is registered")
+    return hub
 
 
 @router.get("", summary="All vehicles with their latest telemetry", response_model=list[VehicleOut])
@@ -187,8 +190,7 @@ async def _deliver(hub: Hub, vehicle_id: str, mission: Mission, plan: PlanRecord
     response_model=MissionResult,
 )
 async def start_mission(vehicle_id: str, body: MissionStart, request: Request) -> dict[str, Any]:
-    hub = hub_of(request)
-    _vehicle_or_404(hub, vehicle_id)
+    hub = _hub_with(request, vehicle_id)
     plan = _plan_to_fly(request, body.plan_id)
     _require_online(hub, vehicle_id)
     options = MissionOptions(
@@ -210,9 +212,8 @@ async def start_mission(vehicle_id: str, body: MissionStart, request: Request) -
     response_model=MissionResult,
 )
 async def change_mission(vehicle_id: str, body: MissionChange, request: Request) -> dict[str, Any]:
-    hub = hub_of(request)
+    hub = _hub_with(request, vehicle_id)
     store = store_of(request)
-    _vehicle_or_404(hub, vehicle_id)
     _require_online(hub, vehicle_id)
     current = hub.current_mission(vehicle_id)
     following = hub.next_version(vehicle_id)
@@ -256,8 +257,7 @@ async def change_mission(vehicle_id: str, body: MissionChange, request: Request)
     response_model=CommandResult,
 )
 async def send_command(vehicle_id: str, body: CommandRequest, request: Request) -> dict[str, Any]:
-    hub = hub_of(request)
-    _vehicle_or_404(hub, vehicle_id)
+    hub = _hub_with(request, vehicle_id)
     limits = None
     if body.v_max_m_s is not None and body.a_max_m_s2 is not None:
         limits = MissionLimits(v_max_m_s=body.v_max_m_s, a_max_m_s2=body.a_max_m_s2)
