@@ -8,7 +8,8 @@ not kept. Reading a tile marks it used. The bound counts the tiles' bytes; SQLit
 overhead on disk, and pages freed by eviction are reused. The cache can always be thrown away: a
 file that cannot be read is replaced by an empty one.
 
-Thread-safe: one connection behind a lock, so the async service calls it from worker threads.
+Thread-safe: one connection behind a lock (:class:`~ground_web.tiles.sqlite_file.SqliteFile`),
+so the async service calls it from worker threads.
 """
 
 from __future__ import annotations
@@ -16,7 +17,6 @@ from __future__ import annotations
 import hashlib
 import logging
 import sqlite3
-import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -24,6 +24,7 @@ from pathlib import Path
 
 from ground_web.tiles.grid import TileAddress
 from ground_web.tiles.lru import eviction_plan
+from ground_web.tiles.sqlite_file import SqliteFile
 
 __all__ = ["CacheStats", "TileCache", "source_id"]
 
@@ -66,13 +67,11 @@ class CacheStats:
     bound_bytes: int
 
 
-class TileCache:
+class TileCache(SqliteFile):
     """A bounded tile cache in one SQLite file."""
 
     def __init__(self, db: sqlite3.Connection, path: Path, bound_bytes: int) -> None:
-        self._db = db
-        self._lock = threading.Lock()
-        self.path = path
+        super().__init__(db, path)
         self.bound_bytes = bound_bytes
         # LRU order is a use counter, not a clock: a clock set back cannot reorder the cache.
         (self._uses,) = db.execute("SELECT COALESCE(MAX(last_used), 0) FROM tiles").fetchone()
@@ -151,10 +150,6 @@ class TileCache:
                 "SELECT COUNT(*), COALESCE(SUM(size_bytes), 0) FROM tiles"
             ).fetchone()
         return CacheStats(tiles=int(tiles), held_bytes=int(held), bound_bytes=self.bound_bytes)
-
-    def close(self) -> None:
-        with self._lock:
-            self._db.close()
 
     # -- inside the lock ------------------------------------------------------------------------
 

@@ -1,6 +1,7 @@
 """Read-only access to an operator's MBTiles file (SQLite, rows in TMS order).
 
-Thread-safe (one connection behind a lock), so the async service can read in worker threads.
+Thread-safe (one connection behind a lock: :class:`~ground_web.tiles.sqlite_file.SqliteFile`), so
+the async service can read in worker threads.
 Opening checks that the file is SQLite with a ``metadata`` table and a ``tiles`` table or view
 holding at least one raster tile; anything else is refused with :class:`MBTilesError`.
 """
@@ -8,13 +9,13 @@ holding at least one raster tile; anything else is refused with :class:`MBTilesE
 from __future__ import annotations
 
 import sqlite3
-import threading
 from dataclasses import replace
 from pathlib import Path
 
 from ground_web.tiles.errors import MBTilesError
 from ground_web.tiles.grid import TileAddress, sniff_image_type, tms_row
 from ground_web.tiles.metadata import MBTilesInfo, parse_metadata
+from ground_web.tiles.sqlite_file import SqliteFile
 
 __all__ = ["SQLITE_HEADER", "MBTilesReader"]
 
@@ -22,14 +23,11 @@ SQLITE_HEADER = b"SQLite format 3\x00"
 _GZIP = b"\x1f\x8b"
 
 
-class MBTilesReader:
+class MBTilesReader(SqliteFile):
     """One open MBTiles file."""
 
     def __init__(self, db: sqlite3.Connection, path: Path, info: MBTilesInfo) -> None:
-        self._db = db
-        self._lock = threading.Lock()
-        self._closed = False
-        self.path = path
+        super().__init__(db, path)
         self.info = info
 
     @classmethod
@@ -75,12 +73,6 @@ class MBTilesReader:
         data: bytes = row[0]
         content_type = sniff_image_type(data) or self.info.content_type
         return None if content_type is None else (data, content_type)
-
-    def close(self) -> None:
-        with self._lock:
-            if not self._closed:
-                self._closed = True
-                self._db.close()
 
 
 def _read_info(db: sqlite3.Connection, name: str) -> MBTilesInfo:
