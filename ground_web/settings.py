@@ -16,6 +16,7 @@ from typing import Annotated
 from pydantic import Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
+from ground_web.alerts import AlertLimits
 from ground_web.energy_plan import FlightEnergy
 from ground_web.tiles.grid import template_problem
 from shared.energy import EnergyModel
@@ -48,6 +49,8 @@ which knows calm air only, predicts less than the simulator draws in wind and fo
 corrections (``benchmarks/energy.py --fly``).
 """
 DEFAULT_ENERGY_MARGIN_FRACTION = 0.05
+_ALERTS = AlertLimits()
+"""The alert thresholds a station has when its settings name none."""
 
 
 def _json_or_text(value: object, json_start: str, parse: Callable[[str], object]) -> object:
@@ -151,13 +154,16 @@ class GroundSettings(BaseSettings):
     ceiling_m: float = Field(default=120.0, gt=0, le=1000)
     # The station's own alerts (see ground_web/alerts.py): a tracking error above this (critical
     # above three times it), a ground speed this far above the mission's limit, a battery below
-    # these fractions, an ETA beyond this, a vehicle this far outside its field.
-    alert_tracking_error_m: float = Field(default=5.0, gt=0)
-    alert_over_speed_margin_m_s: float = Field(default=1.0, ge=0)
-    alert_low_battery_fraction: float = Field(default=0.3, ge=0, le=1)
-    alert_critical_battery_fraction: float = Field(default=0.15, ge=0, le=1)
-    alert_eta_max_s: float = Field(default=12 * 3600.0, gt=0)
-    alert_far_from_field_m: float = Field(default=1000.0, gt=0)
+    # these fractions, an ETA beyond this, a vehicle this far outside its field. The defaults
+    # are AlertLimits' own.
+    alert_tracking_error_m: float = Field(default=_ALERTS.tracking_error_m, gt=0)
+    alert_over_speed_margin_m_s: float = Field(default=_ALERTS.over_speed_margin_m_s, ge=0)
+    alert_low_battery_fraction: float = Field(default=_ALERTS.low_battery_fraction, ge=0, le=1)
+    alert_critical_battery_fraction: float = Field(
+        default=_ALERTS.critical_battery_fraction, ge=0, le=1
+    )
+    alert_eta_max_s: float = Field(default=_ALERTS.eta_max_s, gt=0)
+    alert_far_from_field_m: float = Field(default=_ALERTS.far_from_field_m, gt=0)
     # The vehicle's energy model for the plans' battery sorties (DEFAULT_ENERGY says where the
     # defaults come from). Power form: energy_hover_w, and energy_cruise_w at
     # energy_cruise_speed_m_s; or endurance form: energy_hover_endurance_s and
