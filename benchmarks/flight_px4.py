@@ -516,6 +516,7 @@ def _gain_settings(args: argparse.Namespace) -> dict[str, Any]:
         "tracker_kp_per_s2": args.kp,
         "tracker_kv_per_s": args.kv,
         "cruise_margin_m_s": args.cruise_margin_m_s,
+        "tracker_speed_margin_m_s": args.speed_margin_m_s,
     }
     return {name: value for name, value in given.items() if value is not None}
 
@@ -727,6 +728,11 @@ def main(argv: list[str] | None = None) -> int:
         "--cruise-margin-m-s",
         type=float,
         help="how far under v_max the daemon plans the path (default: the daemon's, 0.15)",
+    )
+    parser.add_argument(
+        "--speed-margin-m-s",
+        type=float,
+        help="how far under v_max the improved tracker's speed cap holds (default: the daemon's)",
     )
     parser.add_argument(
         "--velocity-blend-rad-s",

@@ -402,7 +402,8 @@ class ControlLoop:
             self.tracker.reset(keep_disturbance=False)
             self._reset_pending = False
         plan = self.executor.plan
-        # The cap holds the mission's v_max; the plan cruises under it by the cruise margin.
+        # The cap holds the mission's v_max less the tracker's speed margin (the error of the
+        # speed it reads); the plan cruises under v_max by the cruise margin.
         speed_max = None if plan is None else plan.speed_limit_m_s
         clock = self.executor.reference_clock
         setpoint = compute_setpoint(

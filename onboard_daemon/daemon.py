@@ -156,6 +156,7 @@ class Daemon:
                     drag_per_s=settings.vehicle_drag_per_s,
                     observer_rad_s=settings.tracker_observer_rad_s,
                     velocity_blend_rad_s=settings.tracker_velocity_blend_rad_s,
+                    speed_margin_m_s=settings.tracker_speed_margin_m_s,
                     response_lag_s=settings.vehicle_response_lag_s,
                 ),
             ),

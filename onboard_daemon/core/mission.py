@@ -76,7 +76,8 @@ def cruise_limits(limits: Limits, margin_m_s: float) -> Limits:
     A tracker that follows a reference cruising at v_max overshoots it a little, catching up
     after a turn or in a gust, and its speed estimate lags the truth; so the plan cruises
     ``margin_m_s`` under the limit (at most 3 % of it), and the tracker's speed cap holds
-    the limit itself. ``margin_m_s`` 0 plans at v_max.
+    the limit less the error of the speed it reads (``TrackerGains.speed_margin_m_s``).
+    ``margin_m_s`` 0 plans at v_max.
 
     Examples
     --------

@@ -43,7 +43,15 @@ It has no integral action: a steady disturbance ``d`` (drag, wind) leaves a stea
   when given, a ground speed measured apart from it (the GNSS receiver's Doppler speed), so an
   estimate that under-reads for seconds cannot let the vehicle run past v_max. The speed over
   v_max is integrated into the cut as well: what the observer's model misses would otherwise leave
-  the speed ``miss / speed_gain_per_s`` over v_max (on PX4 SITL about 0.1 m/s). (A reference
+  the speed ``miss / speed_gain_per_s`` over v_max (on PX4 SITL about 0.1 m/s).
+  The cap holds ``v_max - speed_margin_m_s``: no speed it reads is the truth. On PX4 SITL the
+  estimate's speed read up to 0.34 m/s under SIH's true speed for a second at a time (EKF2's
+  position advancing slower than the truth along a line), and the GNSS speed is right on average
+  but 0.2 s late and noisy (0.06-0.08 m/s per axis); the vehicle, pushed by feedback on a speed
+  that reads low, ran to 5.12 m/s under a cap at v_max 5 before the late GNSS speed cut it. With
+  the cap 0.1 m/s under v_max it still reached 5.02, with 0.15 (the daemon's default) 4.96-4.98
+  in calm air and 3 and 5 m/s of wind. The price is a vehicle that cruises up to the margin
+  slower than its reference and catches up in the turns. (A reference
   that runs away is the time scaling's business, :mod:`onboard_daemon.core.timescale`.)
   With it goes a bound on catching up: a vehicle behind its reference along the path is fed
   back no more of that lag than makes it aim at the reference speed plus half the room left to
@@ -144,6 +152,8 @@ class TrackerGains:
     ``SIH_KDV / SIH_MASS``); zero disables the feed-forward. ``velocity_blend_rad_s`` is how fast
     the improved tracker takes its velocity's slow part from the position
     (:mod:`onboard_daemon.core.consistent_velocity`); zero uses the estimate's velocity as is.
+    ``speed_margin_m_s`` is how far under the given v_max the speed cap holds (zero: at v_max;
+    the daemon's setting defaults to what PX4 SITL needed, see the module notes).
 
     Examples
     --------
@@ -167,6 +177,7 @@ class TrackerGains:
     ki_per_s3: float = 0.0
     integral_max_m_s2: float = 2.0
     speed_gain_per_s: float = 2.0
+    speed_margin_m_s: float = 0.0
     velocity_blend_rad_s: float = VelocityBlend().rate_rad_s
 
     def __post_init__(self) -> None:
@@ -392,7 +403,7 @@ class Tracker:
         held = (
             speed_cut > 0.0
             and speed_max_m_s is not None
-            and abs(_capped_speed(v, ground_speed_m_s) - speed_max_m_s)
+            and abs(_capped_speed(v, ground_speed_m_s) - self._cap_target(speed_max_m_s))
             <= _CAP_HOLD_FRACTION * speed_max_m_s
         )
         steady_cap = not clamped and (speed_cut < _CRUISE_CAP_NOISE_M_S2 or held)
@@ -422,6 +433,10 @@ class Tracker:
         cut = behind - bound
         return en - cut * un, ee - cut * ue
 
+    def _cap_target(self, speed_max_m_s: float) -> float:
+        """The speed the cap holds: v_max less the speed measurement's margin, never below 0."""
+        return max(speed_max_m_s - self.gains.speed_margin_m_s, 0.0)
+
     def _cap_speed(
         self,
         an: float,
@@ -441,7 +456,7 @@ class Tracker:
         much was cut (0: not capped).
         """
         g = self.gains
-        excess = _capped_speed(v, ground_speed_m_s) - max(speed_max_m_s, 0.0)
+        excess = _capped_speed(v, ground_speed_m_s) - self._cap_target(speed_max_m_s)
         if dt_s > 0.0 and (excess > 0.0 or self._overspeed_m_s2 > 0.0):
             charged = self._overspeed_m_s2 + g.speed_gain_per_s**2 * excess * dt_s
             self._overspeed_m_s2 = min(max(charged, 0.0), _OVERSPEED_MAX_M_S2)

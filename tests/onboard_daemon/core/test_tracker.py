@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from onboard_daemon.core.plant import Plant, PlantParams, TrackingRun, fly
+from onboard_daemon.core.plant import Plant, PlantParams, TrackingRun, fly, planar_reference
 from onboard_daemon.core.timescale import TimeScaling
 from onboard_daemon.core.tracker import (
     GRAVITY_M_S2,
@@ -631,3 +631,57 @@ def test_the_velocity_correction_shows_what_the_position_does_not_bear_out() -> 
     assert abs(north_m_s) < 1e-9
     assert -0.5 <= east_m_s < -0.45
     assert paper.velocity_correction_ne_m_s == (0.0, 0.0)
+
+
+def _top_true_speed_with_a_low_reading_estimate(speed_margin_m_s: float) -> float:
+    """A 120 m line cruising at 4.85 m/s under v_max 5 on the PX4-like plant, flown on an
+    estimate that reads 6 % low (position and velocity alike, so the velocity filter cannot see
+    it: EKF2's position advancing slower than the truth) and a GNSS speed that is the truth 0.2 s
+    late, at 5 Hz. Returns the top true ground speed."""
+    trajectory = MissionTrajectory.from_waypoints([(0.0, 0.0), (120.0, 0.0)], Limits(4.85, 2.5))
+    gains = TrackerGains(drag_per_s=1.0, speed_margin_m_s=speed_margin_m_s)
+    tracker = make_tracker("improved", gains, PX4_LIMITS)
+    plant = Plant(PlantParams.px4_sih())
+    scale, delay_ticks, gnss_every = 0.94, 10, 10
+    true_speeds: list[float] = []
+    gnss_m_s: float | None = None
+    for k in range(int(trajectory.duration_s / DT)):
+        truth = plant.measure()
+        p, v = truth.position_ned_m, truth.velocity_ned_m_s
+        true_speeds.append(math.hypot(v[0], v[1]))
+        if k % gnss_every == 0 and k >= delay_ticks:
+            gnss_m_s = true_speeds[k - delay_ticks]
+        estimate = Measurement(
+            (p[0] * scale, p[1] * scale, p[2]), (v[0] * scale, v[1] * scale, v[2])
+        )
+        reference = planar_reference(trajectory.sample(k * DT), -10.0)
+        out = tracker.update(reference, estimate, DT, speed_max_m_s=5.0, ground_speed_m_s=gnss_m_s)
+        plant.step(out.acceleration_ned_m_s2, DT)
+    return max(true_speeds)
+
+
+def test_the_speed_margin_keeps_the_true_speed_under_v_max_on_a_low_reading_estimate() -> None:
+    # As on PX4 SITL: capped at v_max itself, the vehicle runs past it, pushed by feedback on a
+    # speed that reads low, until the late GNSS speed shows the overspeed.
+    assert _top_true_speed_with_a_low_reading_estimate(0.0) > 5.05
+    assert _top_true_speed_with_a_low_reading_estimate(0.15) <= 5.0
+    # With a true estimate the cap bounds the felt acceleration as it would at v_max, but from
+    # v_max less the margin: 4.95 m/s is 0.1 over 4.85 (plus the integral's first tick).
+    gain = TrackerGains().speed_gain_per_s
+    for margin, excess in ((0.0, -0.05), (0.15, 0.1)):
+        gains = TrackerGains(drag_per_s=1.0, speed_margin_m_s=margin)
+        tracker = make_tracker("improved", gains, PX4_LIMITS)
+        to_v_max = Reference((1.0, 0.0, -10.0), (5.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        fast = Measurement((0.0, 0.0, -10.0), (4.95, 0.0, 0.0))
+        out = tracker.update(to_v_max, fast, DT, speed_max_m_s=5.0)
+        felt = out.acceleration_ned_m_s2[0] - 1.0 * 4.95
+        assert out.saturated
+        assert felt == pytest.approx(-gain * excess - gain**2 * max(excess, 0.0) * DT)
+
+
+def test_a_speed_margin_over_v_max_holds_the_vehicle_rather_than_reversing_it() -> None:
+    tracker = make_tracker("improved", TrackerGains(speed_margin_m_s=1.0), PX4_LIMITS)
+    crawl = Reference((5.0, 0.0, -10.0), (0.5, 0.0, 0.0), (0.0, 0.0, 0.0))
+    at_rest = Measurement((0.0, 0.0, -10.0), (0.0, 0.0, 0.0))
+    # v_max 0.5 less a 1 m/s margin caps at 0, not at -0.5: at rest there is nothing to cut.
+    assert tracker.update(crawl, at_rest, DT, speed_max_m_s=0.5).acceleration_ned_m_s2[0] > 0.0
