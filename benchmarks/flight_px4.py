@@ -556,9 +556,16 @@ async def fly_sim(
     wind_args = (
         ("--wind-m-s", wind, "--wind-from-deg", str(WIND_FROM_DEG)) if float(wind) > 0 else ()
     )
-    # The daemon flies the simulated airframe with the vehicle model it flies PX4 with when the
-    # airframe is the one fitted to PX4: then only the vehicle differs between the columns.
+    # The daemon flies the simulated airframe with the vehicle model and the limits it flies PX4
+    # with when the airframe is the one fitted to PX4: then only the vehicle differs between the
+    # columns. (With the daemon's default clamp, 6 m/s^2, a 5 m/s wind, 5 m/s^2 of drag, leaves
+    # the SIH quad too little to fly v_max into it, and the reference slows to a crawl.)
     fitted = args.sim_airframe == "px4-sih"
+    limits = (
+        {"thrust_weight": PX4_THRUST_WEIGHT, "max_acceleration_m_s2": PX4_MAX_ACCELERATION_M_S2}
+        if fitted
+        else {}
+    )
     with tempfile.TemporaryDirectory(prefix="flight-sim-") as tmp:
         async with flying_chain(
             Path(tmp),
@@ -571,6 +578,7 @@ async def fly_sim(
             vehicle_drag_per_s=fit.drag_per_s if fitted else SIM_VEHICLE_DRAG_PER_S,
             vehicle_response_lag_s=fit.response_lag_s if fitted else SIM_VEHICLE_RESPONSE_LAG_S,
             tracker_velocity_blend_rad_s=args.velocity_blend_rad_s,
+            **limits,
             **_gain_settings(args),
         ) as h:
             return await _measure(h, mission, "simulator", wind, tracker)
@@ -679,8 +687,9 @@ async def main_async(args: argparse.Namespace) -> int:
     print(
         f"PX4 column: daemon drag {fit.drag_per_s:.3f} /s, lag {fit.response_lag_s:.3f} s,"
         f" clamp {PX4_MAX_ACCELERATION_M_S2} m/s^2; simulator column: airframe"
-        f" {args.sim_airframe}, daemon drag {sim_drag:.3f} /s, lag {sim_lag:.3f} s, steady wind"
-        " only (no turbulence, no gusts, no sensor noise)."
+        f" {args.sim_airframe}, daemon drag {sim_drag:.3f} /s, lag {sim_lag:.3f} s,"
+        f" clamp {PX4_MAX_ACCELERATION_M_S2 if fitted else 'the daemon default'} m/s^2, steady"
+        " wind only (no turbulence, no gusts, no sensor noise)."
     )
     return 0 if all(r is not None for r in results.values()) else 1
 
