@@ -310,6 +310,7 @@ class ExecutorState:
             None if reference is None else reference.position_ned_m,
             vehicle.position_ned_m,
             reference_at_measurement_ned_m=at_measurement,
+            reference_rate=self.reference_clock.rate,
         )
         persist = self.persisted() if pending.persist else None
         self._pending = _Pending()

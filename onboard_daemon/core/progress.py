@@ -9,7 +9,14 @@ from onboard_daemon.core.legs import Leg, LegKind
 from onboard_daemon.core.mission import MissionPlan
 from shared.trajectory import rest_to_rest_duration_s
 
-__all__ = ["Progress", "ResumePoint", "advance_flown", "earlier", "measure_progress"]
+__all__ = [
+    "ETA_RATE_FLOOR",
+    "Progress",
+    "ResumePoint",
+    "advance_flown",
+    "earlier",
+    "measure_progress",
+]
 
 Vec2 = tuple[float, float]
 Vec3 = tuple[float, float, float]
@@ -104,6 +111,10 @@ class Progress:
     reference_ned_m: Vec3 | None = None
 
 
+#: The ETA divides the remaining reference time by the reference clock's rate, at least this.
+ETA_RATE_FLOOR = 0.25
+
+
 def _remaining_s(plan: MissionPlan, point: ResumePoint) -> float:
     """Flight time from ``point`` to the end of the path, with the rest-to-rest profiles."""
     i = point.segment_index
@@ -122,8 +133,15 @@ def measure_progress(  # noqa: PLR0917 (all are needed, in their natural order)
     measured_ned_m: Vec3,
     *,
     reference_at_measurement_ned_m: Vec3 | None = None,
+    reference_rate: float = 1.0,
 ) -> Progress:
     """Progress of ``plan`` given the leg being flown (or the stored resume point).
+
+    ``now_s`` is reference time, and so are the plan's durations; ``reference_rate`` is how fast
+    the reference clock runs against the vehicle's (below 1 for a stop-free path's cruise margin,
+    or when the wind slows the reference), so the ETA is the remaining reference time divided by
+    it: the time the flight will take at that pace. The rate is floored at
+    :data:`ETA_RATE_FLOOR`: a reference held for a moment must not read as a flight of hours.
 
     The tracking error compares the measurement with ``reference_at_measurement_ned_m``, the
     reference at the time the position was measured, when given: the estimate arrives some tens
@@ -158,6 +176,8 @@ def measure_progress(  # noqa: PLR0917 (all are needed, in their natural order)
             along = plan.offset_of(index, (reference_ned_m[0], reference_ned_m[1]))
     if eta is None:
         eta = _remaining_s(plan, ResumePoint(index, along))
+    rate = min(reference_rate, 1.0) if math.isfinite(reference_rate) else 1.0
+    eta /= max(rate, ETA_RATE_FLOOR)
     total = plan.total_length_m
     if index >= n:
         fraction, index, along = 1.0, n, 0.0
