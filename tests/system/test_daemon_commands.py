@@ -28,8 +28,7 @@ async def test_pause_holds_on_the_line_and_resume_continues_the_same_segment(
     tmp_path: Path,
 ) -> None:
     async with flying_chain(tmp_path) as h:
-        mission = h.piece.mission(points=4)
-        assert (await h.send_mission(mission)).result is AckResult.ACCEPTED
+        await h.start_mission(h.piece.mission(points=4))
         await h.wait_until(
             lambda: (
                 h.phase is Phase.COVERAGE
@@ -69,8 +68,7 @@ async def test_pause_holds_on_the_line_and_resume_continues_the_same_segment(
 
 async def test_new_version_mid_flight_switches_smoothly_and_reports_it(tmp_path: Path) -> None:
     async with flying_chain(tmp_path) as h:
-        v1 = h.piece.mission(points=6, v_max_m_s=4.0)
-        assert (await h.send_mission(v1)).result is AckResult.ACCEPTED
+        v1 = await h.start_mission(h.piece.mission(points=6, v_max_m_s=4.0))
         await h.wait_segment(1, timeout_s=90)
         t_switch = float(h.truth()[-1]["t_s"])
         v2 = h.piece.mission(points=4, version=2, reverse=True, v_max_m_s=3.0)

@@ -44,8 +44,7 @@ async def test_link_loss_keeps_flying_and_reconnects_without_losing_a_segment(
     tmp_path: Path,
 ) -> None:
     async with flying_chain(tmp_path) as h:
-        mission = h.piece.mission(points=6)
-        assert (await h.send_mission(mission)).result is AckResult.ACCEPTED
+        mission = await h.start_mission(h.piece.mission(points=6))
         await h.wait_segment(1, timeout_s=90)
         h.ground.accepting = False
         await h.ground.drop()
@@ -83,8 +82,7 @@ async def test_link_loss_keeps_flying_and_reconnects_without_losing_a_segment(
 async def test_restart_reports_the_stored_mission_waits_and_resumes_from_it(tmp_path: Path) -> None:
     state = tmp_path / "state"
     async with flying_chain(tmp_path, state_dir=state) as h:
-        mission = h.piece.mission(points=6)
-        assert (await h.send_mission(mission)).result is AckResult.ACCEPTED
+        mission = await h.start_mission(h.piece.mission(points=6))
         await h.wait_segment(2, timeout_s=90)
         await asyncio.sleep(0.5)
         stopped_at = h.daemon.loop.last_output.progress  # type: ignore[union-attr]

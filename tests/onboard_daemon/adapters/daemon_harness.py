@@ -28,6 +28,7 @@ from onboard_daemon.settings import load_settings
 from shared.geo import GeoPoint, LocalFrame
 from shared.messages import (
     Ack,
+    AckResult,
     Command,
     CommandKind,
     Event,
@@ -132,6 +133,26 @@ class Harness:
     async def send_mission(self, mission: Mission, timeout_s: float = 10.0) -> Ack:
         seq = await self.ground.send(mission)
         return await self.ground.wait_ack(seq, timeout_s)
+
+    async def start_mission(self, mission: Mission, timeout_s: float = 10.0) -> Mission:
+        """Send ``mission`` and require the daemon to accept it.
+
+        Parameters
+        ----------
+        mission
+            The mission to fly.
+        timeout_s
+            How long to wait for the daemon's ack.
+
+        Returns
+        -------
+        Mission
+            ``mission`` itself, for the test to check the flight against.
+        """
+        ack = await self.send_mission(mission, timeout_s)
+        # Not a test module, so pytest does not rewrite this assert: the message names the ack.
+        assert ack.result is AckResult.ACCEPTED, f"mission not accepted: {ack}"
+        return mission
 
     async def command(self, kind: CommandKind, **kw: Any) -> Ack:
         seq = await self.ground.send(Command(command_id=f"cmd-{next(_ids)}", kind=kind, **kw))
