@@ -36,6 +36,34 @@ def add_flight_options(
     parser.add_argument("--depth-m", type=float, default=depth_m)
 
 
+def add_vehicle_model_options(
+    parser: argparse.ArgumentParser, *, drag_per_s: float, lag_s: float, defaults: str
+) -> None:
+    """``--drag-per-s`` and ``--lag-s``: the vehicle model the daemon is given.
+
+    Parameters
+    ----------
+    parser
+        The benchmark's parser.
+    drag_per_s, lag_s
+        The defaults of the daemon's ``vehicle_drag_per_s`` and ``vehicle_response_lag_s``.
+    defaults
+        Where those defaults come from, for the help.
+    """
+    parser.add_argument(
+        "--drag-per-s",
+        type=float,
+        default=drag_per_s,
+        help=f"the daemon's vehicle_drag_per_s (default %(default)s: {defaults})",
+    )
+    parser.add_argument(
+        "--lag-s",
+        type=float,
+        default=lag_s,
+        help=f"the daemon's vehicle_response_lag_s (default %(default)s: {defaults})",
+    )
+
+
 def run(
     parser: argparse.ArgumentParser,
     argv: Sequence[str] | None,

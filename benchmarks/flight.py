@@ -35,7 +35,7 @@ from typing import Any
 
 import _repo  # noqa: F401  (the repository on sys.path, for tests.support)
 
-from benchmarks._cli import add_flight_options, run
+from benchmarks._cli import add_flight_options, add_vehicle_model_options, run
 from ground_web.demo_stack import SIM_VEHICLE_DRAG_PER_S, SIM_VEHICLE_RESPONSE_LAG_S
 from onboard_daemon.core.phases import Phase
 from onboard_daemon.loop_timing import TimingSummary
@@ -302,23 +302,16 @@ def main(argv: list[str] | None = None) -> int:
         default="rtk",
         help="simulated position estimate: RTK fix (2 cm bias) or standard GNSS (0.3 m bias)",
     )
-    parser.add_argument(
-        "--drag-per-s",
-        type=float,
-        default=SIM_VEHICLE_DRAG_PER_S,
-        help="the daemon's vehicle_drag_per_s (default %(default)s: the simulated vehicle's"
-        " calibration, as the demo flies it)",
+    add_vehicle_model_options(
+        parser,
+        drag_per_s=SIM_VEHICLE_DRAG_PER_S,
+        lag_s=SIM_VEHICLE_RESPONSE_LAG_S,
+        defaults="the simulated vehicle's calibration, as the demo flies it",
     )
     parser.add_argument(
         "--calibrate",
         action="store_true",
         help="first fly a calm calibration flight and use the drag the daemon fits from it",
-    )
-    parser.add_argument(
-        "--lag-s",
-        type=float,
-        default=SIM_VEHICLE_RESPONSE_LAG_S,
-        help="the daemon's vehicle_response_lag_s (default %(default)s: the simulator's lag)",
     )
     return run(parser, argv, main_async)
 

@@ -52,7 +52,7 @@ from typing import Any, cast
 import _repo  # noqa: F401  (the repository on sys.path, for tests.support)
 import numpy as np
 
-from benchmarks._cli import add_flight_options, run
+from benchmarks._cli import add_flight_options, add_vehicle_model_options, run
 from ground_web.demo_stack import SIM_VEHICLE_DRAG_PER_S, SIM_VEHICLE_RESPONSE_LAG_S
 from onboard_daemon.adapters.mavsdk_vehicle import MavsdkVehicle
 from onboard_daemon.core.phases import Phase
@@ -717,8 +717,12 @@ def main(argv: list[str] | None = None) -> int:
         " so that PX4's clock keeps up with the wall clock",
     )
     parser.add_argument("--no-step-fit", action="store_true", help="use --lag-s / --drag-per-s")
-    parser.add_argument("--lag-s", type=float, default=0.1)
-    parser.add_argument("--drag-per-s", type=float, default=1.0)
+    add_vehicle_model_options(
+        parser,
+        drag_per_s=1.0,
+        lag_s=0.1,
+        defaults="used with --no-step-fit, else the step flight's fit",
+    )
     parser.add_argument(
         "--ki", type=float, default=0.0, help="improved tracker's position integral (1/s^3)"
     )
