@@ -23,8 +23,7 @@ def _speed(row: dict[str, float | str]) -> float:
 
 
 async def _fly_to_mid_line(h: Harness) -> None:
-    mission = h.piece.mission(points=4, v_max_m_s=4.0)
-    assert (await h.send_mission(mission)).result is AckResult.ACCEPTED
+    await h.start_mission(h.piece.mission(points=4, v_max_m_s=4.0))
     await h.wait_until(
         lambda: (
             h.phase is Phase.COVERAGE and h.daemon.loop.last_output.progress.distance_along_m > 5.0
@@ -113,8 +112,7 @@ async def test_a_pilot_switching_to_stabilized_while_offboard_is_pending_is_not_
 ) -> None:
     async with flying_chain(tmp_path, **DEFAULT_LIMITS) as h:
         assert (await h.sim.control.arequest({"op": "reject_offboard"}))["ok"]
-        mission = h.piece.mission(points=4, v_max_m_s=4.0)
-        assert (await h.send_mission(mission)).result is AckResult.ACCEPTED
+        await h.start_mission(h.piece.mission(points=4, v_max_m_s=4.0))
         # Takeoff, then the offboard switch is refused: the executor waits for offboard.
         await h.wait_until(lambda: "vehicle.start_offboard_failed" in h.event_codes(), 90)
         assert h.phase is Phase.TRANSIT
