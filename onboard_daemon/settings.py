@@ -98,13 +98,13 @@ class DaemonSettings(BaseSettings):
     # How fast the improved tracker takes its velocity's slow part from the position (0: off).
     tracker_velocity_blend_rad_s: float = Field(_GAINS.velocity_blend_rad_s, ge=0, le=20)
     tracker_speed_margin_m_s: float = Field(
-        0.15,
+        0.2,
         ge=0,
         le=1,
         description="the improved tracker's speed cap holds this much under the mission's v_max,"
         " for the error of the speed it reads (the GNSS speed's noise and delay, the estimate's"
-        " bias); on PX4 SITL 0.1 let the vehicle reach 5.02 m/s under a v_max of 5, 0.15 held"
-        " it at 4.98; 0 caps at v_max itself",
+        " bias); on PX4 SITL under a v_max of 5, 0.1 and 0.15 let the true speed reach 5.02"
+        " and 5.04 m/s in some flights, 0.2 held it at 4.92 at most; 0 caps at v_max itself",
     )
     cruise_margin_m_s: float = Field(
         0.15,

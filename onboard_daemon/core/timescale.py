@@ -66,7 +66,11 @@ class TimeScaling:
 
     cross_track_start_m: float = 0.3
     cross_track_stop_m: float = 1.0
-    along_track_start_m: float = 1.0
+    # The reference waits from 0.3 m of lag: a vehicle that the speed cap holds under a reference
+    # cruising near v_max falls behind along a line and, with the lag made up in the next turn,
+    # flies the turn faster than planned and swings wide (PX4 SITL, 3 m/s wind: 0.28-0.32 m off
+    # the path with the reference waiting only from 1 m, 0.19-0.25 m from 0.3 m).
+    along_track_start_m: float = 0.3
     along_track_stop_m: float = 3.0
     speed_margin: float = 0.85
     slow_down_per_s: float = 0.6

@@ -49,9 +49,11 @@ It has no integral action: a steady disturbance ``d`` (drag, wind) leaves a stea
   position advancing slower than the truth along a line), and the GNSS speed is right on average
   but 0.2 s late and noisy (0.06-0.08 m/s per axis); the vehicle, pushed by feedback on a speed
   that reads low, ran to 5.12 m/s under a cap at v_max 5 before the late GNSS speed cut it. With
-  the cap 0.1 m/s under v_max it still reached 5.02, with 0.15 (the daemon's default) 4.96-4.98
-  in calm air and 3 and 5 m/s of wind. The price is a vehicle that cruises up to the margin
-  slower than its reference and catches up in the turns. (A reference
+  the cap 0.1 or 0.15 m/s under v_max it still reached 5.02-5.04 in some flights, with 0.2 (the
+  daemon's default) at most 4.92 in calm air and 3 and 5 m/s of wind. The price is a vehicle
+  that cruises a little slower than its reference; the time scaling makes the reference wait
+  for it (:mod:`onboard_daemon.core.timescale`), so that it does not make the lag up in the
+  next turn and swing wide. (A reference
   that runs away is the time scaling's business, :mod:`onboard_daemon.core.timescale`.)
   With it goes a bound on catching up: a vehicle behind its reference along the path is fed
   back no more of that lag than makes it aim at the reference speed plus half the room left to

@@ -1,5 +1,6 @@
 """The cruise margin end to end with the in-process fake vehicle: the daemon plans under the
-mission's v_max by its ``cruise_margin_m_s`` and its speed cap holds v_max itself."""
+mission's v_max by its ``cruise_margin_m_s``; its speed cap is given v_max and holds it less the
+tracker's ``tracker_speed_margin_m_s``."""
 
 from __future__ import annotations
 
@@ -38,6 +39,14 @@ async def test_the_plan_cruises_under_v_max_and_the_cap_holds_v_max(
         await ground.wait_for(lambda: daemon.executor.phase is Phase.DONE, 60)
     held = {c for c in caps if c is not None}
     assert held == {3.0}, held
+
+
+async def test_the_tracker_speed_margin_setting_reaches_the_tracker(tmp_path: Path) -> None:
+    async with running_with_fake(tmp_path, tracker_speed_margin_m_s=0.3) as (daemon, *_):
+        assert daemon.loop.config.tracker_gains.speed_margin_m_s == 0.3
+    assert DaemonSettings().tracker_speed_margin_m_s == 0.2
+    with pytest.raises(SettingsError, match="tracker_speed_margin_m_s"):
+        load_settings(tracker_speed_margin_m_s=-0.1)
 
 
 def test_the_cruise_margin_setting_defaults_and_is_checked() -> None:

@@ -70,8 +70,12 @@ def test_cross_track_error_stops_the_reference_sooner_than_along_track_lag() -> 
     beside = Measurement((10.0, 0.8, -5.0), (5.0, 0.0, 0.0))
     behind = Measurement((9.2, 0.0, -5.0), (5.0, 0.0, 0.0))
     ahead = Measurement((12.0, 0.0, -5.0), (5.0, 0.0, 0.0))
+    close_behind = Measurement((9.8, 0.0, -5.0), (5.0, 0.0, 0.0))
     assert rate_target(s, REF, beside) < 0.5
-    assert rate_target(s, REF, behind) == 1.0
+    # 0.8 m behind the reference waits a little (from 0.3 m), 0.8 m beside it nearly stops.
+    assert rate_target(s, REF, behind) == pytest.approx((3.0 - 0.8) / (3.0 - 0.3))
+    assert rate_target(s, REF, behind) > 2.5 * rate_target(s, REF, beside)
+    assert rate_target(s, REF, close_behind) == 1.0
     assert rate_target(s, REF, ahead) == 1.0  # ahead: nothing to wait for
 
 
@@ -89,7 +93,7 @@ def test_the_plans_rate_caps_the_rate_and_the_clock_settles_on_it() -> None:
     at_rest = Reference(REF.position_ned_m, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     assert rate_target(TimeScaling(), at_rest, on_ref, max_rate=0.97) == 0.97
     behind = Measurement((8.0, 0.0, -5.0), (5.0, 0.0, 0.0))  # the lag's own cut is lower
-    assert rate_target(TimeScaling(), REF, behind, max_rate=0.97) == pytest.approx(0.5)
+    assert rate_target(TimeScaling(), REF, behind, max_rate=0.97) == pytest.approx(1.0 / 2.7)
     assert rate_target(TimeScaling(), REF, on_ref, max_rate=math.nan) == 0.0  # in doubt: stop
     clock = ReferenceClock()
     for k in range(1, 51):
