@@ -53,8 +53,8 @@ It has no integral action: a steady disturbance ``d`` (drag, wind) leaves a stea
   daemon's default) at most 4.92 in calm air and 3 and 5 m/s of wind. The price is a vehicle
   that cruises a little slower than its reference; the time scaling makes the reference wait
   for it (:mod:`onboard_daemon.core.timescale`), so that it does not make the lag up in the
-  next turn and swing wide. (A reference
-  that runs away is the time scaling's business, :mod:`onboard_daemon.core.timescale`.)
+  next turn and swing wide. (A reference that runs away is the time scaling's business,
+  :mod:`onboard_daemon.core.timescale`.)
   With it goes a bound on catching up: a vehicle behind its reference along the path is fed
   back no more of that lag than makes it aim at the reference speed plus half the room left to
   v_max (``kp e / kv <= (v_max - |v_ref|) / 2``). On PX4 SITL the vehicle fell 0.7 m behind in
@@ -392,22 +392,16 @@ class Tracker:
             lead = g.response_lag_s
             an += lead * j_ref[0] + g.drag_per_s * v_ref[0] - self._dist_n + self._int_n
             ae += lead * j_ref[1] + g.drag_per_s * v_ref[1] - self._dist_e + self._int_e
-        speed_cut = 0.0
+        speed_cut, held = 0.0, False
         if improved and speed_max_m_s is not None and math.isfinite(speed_max_m_s):
-            an, ae, speed_cut = self._cap_speed(
-                an, ae, v, speed_max_m_s, ground_speed_m_s, dt_s=dt_s if step else 0.0
-            )
+            excess = self._speed_excess(v, speed_max_m_s, ground_speed_m_s)
+            an, ae, speed_cut = self._cap_speed(an, ae, v, excess, dt_s=dt_s if step else 0.0)
+            # Cruising at the cap it trims noise-sized amounts on and off, or holds a vehicle
+            # that lags its reference there; that is still steady cruise for the drag
+            # calibration. A real cut (braking from above the cap) is not.
+            held = speed_cut > 0.0 and abs(excess) <= _CAP_HOLD_FRACTION * speed_max_m_s
         (an, ae, az), clamped = self._clamp(an, ae, az)
         saturated = clamped or speed_cut > 0.0
-        # Cruising at v_max the cap trims noise-sized amounts on and off, or holds a vehicle that
-        # lags its reference at v_max; that is still steady cruise for the drag calibration. A
-        # real cut (braking from above v_max) is not.
-        held = (
-            speed_cut > 0.0
-            and speed_max_m_s is not None
-            and abs(_capped_speed(v, ground_speed_m_s) - self._cap_target(speed_max_m_s))
-            <= _CAP_HOLD_FRACTION * speed_max_m_s
-        )
         steady_cap = not clamped and (speed_cut < _CRUISE_CAP_NOISE_M_S2 or held)
         if not math.isfinite(an + ae + az):  # overflow of huge but finite inputs
             return _FAULT
@@ -435,30 +429,25 @@ class Tracker:
         cut = behind - bound
         return en - cut * un, ee - cut * ue
 
-    def _cap_target(self, speed_max_m_s: float) -> float:
-        """The speed the cap holds: v_max less the speed measurement's margin, never below 0."""
-        return max(speed_max_m_s - self.gains.speed_margin_m_s, 0.0)
+    def _speed_excess(self, v: Vec3, speed_max_m_s: float, ground_speed_m_s: float | None) -> float:
+        """How far the speed the cap reads is over what it holds: v_max less the speed margin
+        (never below 0)."""
+        target = max(speed_max_m_s - self.gains.speed_margin_m_s, 0.0)
+        return _capped_speed(v, ground_speed_m_s) - target
 
     def _cap_speed(
-        self,
-        an: float,
-        ae: float,
-        v: Vec3,
-        speed_max_m_s: float,
-        ground_speed_m_s: float | None = None,
-        *,
-        dt_s: float = 0.0,
+        self, an: float, ae: float, v: Vec3, excess: float, *, dt_s: float = 0.0
     ) -> tuple[float, float, float]:
-        """Cap the acceleration felt along the velocity so the speed settles at most at v_max.
+        """Cap the acceleration felt along the velocity so the speed settles at most at the cap.
 
-        The felt acceleration is the observer's model; what the model misses (``e``) would
+        ``excess`` is how far the speed read is over the cap (:meth:`_speed_excess`). The felt
+        acceleration is the observer's model; what the model misses (``e``) would
         leave the speed ``e / speed_gain_per_s`` over v_max (on PX4 SITL 0.1 m/s), so the speed
         over v_max is integrated too (at ``speed_gain_per_s^2``, charged only while over and
         bled off below, never negative). Returns the capped north and east components and how
         much was cut (0: not capped).
         """
         g = self.gains
-        excess = _capped_speed(v, ground_speed_m_s) - self._cap_target(speed_max_m_s)
         if dt_s > 0.0 and (excess > 0.0 or self._overspeed_m_s2 > 0.0):
             charged = self._overspeed_m_s2 + g.speed_gain_per_s**2 * excess * dt_s
             self._overspeed_m_s2 = min(max(charged, 0.0), _OVERSPEED_MAX_M_S2)
